@@ -1,0 +1,1 @@
+"""Thin Ray actor shells around the plain classes of `cmctd` and `runtime`."""

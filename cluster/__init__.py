@@ -1,0 +1,1 @@
+"""The `cmctd-cluster` command line and cluster connection/placement."""

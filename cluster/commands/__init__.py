@@ -1,0 +1,1 @@
+"""One module per sub-command: `add_parser(subparsers)` and the `run(args)` it registers."""

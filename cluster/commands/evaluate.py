@@ -1,0 +1,91 @@
+"""`cmctd-cluster eval`: run planners on tasks x seeds in MuJoCo; table, JSON and a PNG per run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cluster.commands.options import add_query, int_list, positive_int
+from cluster.commands.queries import queries_from_args
+from cmctd.evaluation import RunResult, Summary, evaluate
+from cmctd.execution import MAX_EPISODE_STEPS
+from cmctd.planners import PLANNERS, make_planner
+from cmctd.plotting import save_episode_png
+from cmctd.worlds import MAZES, check_maze, load_world
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate planners on PointMaze tasks",
+                       description="Run planners on tasks x seeds, executed in the real MuJoCo env. "
+                                   "Prints a table, writes results.json and a PNG per run.")
+    p.add_argument("--maze", required=True, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
+    p.add_argument("--planner", default="oracle",
+                   help=f"planner or comma list ({', '.join(PLANNERS)}; default oracle)")
+    add_query(p, many=True)
+    p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
+    p.add_argument("--max-steps", type=positive_int, default=MAX_EPISODE_STEPS,
+                   help=f"episode step limit (default {MAX_EPISODE_STEPS})")
+    p.add_argument("--noisy", action="store_true",
+                   help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
+    p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder (default runs/eval)")
+    p.add_argument("--no-png", action="store_true", help="skip the per-run pictures")
+    p.set_defaults(run=run)
+
+
+def format_table(summaries: list[Summary]) -> str:
+    head = f"{'maze':<7} {'planner':<10} {'runs':>4} {'success%':>8} {'steps':>7} {'steps/min':>9} {'plan s (median)':>15}"
+    rows = [head, "-" * len(head)]
+    for s in summaries:
+        ratio = f"{s.mean_steps_ratio:.3f}" if s.mean_steps_ratio is not None else "-"
+        rows.append(f"{s.maze:<7} {s.planner:<10} {s.runs:>4} {s.success_pct:>8.1f} {s.mean_steps:>7.1f} "
+                    f"{ratio:>9} {s.median_planning_time:>15.3f}")
+    return "\n".join(rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
+    planners = [make_planner(p.strip()) for p in args.planner.split(",")]
+    worlds = {m: load_world(m) for m in mazes}
+    queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell) for m in mazes}
+    total = sum(len(queries[m]) for m in mazes) * len(planners) * len(args.seeds)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    all_results: list[RunResult] = []
+    summaries: list[Summary] = []
+    t0 = time.perf_counter()
+    with tqdm(total=total, desc="eval", unit="run") as bar:
+        def on_run(result: RunResult, episode) -> None:
+            all_results.append(result)
+            _write_json(out / "results.json", all_results, summaries)
+            if not args.no_png:
+                save_episode_png(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png",
+                                 episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
+                                 plans=episode.plans, executed=episode.path,
+                                 title=f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
+                                       f"{'success' if result.success else 'failure'}, {result.steps} steps")
+            done = [r for r in all_results]
+            bar.set_postfix(success=f"{100 * sum(r.success for r in done) / len(done):.0f}%")
+            bar.update(1)
+
+        for m in mazes:
+            for planner in planners:
+                results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
+                                   noisy=args.noisy, on_run=on_run)
+                summaries.append(Summary.of(results))
+    _write_json(out / "results.json", all_results, summaries)
+    print(format_table(summaries))
+    print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
+    return 0
+
+
+def _write_json(path: Path, results: list[RunResult], summaries: list[Summary]) -> None:
+    from dataclasses import asdict
+
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"summaries": [asdict(s) for s in summaries],
+                               "runs": [r.to_json() for r in results]}, indent=1))
+    tmp.replace(path)

@@ -1,0 +1,18 @@
+"""Turn the --task(s) / --start-cell / --goal-cell options into checked queries."""
+
+from __future__ import annotations
+
+from cmctd.errors import UserError
+from cmctd.worlds import Query, World, cell_query, parse_cell, task_query
+
+
+def queries_from_args(world: World, tasks: list[int] | None, start_cell: str | None,
+                      goal_cell: str | None) -> list[Query]:
+    if (start_cell is None) != (goal_cell is None):
+        raise UserError("give both --start-cell and --goal-cell, or neither")
+    if start_cell is not None:
+        if tasks:
+            raise UserError("give either tasks or --start-cell/--goal-cell, not both")
+        return [cell_query(world, parse_cell(start_cell), parse_cell(goal_cell))]
+    ids = tasks if tasks else [t.task_id for t in world.tasks]
+    return [task_query(world, k) for k in ids]

@@ -1,0 +1,152 @@
+"""Offline PointMaze *stitch* datasets, generated in the real env (OGBench's download is unreachable).
+
+The protocol reproduces OGBench's stitch generator: each episode starts in a uniformly drawn free cell
+(centre + uniform noise of +-1.0 per axis), its goal is a cell exactly 4 BFS steps away (the start if
+there is none), and the expert acts with the unit vector toward the next BFS cell's centre plus
+N(0, 0.5^2) noise, clipped to [-1, 1], for 201 steps with `terminate_at_goal=False`. Files use OGBench's
+`.npz` layout (observations, actions, terminals, qpos, qvel; `-val.npz` beside), so
+`ogbench.make_env_and_datasets(name, dataset_path=...)` loads them. A `cmctd_maze` entry records the
+maze; OGBench ignores it.
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from cmctd.errors import UserError
+from cmctd.worlds import World
+
+EPISODE_STEPS = 201
+TRAIN_EPISODES = 5000
+VAL_EPISODES = 500
+HOP_CELLS = 4
+ACTION_NOISE = 0.5
+START_NOISE = 1.0
+FIELDS = ("observations", "actions", "terminals", "qpos", "qvel")
+
+
+def dataset_name(maze: str) -> str:
+    return f"pointmaze-{maze}-stitch-v0"
+
+
+def cache_dir() -> Path:
+    """Where generated data and other caches live: $CMCTD_HOME, else ~/.cache/cmctd."""
+    return Path(os.environ.get("CMCTD_HOME", Path.home() / ".cache" / "cmctd")).expanduser()
+
+
+def default_dataset_path(maze: str) -> Path:
+    return cache_dir() / "datasets" / f"{dataset_name(maze)}.npz"
+
+
+def val_path(path: Path) -> Path:
+    """OGBench's convention: the validation file sits beside the training file."""
+    return Path(str(path).replace(".npz", "-val.npz"))
+
+
+def _next_cell_tables(world: World) -> dict[tuple[int, int], np.ndarray]:
+    """For every goal cell, the BFS next cell from every cell: [rows, cols, 2]."""
+    g = world.geometry
+    tables = {}
+    for goal in map(tuple, g.free_cells):
+        table = np.zeros(g.shape + (2,), dtype=np.int64)
+        for cell in map(tuple, g.free_cells):
+            table[cell] = g.next_cell(cell, goal)
+        tables[goal] = table
+    return tables
+
+
+def generate_stitch(world: World, episodes: int, seed: int,
+                    progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+    """`episodes` stitch episodes of `EPISODE_STEPS` steps each, deterministic in `seed`."""
+    g = world.geometry
+    rng = np.random.default_rng(seed)
+    tables = _next_cell_tables(world)
+    env = world.make_env(terminate_at_goal=False, max_episode_steps=EPISODE_STEPS)
+    u = env.unwrapped
+    n = episodes * EPISODE_STEPS
+    out = {"observations": np.zeros((n, 2), np.float32), "actions": np.zeros((n, 2), np.float32),
+           "terminals": np.zeros(n, bool), "qpos": np.zeros((n, 2), np.float32),
+           "qvel": np.zeros((n, 2), np.float32)}
+    free = g.free_cells
+    k = 0
+    for ep in range(episodes):
+        start = tuple(free[rng.integers(len(free))])
+        hops = np.argwhere(g.bfs(start) == HOP_CELLS)
+        goal = tuple(hops[rng.integers(len(hops))]) if len(hops) else start
+        ob, _ = env.reset(seed=seed * 1_000_003 + ep,
+                          options=dict(task_info=dict(init_ij=start, goal_ij=goal)))
+        u.set_xy(g.ij_to_xy(start) + rng.uniform(-START_NOISE, START_NOISE, 2))
+        ob = u.get_ob()
+        table = tables[goal]
+        for t in range(EPISODE_STEPS):
+            xy = ob[:2]
+            cell = tuple(g.xy_to_ij(xy))
+            sub = g.ij_to_xy(table[cell]) if g.is_free_cell(cell) else g.ij_to_xy(goal)
+            d = sub - xy
+            action = np.clip(d / (np.linalg.norm(d) + 1e-6) + rng.normal(0.0, ACTION_NOISE, 2), -1.0, 1.0)
+            ob, _, terminated, truncated, info = env.step(action)
+            out["observations"][k] = xy
+            out["actions"][k] = action
+            out["terminals"][k] = terminated or truncated
+            out["qpos"][k] = info["prev_qpos"]
+            out["qvel"][k] = info["prev_qvel"]
+            k += 1
+        if progress is not None:
+            progress(ep + 1)
+    env.close()
+    return out
+
+
+def save_dataset(path: Path, data: dict[str, np.ndarray], maze: str) -> None:
+    """Write one split atomically (a temp file renamed into place)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, **data, cmctd_maze=np.array(maze))
+    os.replace(tmp, path)
+
+
+def load_dataset(path: Path, maze: str) -> dict[str, np.ndarray]:
+    """One split, checked: readable, OGBench fields present, and recorded for maze `maze`."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"dataset file {path} does not exist; create it with "
+                        f"`cmctd-cluster dataset --maze {maze}`")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            missing = [k for k in FIELDS if k not in f.files]
+            if missing:
+                raise UserError(f"dataset file {path} lacks {', '.join(missing)}; it is not an OGBench "
+                                f"PointMaze dataset")
+            data = {k: f[k] for k in FIELDS}
+            recorded = str(f["cmctd_maze"]) if "cmctd_maze" in f.files else None
+    except UserError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+        raise UserError(f"cannot read dataset file {path} ({type(e).__name__}); regenerate it with "
+                        f"`cmctd-cluster dataset --maze {maze}`") from None
+    if recorded is not None and recorded != maze:
+        raise UserError(f"dataset file {path} is for maze {recorded!r}, not {maze!r}")
+    return data
+
+
+def check_positions(world: World, data: dict[str, np.ndarray], path: Path) -> None:
+    """A dataset of another maze (without a `cmctd_maze` record) shows up as positions in walls."""
+    obs = data["observations"]
+    sample = obs[:: max(1, len(obs) // 20000)]
+    inside = world.geometry.wall_clearance(sample) > 0
+    if inside.mean() < 0.99:
+        raise UserError(f"dataset file {path} does not fit the {world.name} maze "
+                        f"({100 * (1 - inside.mean()):.1f}% of positions are in walls)")
+
+
+def episodes_of(data: dict[str, np.ndarray]) -> np.ndarray:
+    """Observations regrouped per episode: [E, steps, 2] (every episode has the same length)."""
+    ends = np.flatnonzero(data["terminals"])
+    length = int(ends[0]) + 1
+    return data["observations"].reshape(-1, length, 2)

@@ -1,0 +1,101 @@
+"""Evaluation harness: queries x seeds, executed in MuJoCo, summarised as the paper reports them.
+
+Per run: success (the env's own flag), executed steps, steps / physical minimum (successful runs),
+and planning time (wall time of `solve` minus the time spent stepping the env).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from cmctd.execution import MAX_EPISODE_STEPS, Episode
+from cmctd.planners import Planner
+from cmctd.worlds import Query, World
+
+
+@dataclass
+class RunResult:
+    """One executed query."""
+
+    maze: str
+    planner: str
+    query: str
+    seed: int
+    success: bool
+    steps: int
+    physical_min: int
+    planning_time: float
+    exec_time: float
+    start_xy: list[float]
+    goal_xy: list[float]
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def steps_ratio(self) -> float | None:
+        return self.steps / self.physical_min if self.success and self.physical_min > 0 else None
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["steps_ratio"] = self.steps_ratio
+        return d
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Aggregates over runs: success %, mean executed steps, mean steps / physical minimum (successes),
+    median planning time."""
+
+    maze: str
+    planner: str
+    runs: int
+    success_pct: float
+    mean_steps: float
+    mean_steps_ratio: float | None
+    median_planning_time: float
+    mean_planning_time: float
+
+    @classmethod
+    def of(cls, results: list[RunResult]) -> "Summary":
+        ratios = [r.steps_ratio for r in results if r.steps_ratio is not None]
+        times = [r.planning_time for r in results]
+        return cls(results[0].maze, results[0].planner, len(results),
+                   100.0 * float(np.mean([r.success for r in results])),
+                   float(np.mean([r.steps for r in results])),
+                   float(np.mean(ratios)) if ratios else None,
+                   float(np.median(times)), float(np.mean(times)))
+
+
+def run_query(world: World, query: Query, planner: Planner, seed: int, *,
+              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False) -> tuple[RunResult, Episode]:
+    """Run `planner` on one query with one seed; returns the result and the finished episode."""
+    episode = Episode(world, query, max_steps=max_steps, noisy=noisy, seed=seed)
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    try:
+        stats = planner.solve(episode, rng)
+    finally:
+        episode.close()
+    total = time.perf_counter() - t0
+    physical = world.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, world.goal_tolerance)
+    result = RunResult(world.name, planner.name, query.label, seed, episode.success, episode.steps,
+                       physical, total - episode.exec_time, episode.exec_time,
+                       episode.start_xy.tolist(), episode.goal_xy.tolist(), stats)
+    return result, episode
+
+
+def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: Iterable[int], *,
+             max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False,
+             on_run: Callable[[RunResult, Episode], None] | None = None) -> list[RunResult]:
+    """Every query with every seed; `on_run` sees each result as it finishes (progress, pictures)."""
+    results = []
+    for query in queries:
+        for seed in seeds:
+            result, episode = run_query(world, query, planner, seed, max_steps=max_steps, noisy=noisy)
+            results.append(result)
+            if on_run is not None:
+                on_run(result, episode)
+    return results

@@ -1,0 +1,42 @@
+"""The oracle planner: the BFS cell path, through cell centres, spaced at the speed limit.
+
+It uses no learning, so 100 % success with it proves the worlds, the controller and the harness.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cmctd.execution import Episode
+from cmctd.maze import STEP, MazeGeometry
+
+
+def densify(waypoints: np.ndarray, step: float = STEP) -> np.ndarray:
+    """Points along the polyline `waypoints` [K, 2], at most `step` apart per axis, ends included."""
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    out = [waypoints[:1]]
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        n = int(np.ceil(np.abs(b - a).max() / step - 1e-9))
+        if n > 0:
+            t = np.arange(1, n + 1)[:, None] / n
+            out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
+    """Start -> centres of the BFS cell path -> goal, at the speed limit."""
+    start_xy = np.asarray(start_xy, dtype=np.float64)
+    goal_xy = np.asarray(goal_xy, dtype=np.float64)
+    cells = geometry.cell_path(geometry.xy_to_ij(start_xy), geometry.xy_to_ij(goal_xy))
+    return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]))
+
+
+class OraclePlanner:
+    """Open loop: one oracle plan, executed once."""
+
+    name = "oracle"
+
+    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+        plan = oracle_plan(episode.world.geometry, episode.start_xy, episode.goal_xy)
+        episode.follow(plan)
+        return {"plan_length": int(len(plan) - 1)}

@@ -1,0 +1,54 @@
+"""PNG pictures of a maze with plans and executed paths (matplotlib, headless)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cmctd.maze import MazeGeometry  # noqa: E402
+
+
+def draw_maze(ax, geometry: MazeGeometry) -> None:
+    """Walls as grey blocks, in world coordinates."""
+    half = geometry.unit / 2
+    for i, j in np.argwhere(geometry.grid == 1):
+        x, y = geometry.ij_to_xy((i, j))
+        ax.add_patch(plt.Rectangle((x - half, y - half), geometry.unit, geometry.unit,
+                                   color="#555555", lw=0))
+    lo, hi = geometry.bounds
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, plans=(),
+                     executed=None, background_plans=(), title: str = "") -> None:
+    """Maze, grey `background_plans` (e.g. a search tree), blue `plans`, red executed path."""
+    rows, cols = geometry.shape
+    fig, ax = plt.subplots(figsize=(cols * 0.45 + 1, rows * 0.45 + 0.8), dpi=110)
+    draw_maze(ax, geometry)
+    for p in background_plans:
+        p = np.asarray(p)
+        ax.plot(p[:, 0], p[:, 1], color="#bbbbbb", lw=0.6, zorder=1)
+    for k, p in enumerate(plans):
+        p = np.asarray(p)
+        ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.4, zorder=2, label="plan" if k == 0 else None)
+    if executed is not None and len(executed):
+        e = np.asarray(executed)
+        ax.plot(e[:, 0], e[:, 1], color="tab:red", lw=1.0, ls="--", zorder=3, label="executed")
+    ax.scatter(*np.asarray(start_xy), c="tab:green", s=50, zorder=4, label="start")
+    ax.scatter(*np.asarray(goal_xy), c="gold", marker="*", s=140, edgecolors="k", zorder=4, label="goal")
+    ax.legend(loc="upper right", fontsize=6, framealpha=0.8)
+    if title:
+        ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
