@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cluster.commands import dataset, evaluate
+from cluster.commands import dataset, evaluate, train
 from cmctd.errors import UserError
 
-COMMANDS = (dataset, evaluate)
+COMMANDS = (dataset, train, evaluate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -71,7 +71,8 @@ def generate_stitch(world: World, episodes: int, seed: int,
     n = episodes * EPISODE_STEPS
     out = {"observations": np.zeros((n, 2), np.float32), "actions": np.zeros((n, 2), np.float32),
            "terminals": np.zeros(n, bool), "qpos": np.zeros((n, 2), np.float32),
-           "qvel": np.zeros((n, 2), np.float32)}
+           "qvel": np.zeros((n, 2), np.float32),
+           "cmctd_goal_ij": np.zeros((episodes, 2), np.int16)}
     free = g.free_cells
     k = 0
     for ep in range(episodes):
@@ -82,6 +83,7 @@ def generate_stitch(world: World, episodes: int, seed: int,
                           options=dict(task_info=dict(init_ij=start, goal_ij=goal)))
         u.set_xy(g.ij_to_xy(start) + rng.uniform(-START_NOISE, START_NOISE, 2))
         ob = u.get_ob()
+        out["cmctd_goal_ij"][ep] = goal
         table = tables[goal]
         for t in range(EPISODE_STEPS):
             xy = ob[:2]
@@ -123,7 +125,7 @@ def load_dataset(path: Path, maze: str) -> dict[str, np.ndarray]:
             if missing:
                 raise UserError(f"dataset file {path} lacks {', '.join(missing)}; it is not an OGBench "
                                 f"PointMaze dataset")
-            data = {k: f[k] for k in FIELDS}
+            data = {k: f[k] for k in FIELDS + ("cmctd_goal_ij",) if k in f.files}
             recorded = str(f["cmctd_maze"]) if "cmctd_maze" in f.files else None
     except UserError:
         raise
@@ -149,4 +151,32 @@ def episodes_of(data: dict[str, np.ndarray]) -> np.ndarray:
     """Observations regrouped per episode: [E, steps, 2] (every episode has the same length)."""
     ends = np.flatnonzero(data["terminals"])
     length = int(ends[0]) + 1
+    if len(data["terminals"]) % length or not np.array_equal(ends + 1, np.arange(1, len(ends) + 1) * length):
+        raise UserError("dataset episodes do not all have the same length")
     return data["observations"].reshape(-1, length, 2)
+
+
+def dataset_stats(world: World, data: dict[str, np.ndarray]) -> dict[str, float]:
+    """The statistics that show a dataset follows the stitch protocol."""
+    g = world.geometry
+    obs = episodes_of(data)
+    acts = data["actions"].reshape(obs.shape)
+    starts = g.xy_to_ij(obs[:, 0])
+    ends = g.xy_to_ij(obs[:, -1])
+    moved = (obs[:, 1:] - obs[:, :-1]) / 0.2
+    stats = {
+        "episodes": len(obs),
+        "episode_length": obs.shape[1],
+        "transitions": len(obs) * (obs.shape[1] - 1),
+        "mean_abs_action": float(np.abs(acts).mean()),
+        "clipped_fraction": float((np.abs(acts) >= 1.0 - 1e-6).mean()),
+        "speed_limit_fraction": float(np.all(np.abs(moved - acts[:, :-1]) < 1e-3, axis=-1).mean()),
+        "mean_displacement": float(np.linalg.norm(obs[:, -1] - obs[:, 0], axis=-1).mean()),
+        "positions_in_walls": float((g.wall_clearance(obs.reshape(-1, 2)) <= 0).mean()),
+    }
+    if "cmctd_goal_ij" in data:
+        goals = data["cmctd_goal_ij"].astype(np.int64)
+        hops = np.array([g.bfs(gl)[tuple(st)] for st, gl in zip(starts, goals)])
+        stats["hop_4_fraction"] = float((hops == HOP_CELLS).mean())
+        stats["end_at_goal_fraction"] = float(np.all(ends == goals, axis=-1).mean())
+    return stats

@@ -2,18 +2,23 @@
 
 A planner is any object with a `name` and `solve(episode, rng) -> dict` that drives the episode
 (open loop: plan, then `episode.follow` once; closed loop: plan and follow repeatedly) and returns its
-own statistics.
+own statistics. Factories take the maze and the shared settings (`PlannerSettings`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
 
 from cmctd.errors import UserError
 from cmctd.execution import Episode
+from cmctd.model import load_model
 from cmctd.oracle import OraclePlanner
+from cmctd.replan import EXECUTE_STEPS, ReplanPlanner
+from cmctd.sampling import DEFAULT_STEPS
 
 
 class Planner(Protocol):
@@ -22,13 +27,33 @@ class Planner(Protocol):
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict: ...
 
 
-PLANNERS: dict[str, Callable[..., Planner]] = {
-    "oracle": lambda **_: OraclePlanner(),
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Settings shared by the learned planners (each takes what it needs)."""
+
+    checkpoint: Path | None = None
+    samples: int | None = None
+    ddim_steps: int = DEFAULT_STEPS
+    execute: int = EXECUTE_STEPS
+
+
+def _replan(maze: str, s: PlannerSettings) -> Planner:
+    return ReplanPlanner(load_model(maze, s.checkpoint), samples=s.samples or 1, steps=s.ddim_steps,
+                         execute=s.execute)
+
+
+PLANNERS: dict[str, Callable[[str, PlannerSettings], Planner]] = {
+    "oracle": lambda maze, s: OraclePlanner(),
+    "replan": _replan,
 }
 
 
-def make_planner(name: str, **options) -> Planner:
-    """Build planner `name`; `options` are the CLI's planner settings (each planner takes what it needs)."""
+def check_planner(name: str) -> str:
     if name not in PLANNERS:
         raise UserError(f"unknown planner {name!r}; choose one of: {', '.join(PLANNERS)}")
-    return PLANNERS[name](**options)
+    return name
+
+
+def make_planner(name: str, maze: str, settings: PlannerSettings = PlannerSettings()) -> Planner:
+    """Build planner `name` for `maze`."""
+    return PLANNERS[check_planner(name)](maze, settings)

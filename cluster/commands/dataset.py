@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -26,6 +27,8 @@ def add_parser(sub) -> None:
     p.add_argument("--val-episodes", type=positive_int, default=ds.VAL_EPISODES,
                    help=f"validation episodes (default {ds.VAL_EPISODES})")
     p.add_argument("--force", action="store_true", help="regenerate even if the files exist")
+    p.add_argument("--stats", action="store_true",
+                   help="only load the existing files and print their statistics (JSON)")
     p.set_defaults(run=run)
 
 
@@ -35,9 +38,14 @@ def run(args: argparse.Namespace) -> int:
     if train.suffix != ".npz":
         train = train.with_suffix(".npz")
     val = ds.val_path(train)
+    if args.stats:
+        for path in (train, val):
+            data = ds.load_dataset(path, world.name)
+            ds.check_positions(world, data, path)
+            print(json.dumps({"file": str(path), **ds.dataset_stats(world, data)}))
+        return 0
     if train.exists() and val.exists() and not args.force:
-        ds.load_dataset(train, world.name)
-        print(f"{train} exists (use --force to regenerate)")
+        print(f"{train} exists (use --force to regenerate, --stats to inspect)")
         return 0
     t0 = time.perf_counter()
     # Train and validation draw from different seeds of the same generator.

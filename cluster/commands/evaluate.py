@@ -13,7 +13,7 @@ from cluster.commands.options import add_query, int_list, positive_int
 from cluster.commands.queries import queries_from_args
 from cmctd.evaluation import RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
-from cmctd.planners import PLANNERS, make_planner
+from cmctd.planners import PLANNERS, PlannerSettings, check_planner, make_planner
 from cmctd.plotting import save_episode_png
 from cmctd.worlds import MAZES, check_maze, load_world
 
@@ -31,6 +31,12 @@ def add_parser(sub) -> None:
                    help=f"episode step limit (default {MAX_EPISODE_STEPS})")
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model checkpoint (default: the one shipped for each maze)")
+    p.add_argument("--samples", type=positive_int, default=None,
+                   help="candidates per planning call (default: per planner; replan 1)")
+    p.add_argument("--ddim-steps", type=positive_int, default=PlannerSettings.ddim_steps,
+                   help=f"DDIM steps per plan (default {PlannerSettings.ddim_steps})")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder (default runs/eval)")
     p.add_argument("--no-png", action="store_true", help="skip the per-run pictures")
     p.set_defaults(run=run)
@@ -48,10 +54,13 @@ def format_table(summaries: list[Summary]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
-    planners = [make_planner(p.strip()) for p in args.planner.split(",")]
+    planner_names = [check_planner(p.strip()) for p in args.planner.split(",")]
+    settings = PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps)
     worlds = {m: load_world(m) for m in mazes}
     queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell) for m in mazes}
-    total = sum(len(queries[m]) for m in mazes) * len(planners) * len(args.seeds)
+    # build every planner (loading its model) before any work starts, so bad input fails fast
+    planners = {(m, name): make_planner(name, m, settings) for m in mazes for name in planner_names}
+    total = sum(len(queries[m]) for m in mazes) * len(planner_names) * len(args.seeds)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     all_results: list[RunResult] = []
@@ -67,13 +76,12 @@ def run(args: argparse.Namespace) -> int:
                                  plans=episode.plans, executed=episode.path,
                                  title=f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
                                        f"{'success' if result.success else 'failure'}, {result.steps} steps")
-            done = [r for r in all_results]
-            bar.set_postfix(success=f"{100 * sum(r.success for r in done) / len(done):.0f}%")
+            bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
             bar.update(1)
 
         for m in mazes:
-            for planner in planners:
-                results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
+            for name in planner_names:
+                results = evaluate(worlds[m], planners[m, name], queries[m], args.seeds, max_steps=args.max_steps,
                                    noisy=args.noisy, on_run=on_run)
                 summaries.append(Summary.of(results))
     _write_json(out / "results.json", all_results, summaries)

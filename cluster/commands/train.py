@@ -1,0 +1,83 @@
+"""`cmctd-cluster train`: train the diffusion planner of one maze on its stitch dataset."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cluster.commands.options import add_maze, positive_int
+from cmctd import dataset as ds
+from cmctd.errors import UserError
+from cmctd.model import save_checkpoint, shipped_checkpoint
+from cmctd.network import NetConfig
+from cmctd.training import TrainConfig, train
+from cmctd.worlds import load_world
+
+
+def add_parser(sub) -> None:
+    defaults = TrainConfig()
+    net = NetConfig()
+    p = sub.add_parser("train", help="train the diffusion planner on a stitch dataset",
+                       description="Train the Diffusion Forcing planner of one maze on its stitch dataset "
+                                   "(generated first if missing). Writes a checkpoint with EMA weights.")
+    add_maze(p)
+    p.add_argument("--dataset", type=Path, default=None,
+                   help="training .npz (default: the cache; generated if missing)")
+    p.add_argument("--steps", type=positive_int, default=defaults.steps, help=f"gradient steps (default {defaults.steps})")
+    p.add_argument("--batch", type=positive_int, default=defaults.batch, help=f"batch size (default {defaults.batch})")
+    p.add_argument("--lr", type=float, default=defaults.lr, help=f"peak learning rate (default {defaults.lr})")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--threads", type=positive_int, default=defaults.threads, help="torch threads (default 2)")
+    p.add_argument("--d-model", type=positive_int, default=net.d_model, help=f"width (default {net.d_model})")
+    p.add_argument("--layers", type=positive_int, default=net.layers, help=f"transformer layers (default {net.layers})")
+    p.add_argument("--val-every", type=positive_int, default=defaults.val_every, help="validate every N steps")
+    p.add_argument("--out", type=Path, default=None,
+                   help="checkpoint file (default: CMCTD_HOME/checkpoints/MAZE.pt)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    world = load_world(args.maze)
+    if args.lr <= 0:
+        raise UserError(f"--lr must be positive, got {args.lr}")
+    path = args.dataset or ds.default_dataset_path(world.name)
+    if args.dataset is None and not (path.exists() and ds.val_path(path).exists()):
+        from cluster.commands import dataset as dataset_cmd
+        print(f"no dataset in {path.parent}; generating it first")
+        dataset_cmd.run(argparse.Namespace(maze=world.name, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
+                                           val_episodes=ds.VAL_EPISODES, force=False, stats=False))
+    data = {}
+    for split, p in (("train", path), ("val", ds.val_path(path))):
+        d = ds.load_dataset(p, world.name)
+        ds.check_positions(world, d, p)
+        data[split] = ds.episodes_of(d)
+    out = args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt"
+    lo, hi = world.geometry.bounds
+    net_config = NetConfig(d_model=args.d_model, layers=args.layers,
+                           extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+    train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
+                               threads=args.threads, val_every=min(args.val_every, args.steps))
+    t0 = time.perf_counter()
+    with tqdm(total=args.steps, desc=f"train {world.name}", unit="step") as bar:
+        last_val = [float("nan")]
+
+        def on_step(step: int, loss: float, val: float | None) -> None:
+            if val is not None:
+                last_val[0] = val
+            if step % 10 == 0 or val is not None:
+                bar.set_postfix(loss=f"{loss:.4f}", val=f"{last_val[0]:.4f}")
+            bar.update(1)
+
+        model = train(data["train"], data["val"], world.name, net_config=net_config,
+                      train_config=train_config, on_step=on_step)
+    model.info["command"] = (f"cmctd-cluster train --maze {world.name} --steps {args.steps} --batch {args.batch} "
+                             f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}")
+    digest = save_checkpoint(model, out)
+    print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
+          f"final validation loss {model.info['final_val_loss']:.4f}")
+    if out.resolve() != shipped_checkpoint(world.name):
+        print(f"to ship it with the package: cp {out} {shipped_checkpoint(world.name)}")
+    return 0

@@ -1,0 +1,54 @@
+"""Guidance: gradients of the plan objectives, applied to the predicted clean plan at each DDIM step.
+
+Goal guidance (paper §C.4.1) J(x) = -Σ_i ||x_i - g||: its gradient moves every frame one unit toward g.
+Position guidance (paper eq. 6) J(x) = -min_i ||x_i - s||, smoothed as a soft-min with temperature
+`SOFTMIN_TEMPERATURE` (world units) so that the frames near the closest one move too; as the temperature
+goes to 0 it is the exact min. Both are analytic in world coordinates, so guidance costs no backward pass
+through the network. Each row of a batch has its own kind, target and scale.
+"""
+
+from __future__ import annotations
+
+import torch
+
+GOAL = 0
+POSITION = 1
+KINDS = {"goal": GOAL, "position": POSITION}
+SOFTMIN_TEMPERATURE = 1.0
+
+
+def kind_codes(kind, batch: int) -> torch.Tensor:
+    """'goal' / 'position' / a per-row sequence of either (names or codes) -> [B] int tensor."""
+    if isinstance(kind, str):
+        if kind not in KINDS:
+            raise ValueError(f"unknown guidance kind {kind!r}; choose one of: {', '.join(KINDS)}")
+        return torch.full((batch,), KINDS[kind], dtype=torch.long)
+    codes = [KINDS[k] if isinstance(k, str) else int(k) for k in kind]
+    if len(codes) != batch or any(c not in KINDS.values() for c in codes):
+        raise ValueError("per-row guidance kinds must be 'goal' or 'position', one per row")
+    return torch.tensor(codes, dtype=torch.long)
+
+
+def ascent_direction(frames: torch.Tensor, targets: torch.Tensor, kinds: torch.Tensor) -> torch.Tensor:
+    """∇J at world-coordinate frames [B, T, 2] toward targets [B, 2]; the objective per row by `kinds`."""
+    diff = targets.unsqueeze(1) - frames
+    dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    unit = diff / dist
+    d = dist.squeeze(-1)
+    # soft-min weights scaled so the closest frame moves a full unit, like every frame under goal guidance
+    weights = torch.exp(-(d - d.min(dim=1, keepdim=True).values) / SOFTMIN_TEMPERATURE).unsqueeze(-1)
+    position = weights * unit
+    return torch.where((kinds == GOAL).view(-1, 1, 1), unit, position)
+
+
+#: The paper's guidance sets per maze (appendix C.4.1, adopted from MCTD).
+GUIDANCE_SETS = {
+    "medium": (0.0, 0.1, 0.5, 1.0, 2.0),
+    "large": (0.0, 0.1, 0.5, 1.0, 2.0),
+    "giant": (0.5, 1.0, 2.0, 3.0, 4.0),
+}
+
+
+def guidance_set(maze: str) -> tuple[float, ...]:
+    """The guidance levels a node expansion spreads its best-of-N candidates over."""
+    return GUIDANCE_SETS.get(maze, GUIDANCE_SETS["medium"])

@@ -1,0 +1,55 @@
+"""The Replan baseline (paper appendix B): plan one horizon toward the goal, execute part, replan.
+
+Each round samples `samples` candidate plans from where the agent is (the executed path's tail is the
+history, so each plan is stitched onto what happened), keeps the best by reward, and executes its first
+`execute` steps in the env. No search across rounds: this is the myopic planner the composers beat.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cmctd.execution import Episode
+from cmctd.guidance import guidance_set
+from cmctd.model import PlannerModel
+from cmctd.reward import best_of, score_plans
+from cmctd.sampling import DEFAULT_STEPS, sample
+
+EXECUTE_STEPS = 50
+
+
+class ReplanPlanner:
+    """Closed loop: best-of-`samples` plans over the guidance set, `execute` steps each round."""
+
+    name = "replan"
+
+    def __init__(self, model: PlannerModel, *, samples: int = 1, steps: int = DEFAULT_STEPS,
+                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None):
+        self.model = model
+        self.samples = samples
+        self.steps = steps
+        self.execute = execute
+        self.scales = scales if scales is not None else guidance_set(model.maze)
+
+    def _scales(self) -> np.ndarray:
+        """One sample: the set's middle level; several: spread over the set."""
+        if self.samples == 1:
+            return np.array([self.scales[len(self.scales) // 2]])
+        return np.resize(np.asarray(self.scales, dtype=np.float64), self.samples)
+
+    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+        geometry = episode.world.geometry
+        rounds = 0
+        while not episode.done:
+            xy = episode.xy
+            history = np.array(episode.path[-(self.model.config.frame_stack + 1):])[None]
+            plans = sample(self.model, np.repeat(xy[None], self.samples, 0), episode.goal_xy, self._scales(),
+                           "goal", steps=self.steps, rng=rng,
+                           history=np.repeat(history, self.samples, 0),
+                           has_history=np.full(self.samples, len(episode.path) > 1))
+            best = plans[best_of(score_plans(geometry, plans, episode.goal_xy))]
+            rounds += 1
+            result = episode.follow(best, max_steps=self.execute)
+            if result.steps == 0:  # cannot happen unless the episode is over; guard against a stall
+                break
+        return {"rounds": rounds, "samples": rounds * self.samples}

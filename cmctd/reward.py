@@ -1,0 +1,59 @@
+"""Plan reward (paper §C.4.1, after MCTD) and best-of-N selection.
+
+A plan is physically implausible, reward 0, if before it reaches the target any step between consecutive
+states moves more than `WARP` per axis (MCTD's "warp" test; the agent itself moves at most 0.2), or — our
+addition — a segment passes through a wall block. Otherwise the reward is (H - t) / H at the first step
+t within `tolerance` of the target, and 0 if it never gets there. Ties (most plans toward a far goal
+never arrive) are broken by the remaining distance to the target, so best-of-N still prefers progress.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
+
+#: Per-axis jump between consecutive plan states above which a plan is implausible.
+WARP = 1.0
+
+
+@dataclass(frozen=True)
+class PlanScores:
+    """Per-plan results, each [B]: reward, validity, first arrival step (-1: never), final distance."""
+
+    reward: np.ndarray
+    valid: np.ndarray
+    arrival: np.ndarray
+    final_distance: np.ndarray
+    closest_distance: np.ndarray
+
+    def ranking_key(self) -> np.ndarray:
+        """Higher is better: reward first, then (for valid plans) nearness of the closest approach."""
+        return np.where(self.valid, self.reward * 1e3 - self.closest_distance, -1e9)
+
+
+def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, *,
+                tolerance: float = GOAL_TOLERANCE, warp: float = WARP, horizon: int | None = None) -> PlanScores:
+    """Scores of plans [B, T, 2] (start first) toward targets [B, 2] (or one [2])."""
+    plans = np.asarray(plans, dtype=np.float64)
+    b, t, _ = plans.shape
+    horizon = t - 1 if horizon is None else horizon
+    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2))
+    dist = np.linalg.norm(plans - targets[:, None], axis=-1)                  # [B, T]
+    reached = dist <= tolerance
+    arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
+    upto = np.where(arrival >= 0, arrival, t - 1)                              # judge steps before arrival
+    jumps = np.abs(np.diff(plans, axis=1)).max(axis=-1) > warp                 # [B, T-1]
+    walls = geometry.segment_hits_wall(plans[:, :-1], plans[:, 1:])            # [B, T-1]
+    step_idx = np.arange(t - 1)[None]
+    bad = ((jumps | walls) & (step_idx < upto[:, None])).any(axis=1)
+    valid = ~bad
+    reward = np.where(valid & (arrival >= 0), (horizon - arrival) / horizon, 0.0)
+    return PlanScores(reward, valid, arrival, dist[:, -1], dist.min(axis=1))
+
+
+def best_of(scores: PlanScores) -> int:
+    """Index of the best plan by `PlanScores.ranking_key`."""
+    return int(np.argmax(scores.ranking_key()))

@@ -1,0 +1,126 @@
+"""The one function that joins model, schedule and guidance: batched guided sampling of plans.
+
+`sample` is the unit every composer calls and the model server later merges across trees: each row
+(start, target, guidance scale and kind, optional history) is independent, all randomness is the noise
+drawn up front from the caller's generator, and the result is in world coordinates. `denoise` takes that
+noise explicitly, so a server can draw each request's noise with the request's own seed, concatenate the
+rows and run one batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from cmctd.guidance import ascent_direction, kind_codes
+from cmctd.model import PlannerModel
+from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
+
+#: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling.
+DEFAULT_STEPS = 20
+DEFAULT_JUMP = 4
+#: World-unit move of the predicted clean plan per DDIM step at guidance scale 1, for a 20-step pass;
+#: scaled by 20 / steps so a scale means the same total push at any step count.
+GUIDE_STEP = 0.25
+
+_ABAR = alpha_bars(NUM_LEVELS)
+
+
+@dataclass(frozen=True)
+class SampleRequest:
+    """One batch of rows to sample. Shapes: starts, targets [B, 2]; scales [B]; history [B, k, 2] world
+    frames ending at the start (or None); `has_history` [B] says which rows' history is real."""
+
+    starts: np.ndarray
+    targets: np.ndarray
+    scales: np.ndarray
+    kinds: tuple[int, ...]
+    history: np.ndarray | None = None
+    has_history: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+
+def make_request(starts, targets, scales, kind="goal", history=None, has_history=None) -> SampleRequest:
+    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind)."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    b = len(starts)
+    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2)).copy()
+    scales = np.broadcast_to(np.asarray(scales, dtype=np.float64), (b,)).copy()
+    kinds = tuple(kind_codes(kind, b).tolist())
+    if history is not None:
+        history = np.asarray(history, dtype=np.float64)
+        if history.ndim != 3 or history.shape[0] != b or history.shape[2] != 2:
+            raise ValueError(f"history must be [B, k, 2] with B = {b}, got {history.shape}")
+        has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
+    return SampleRequest(starts, targets, scales, kinds, history, has_history)
+
+
+def draw_noise(model: PlannerModel, batch: int, rng: np.random.Generator) -> torch.Tensor:
+    """The standard-normal noise of `batch` rows: [B, tokens, 2 * frame_stack]."""
+    c = model.config
+    return torch.from_numpy(rng.standard_normal((batch, c.tokens, 2 * c.frame_stack)).astype(np.float32))
+
+
+def history_frames(model: PlannerModel, request: SampleRequest) -> np.ndarray:
+    """The k + 1 world frames ending at each start [B, k + 1, 2], padded at the front by repeating the
+    oldest; rows without history get the start repeated (their token is replaced by noise anyway)."""
+    k = model.config.frame_stack
+    frames = np.repeat(request.starts[:, None], k + 1, axis=1)
+    if request.history is not None:
+        hist = request.history[:, -(k + 1):]
+        if hist.shape[1] < k + 1:
+            hist = np.concatenate([np.repeat(hist[:, :1], k + 1 - hist.shape[1], axis=1), hist], axis=1)
+        frames = np.where(request.has_history[:, None, None], hist, frames)
+    return frames
+
+
+@torch.no_grad()
+def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, steps: int = DEFAULT_STEPS,
+            jump: int = 1) -> np.ndarray:
+    """DDIM (every `jump`-th of `steps` levels) from `noise`; returns plans [B, H + 1, 2], start first."""
+    c = model.config
+    b = len(request)
+    norm = model.norm
+    schedule = DDIMSchedule(steps, jump)
+    starts = torch.as_tensor(request.starts, dtype=torch.float32)
+    has_hist = torch.zeros(b, dtype=torch.bool) if request.history is None else torch.as_tensor(request.has_history)
+    hist = norm.encode(torch.as_tensor(history_frames(model, request), dtype=torch.float32))
+    hist_tok = torch.where(has_hist.view(-1, 1), hist.reshape(b, -1), noise[:, 0])
+    hist_level = torch.where(has_hist, 0, NUM_LEVELS - 1).view(-1, 1)
+    targets = torch.as_tensor(request.targets, dtype=torch.float32)
+    kinds = torch.as_tensor(request.kinds, dtype=torch.long)
+    push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_STEP * DEFAULT_STEPS / steps).view(-1, 1, 1)
+    guided = bool((push != 0).any())
+
+    # frames near the start cannot move far (speed limit), so the push grows along the plan: in
+    # increments this is an even push of every step toward the target
+    ramp = (torch.arange(1, c.horizon + 1, dtype=torch.float32) / c.horizon).view(1, -1, 1)
+    x = noise[:, 1:].clone()
+    levels = schedule.levels
+    for i, level in enumerate(levels):
+        tokens = torch.cat([hist_tok.unsqueeze(1), x], dim=1)
+        lv = torch.cat([hist_level, torch.full((b, c.plan_tokens), level, dtype=torch.long)], dim=1)
+        start_in, world = norm.net_inputs(tokens, starts, c.frame_stack)
+        x0 = model.net(tokens, lv, start_in, world)[:, 1:]
+        if guided:
+            frames = norm.plan_frames(x0.reshape(b, c.horizon, 2), starts)
+            frames = frames + push * ramp * ascent_direction(frames, targets, kinds)
+            x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
+        x = schedule.step(x, x0, i, _ABAR)
+    plan = norm.plan_frames(x.reshape(b, c.horizon, 2), starts)
+    return np.concatenate([request.starts[:, None], plan.double().numpy()], axis=1)
+
+
+def sample(model: PlannerModel, starts, targets, scales, kind="goal", *, steps: int = DEFAULT_STEPS,
+           jump: int = 1, rng: np.random.Generator, history=None, has_history=None) -> np.ndarray:
+    """Guided plans [B, H + 1, 2] in world coordinates, deterministic in `rng`.
+
+    starts, targets [B, 2]; scales [B] (or one number); kind 'goal' or 'position' (or one per row);
+    history [B, k, 2] world frames ending at each start (the parent's tail) to stitch onto, or None.
+    """
+    request = make_request(starts, targets, scales, kind, history, has_history)
+    return denoise(model, request, draw_noise(model, len(request), rng), steps, jump)

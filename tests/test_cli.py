@@ -1,0 +1,90 @@
+import json
+
+import numpy as np
+import pytest
+
+from cluster.cli import main
+from cmctd.worlds import MAZES
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_oracle_eval_is_perfect_on_every_task(tmp_path, capsys):
+    out = tmp_path / "ev"
+    code, stdout, _ = run_cli(capsys, "eval", "--maze", ",".join(MAZES), "--planner", "oracle",
+                              "--tasks", "1-5", "--seeds", "0", "--out", str(out), "--no-png")
+    assert code == 0
+    data = json.loads((out / "results.json").read_text())
+    assert len(data["runs"]) == 15
+    assert all(r["success"] for r in data["runs"])
+    assert all(r["steps_ratio"] >= 1.0 for r in data["runs"])  # never faster than physics allows
+    assert [s["success_pct"] for s in data["summaries"]] == [100.0, 100.0, 100.0]
+    assert "giant" in stdout and "100.0" in stdout
+
+
+def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
+    out = tmp_path / "ev"
+    code, _, _ = run_cli(capsys, "eval", "--maze", "medium", "--start-cell", "1,1", "--goal-cell", "6,6",
+                         "--seeds", "0", "--out", str(out))
+    assert code == 0
+    pngs = list(out.glob("*.png"))
+    assert len(pngs) == 1 and pngs[0].read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "results.json").read_text())["runs"][0]["query"] == "1,1-6,6"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["eval", "--maze", "huge"], "unknown maze"),
+    (["eval", "--maze", "medium", "--tasks", "6"], "task 6 is out of range"),
+    (["eval", "--maze", "medium", "--start-cell", "0,0", "--goal-cell", "6,6"], "inside a wall"),
+    (["eval", "--maze", "medium", "--start-cell", "1,1", "--goal-cell", "9,9"], "outside"),
+    (["eval", "--maze", "medium", "--start-cell", "1,1"], "both --start-cell and --goal-cell"),
+    (["eval", "--maze", "medium", "--start-cell", "a,b", "--goal-cell", "1,1"], "cannot read cell"),
+    (["eval", "--maze", "medium", "--planner", "magic"], "unknown planner"),
+    (["dataset", "--maze", "medium", "--stats", "--out", "/nonexistent/x.npz"], "does not exist"),
+])
+def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
+    code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "eval" else []))
+    assert code == 2
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0]
+
+
+def test_nonsense_number_is_argparse_error(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["eval", "--maze", "medium", "--seeds", "5-1"])
+    assert e.value.code == 2
+
+
+def test_corrupt_and_wrong_maze_dataset_files(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    (tmp_path / "bad-val.npz").write_bytes(b"garbage")
+    code, _, err = run_cli(capsys, "dataset", "--maze", "medium", "--stats", "--out", str(bad))
+    assert code == 2 and "cannot read dataset file" in err and len(err.strip().splitlines()) == 1
+
+    wrong = tmp_path / "w.npz"
+    code, _, _ = run_cli(capsys, "dataset", "--maze", "large", "--out", str(wrong), "--episodes", "2",
+                         "--val-episodes", "1")
+    assert code == 0
+    code, _, err = run_cli(capsys, "dataset", "--maze", "giant", "--stats", "--out", str(wrong))
+    assert code == 2 and "is for maze 'large'" in err
+
+    # Without the cmctd record, the positions give a foreign maze away.
+    with np.load(wrong) as f:
+        stripped = {k: f[k] for k in f.files if k != "cmctd_maze"}
+    np.savez(tmp_path / "s.npz", **stripped)
+    np.savez(tmp_path / "s-val.npz", **stripped)
+    code, _, err = run_cli(capsys, "dataset", "--maze", "medium", "--stats", "--out", str(tmp_path / "s.npz"))
+    assert code == 2 and "does not fit the medium maze" in err
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "dataset" in out and "eval" in out

@@ -1,0 +1,54 @@
+import numpy as np
+
+from cmctd.controller import WaypointTracker
+from cmctd.execution import Episode
+from cmctd.oracle import densify, oracle_plan
+from cmctd.worlds import cell_query, task_query
+
+
+def test_densify_respects_speed_limit():
+    pts = densify(np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]]))
+    assert np.allclose(pts[0], [0, 0]) and np.allclose(pts[-1], [4, 3])
+    assert np.abs(np.diff(pts, axis=0)).max() <= 0.2 + 1e-9
+    assert len(pts) == 1 + 20 + 15
+
+
+def test_plan_at_speed_limit_is_tracked_exactly(medium):
+    q = cell_query(medium, (1, 1), (2, 2))
+    ep = Episode(medium, q)
+    plan = densify(np.array([q.start_xy, medium.geometry.ij_to_xy((1, 2))]))
+    r = ep.follow(plan)
+    assert r.steps == len(plan) - 1
+    assert np.allclose(np.array(ep.path), plan, atol=1e-6)
+    ep.close()
+
+
+def test_controller_clips_actions():
+    tracker = WaypointTracker(np.array([[0.0, 0.0], [10.0, -10.0]]))
+    a = tracker.act(np.array([0.0, 0.0]))
+    assert np.allclose(a, [1.0, -1.0])
+
+
+def test_noise_free_protocol_and_noisy_option(medium):
+    q = task_query(medium, 1)
+    clean = Episode(medium, q)
+    assert np.allclose(clean.start_xy, q.start_xy) and np.allclose(clean.goal_xy, q.goal_xy)
+    noisy_a = Episode(medium, q, noisy=True, seed=3)
+    noisy_b = Episode(medium, q, noisy=True, seed=3)
+    assert not np.allclose(noisy_a.start_xy, q.start_xy)
+    assert np.abs(noisy_a.start_xy - np.array(q.start_xy)).max() <= 1.0
+    assert np.allclose(noisy_a.start_xy, noisy_b.start_xy) and np.allclose(noisy_a.goal_xy, noisy_b.goal_xy)
+    state = np.random.get_state()[1].copy()
+    Episode(medium, q, noisy=True, seed=4)
+    assert np.array_equal(np.random.get_state()[1], state)  # the global RNG is left as it was
+
+
+def test_oracle_reaches_goal_and_episode_limit_holds(medium):
+    q = task_query(medium, 1)
+    ep = Episode(medium, q, max_steps=50)
+    ep.follow(oracle_plan(medium.geometry, ep.start_xy, ep.goal_xy))
+    assert not ep.success and ep.steps == 50
+    ep = Episode(medium, q)
+    ep.follow(oracle_plan(medium.geometry, ep.start_xy, ep.goal_xy))
+    assert ep.success and ep.steps < 1000
+    assert np.linalg.norm(ep.xy - ep.goal_xy) <= 1.0

@@ -1,0 +1,64 @@
+import numpy as np
+import pytest
+
+from cmctd.maze import MazeGeometry
+from cmctd.worlds import MAZES, load_world
+
+# Measured on this machine (../shared/notes/measured-facts.md): mean physical minimum over the 5 tasks.
+MEASURED_MEAN_MIN = {"medium": 108.4, "large": 219.0, "giant": 357.4}
+
+
+def test_cells_and_xy_match_ogbench(giant):
+    env = giant.make_env()
+    u = env.unwrapped
+    for i, j in giant.geometry.free_cells:
+        assert np.allclose(giant.geometry.ij_to_xy((i, j)), u.ij_to_xy((i, j)))
+        xy = u.ij_to_xy((i, j)) + np.array([1.9, -1.9])
+        assert tuple(giant.geometry.xy_to_ij(xy)) == tuple(u.xy_to_ij(xy))
+    assert np.array_equal(giant.geometry.grid, u.maze_map)
+
+
+def test_free_space_respects_agent_radius(medium):
+    g = medium.geometry
+    centre = g.ij_to_xy((1, 1))  # walls at (0, 1) below and (1, 0) left
+    assert g.is_free(centre)
+    assert g.is_free(centre + [0, -1.3])            # 0.7 from the wall face
+    assert not g.is_free(centre + [0, -1.35])       # closer than the radius
+    assert not g.is_free(centre + [0, -2.5])        # inside the wall
+    assert g.wall_clearance(centre + [0, -2.5]) == 0
+
+
+def test_segment_through_wall(medium):
+    g = medium.geometry
+    a = g.ij_to_xy((1, 1))
+    assert not g.segment_hits_wall(a, g.ij_to_xy((1, 2)))    # free neighbour
+    assert g.segment_hits_wall(a, g.ij_to_xy((1, 5)))        # crosses the wall block at (1, 3)
+    assert not g.segment_hits_wall(a, a)                     # a point in free space
+    hits = g.segment_hits_wall(np.stack([a, a]), np.stack([g.ij_to_xy((2, 1)), g.ij_to_xy((3, 1))]))
+    assert hits.tolist() == [False, True]
+
+
+def test_bfs_and_cell_path(medium):
+    g = medium.geometry
+    d = g.bfs((1, 1))
+    assert d[1, 1] == 0 and d[1, 2] == 1 and d[0, 0] == -1
+    path = g.cell_path((1, 1), (6, 6))
+    assert path[0] == (1, 1) and path[-1] == (6, 6)
+    assert len(path) - 1 == d[6, 6]
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(path[:-1], path[1:]))
+
+
+def test_tiny_custom_maze():
+    grid = np.array([[1, 1, 1, 1], [1, 0, 0, 1], [1, 1, 1, 1]])
+    g = MazeGeometry("tiny", grid)
+    # two cells 4 apart, goal tolerance 1: (4 - 1) / 0.2 = 15 steps
+    assert g.physical_min_steps(g.ij_to_xy((1, 1)), g.ij_to_xy((1, 2)), tolerance=1.0) == 15
+    assert g.physical_min_steps(g.ij_to_xy((1, 1)), g.ij_to_xy((1, 2))) == 20
+
+
+@pytest.mark.parametrize("maze", MAZES)
+def test_physical_minimum_matches_measured(maze):
+    w = load_world(maze)
+    mins = [w.geometry.physical_min_steps(w.geometry.ij_to_xy(t.start_ij), w.geometry.ij_to_xy(t.goal_ij),
+                                          w.goal_tolerance) for t in w.tasks]
+    assert abs(np.mean(mins) - MEASURED_MEAN_MIN[maze]) < 1.5

@@ -1,0 +1,165 @@
+"""The diffusion planner on a tiny model: training, checkpoints, sampling, guidance, reward."""
+
+import numpy as np
+import pytest
+import torch
+
+from cluster.cli import main
+from cmctd import dataset as ds
+from cmctd.errors import UserError
+from cmctd.model import load_checkpoint, save_checkpoint, shipped_checkpoint
+from cmctd.network import NetConfig
+from cmctd.reward import best_of, score_plans
+from cmctd.sampling import sample
+from cmctd.schedule import DDIMSchedule
+from cmctd.training import TrainConfig, train
+from cmctd.worlds import MAZES, load_world
+
+
+@pytest.fixture(scope="module")
+def tiny_model():
+    torch.set_num_threads(1)
+    w = load_world("medium")
+    tr = ds.episodes_of(ds.generate_stitch(w, episodes=12, seed=0))
+    va = ds.episodes_of(ds.generate_stitch(w, episodes=3, seed=1))
+    lo, hi = w.geometry.bounds
+    net = NetConfig(frame_stack=5, plan_tokens=4, d_model=32, layers=1, heads=2, ffn=64,
+                    extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+    return train(tr, va, "medium", net_config=net,
+                 train_config=TrainConfig(steps=30, batch=32, warmup=5, val_every=15, val_batch=64, threads=1))
+
+
+def test_training_records_validation_and_shapes(tiny_model):
+    assert [s for s, _ in tiny_model.info["val_loss"]] == [15, 30]
+    assert np.isfinite(tiny_model.info["final_val_loss"])
+    starts = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
+    plans = sample(tiny_model, starts, [20.0, 20.0], [0.0, 1.0, 2.0], rng=np.random.default_rng(0))
+    assert plans.shape == (3, tiny_model.horizon + 1, 2)
+    assert np.allclose(plans[:, 0], starts)
+
+
+def test_sampling_is_deterministic_per_seed_and_rows_independent(tiny_model):
+    starts = np.array([[0.0, 0.0], [4.0, 4.0]])
+    a = sample(tiny_model, starts, [20.0, 20.0], 1.0, rng=np.random.default_rng(5), steps=6)
+    b = sample(tiny_model, starts, [20.0, 20.0], 1.0, rng=np.random.default_rng(5), steps=6)
+    c = sample(tiny_model, starts, [20.0, 20.0], 1.0, rng=np.random.default_rng(6), steps=6)
+    assert np.array_equal(a, b) and not np.allclose(a, c)
+    # a row's result depends only on its own inputs and noise, not on the rows beside it
+    from cmctd.sampling import denoise, draw_noise, make_request
+    noise = draw_noise(tiny_model, 2, np.random.default_rng(9))
+    both = denoise(tiny_model, make_request(starts, [20.0, 20.0], [0.0, 2.0], ["goal", "position"]), noise, 6)
+    one = denoise(tiny_model, make_request(starts[1:], [20.0, 20.0], [2.0], ["position"]), noise[1:], 6)
+    assert np.allclose(both[1], one[0], atol=1e-5)
+
+
+def test_larger_guidance_ends_closer_to_target(tiny_model):
+    starts = np.zeros((40, 2))
+    target = np.array([8.0, 0.0])
+    dist = {}
+    for scale in (0.0, 4.0):
+        plans = sample(tiny_model, starts, target, scale, rng=np.random.default_rng(1), steps=8)
+        dist[scale] = np.linalg.norm(plans[:, -1] - target, axis=-1).mean()
+    assert dist[4.0] < dist[0.0] - 1.0
+    pos = sample(tiny_model, starts, target, 4.0, "position", rng=np.random.default_rng(1), steps=8)
+    free = sample(tiny_model, starts, target, 0.0, "position", rng=np.random.default_rng(1), steps=8)
+    closest = lambda p: np.linalg.norm(p - target, axis=-1).min(axis=1).mean()  # noqa: E731
+    assert closest(pos) < closest(free)
+
+
+def test_history_conditions_the_stitched_plan(tiny_model):
+    # a parent moving right at top speed: its tail is the history of the child
+    parent = np.stack([np.linspace(-2.0, 0.0, 11), np.zeros(11)], axis=-1)
+    child = sample(tiny_model, [[0.0, 0.0]], [8.0, 0.0], 0.0, rng=np.random.default_rng(3),
+                   history=parent[None], steps=6)
+    root = sample(tiny_model, [[0.0, 0.0]], [8.0, 0.0], 0.0, rng=np.random.default_rng(3), steps=6)
+    assert np.allclose(child[0, 0], parent[-1])
+    assert not np.allclose(child, root)
+
+
+def test_jumpy_schedule_skips_levels():
+    full = DDIMSchedule(20).levels
+    jumpy = DDIMSchedule(20, jump=4).levels
+    assert len(full) == 20 and full[0] == 999 and jumpy == full[::4]
+    with pytest.raises(ValueError):
+        DDIMSchedule(0)
+
+
+def test_reward_zero_through_wall_and_time_discounted():
+    g = load_world("medium").geometry
+    a, b = g.ij_to_xy((1, 1)), g.ij_to_xy((1, 2))
+    t = np.linspace(0, 1, 21)[:, None]
+    clean = a + t * (b - a)                                   # along free cells, 0.2 per step
+    wall = g.ij_to_xy((2, 2)) + t * (g.ij_to_xy((2, 4)) - g.ij_to_xy((2, 2)))  # through the block (2, 3)
+    jumpy = clean.copy()
+    jumpy[5] += [0.0, 1.5]
+    s = score_plans(g, np.stack([clean, wall, jumpy]), np.stack([b, g.ij_to_xy((2, 4)), b]))
+    assert s.valid.tolist() == [True, False, False]
+    assert s.reward[1] == 0.0 and s.reward[2] == 0.0
+    first = int(np.argmax(np.linalg.norm(clean - b, axis=-1) <= 1.0))
+    assert s.reward[0] == pytest.approx((20 - first) / 20)
+    assert best_of(s) == 0
+
+
+def test_checkpoint_roundtrip_and_bad_files(tiny_model, tmp_path):
+    path = tmp_path / "m.pt"
+    digest = save_checkpoint(tiny_model, path)
+    back = load_checkpoint(path, "medium")
+    assert back.content_hash == digest and back.config == tiny_model.config
+    x = sample(tiny_model, [[0.0, 0.0]], [8.0, 0.0], 1.0, rng=np.random.default_rng(0), steps=4)
+    y = sample(back, [[0.0, 0.0]], [8.0, 0.0], 1.0, rng=np.random.default_rng(0), steps=4)
+    assert np.array_equal(x, y)
+    with pytest.raises(UserError, match="trained on maze 'medium'"):
+        load_checkpoint(path, "giant")
+    with pytest.raises(UserError, match="does not exist"):
+        load_checkpoint(tmp_path / "nope.pt", "medium")
+    truncated = tmp_path / "t.pt"
+    truncated.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    with pytest.raises(UserError, match="cannot read checkpoint"):
+        load_checkpoint(truncated, "medium")
+    # flip bytes inside the weights: the content hash catches it
+    raw = bytearray(path.read_bytes())
+    blob = torch.load(path, weights_only=True)
+    w = blob["state"]["out.weight"].numpy().tobytes()
+    at = bytes(raw).find(w[:64])
+    assert at > 0
+    raw[at + 8: at + 16] = b"\x00\x00\x80\x7f" * 2
+    tampered = tmp_path / "x.pt"
+    tampered.write_bytes(bytes(raw))
+    with pytest.raises(UserError, match="content hash"):
+        load_checkpoint(tampered, "medium")
+
+
+@pytest.mark.parametrize("maze", MAZES)
+def test_shipped_checkpoints_load(maze):
+    model = load_checkpoint(shipped_checkpoint(maze), maze)
+    assert model.maze == maze and model.horizon == 100
+    assert shipped_checkpoint(maze).stat().st_size <= 10 * 2**20
+    plans = sample(model, [load_world(maze).geometry.ij_to_xy((1, 1))], [0.0, 0.0], 1.0,
+                   rng=np.random.default_rng(0), steps=4)
+    assert plans.shape == (1, 101, 2) and np.isfinite(plans).all()
+
+
+def test_cli_checkpoint_errors(tmp_path, capsys, tiny_model):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    code = main(["eval", "--maze", "medium", "--planner", "replan", "--checkpoint", str(bad),
+                 "--tasks", "1", "--seeds", "0", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: cannot read checkpoint") and len(err.strip().splitlines()) == 1
+    good = tmp_path / "m.pt"
+    save_checkpoint(tiny_model, good)
+    code = main(["eval", "--maze", "large", "--planner", "replan", "--checkpoint", str(good),
+                 "--tasks", "1", "--seeds", "0", "--out", str(tmp_path / "o")])
+    assert code == 2 and "trained on maze 'medium'" in capsys.readouterr().err
+
+
+def test_train_cli_tiny(tmp_path, capsys):
+    data = tmp_path / "d.npz"
+    assert main(["dataset", "--maze", "medium", "--out", str(data), "--episodes", "6", "--val-episodes", "2"]) == 0
+    out = tmp_path / "c.pt"
+    assert main(["train", "--maze", "medium", "--dataset", str(data), "--steps", "3", "--batch", "8",
+                 "--d-model", "32", "--layers", "1", "--threads", "1", "--out", str(out)]) == 0
+    model = load_checkpoint(out, "medium")
+    assert model.info["train_steps"] == 3 and "cmctd-cluster train --maze medium" in model.info["command"]
+    assert main(["train", "--maze", "medium", "--dataset", str(tmp_path / "missing.npz"), "--steps", "3",
+                 "--out", str(out)]) == 2
