@@ -15,10 +15,14 @@ import numpy as np
 
 from cmctd.errors import UserError
 from cmctd.execution import Episode
+from cmctd.guidance import guidance_set
 from cmctd.model import load_model
+from cmctd.online import OnlineComposer
 from cmctd.oracle import OraclePlanner
 from cmctd.replan import EXECUTE_STEPS, ReplanPlanner
+from cmctd.sampler import ModelSampler
 from cmctd.sampling import DEFAULT_STEPS
+from cmctd.tree import SearchSpec
 
 
 class Planner(Protocol):
@@ -35,6 +39,17 @@ class PlannerSettings:
     samples: int | None = None
     ddim_steps: int = DEFAULT_STEPS
     execute: int = EXECUTE_STEPS
+    budget: int = 500
+    max_concat: int = 10
+    fixed_guidance: float | None = None
+    fast_replanning: bool = True
+
+
+def _online(maze: str, s: PlannerSettings) -> Planner:
+    spec = SearchSpec(target=(0.0, 0.0), guidance=(s.fixed_guidance,) if s.fixed_guidance is not None
+                      else guidance_set(maze), samples=s.samples or 50, budget=s.budget,
+                      max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning)
+    return OnlineComposer(ModelSampler(load_model(maze, s.checkpoint)), spec)
 
 
 def _replan(maze: str, s: PlannerSettings) -> Planner:
@@ -45,6 +60,7 @@ def _replan(maze: str, s: PlannerSettings) -> Planner:
 PLANNERS: dict[str, Callable[[str, PlannerSettings], Planner]] = {
     "oracle": lambda maze, s: OraclePlanner(),
     "replan": _replan,
+    "online": _online,
 }
 
 

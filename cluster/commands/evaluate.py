@@ -9,11 +9,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_query, int_list, positive_int
+from cluster.commands.options import add_planner_options, add_query, int_list, positive_int, settings_from_args
 from cluster.commands.queries import queries_from_args
 from cmctd.evaluation import RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
-from cmctd.planners import PLANNERS, PlannerSettings, check_planner, make_planner
+from cmctd.planners import PLANNERS, check_planner, make_planner
 from cmctd.plotting import save_episode_png
 from cmctd.worlds import MAZES, check_maze, load_world
 
@@ -31,12 +31,7 @@ def add_parser(sub) -> None:
                    help=f"episode step limit (default {MAX_EPISODE_STEPS})")
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="model checkpoint (default: the one shipped for each maze)")
-    p.add_argument("--samples", type=positive_int, default=None,
-                   help="candidates per planning call (default: per planner; replan 1)")
-    p.add_argument("--ddim-steps", type=positive_int, default=PlannerSettings.ddim_steps,
-                   help=f"DDIM steps per plan (default {PlannerSettings.ddim_steps})")
+    add_planner_options(p)
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder (default runs/eval)")
     p.add_argument("--no-png", action="store_true", help="skip the per-run pictures")
     p.set_defaults(run=run)
@@ -55,7 +50,7 @@ def format_table(summaries: list[Summary]) -> str:
 def run(args: argparse.Namespace) -> int:
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
     planner_names = [check_planner(p.strip()) for p in args.planner.split(",")]
-    settings = PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps)
+    settings = settings_from_args(args)
     worlds = {m: load_world(m) for m in mazes}
     queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell) for m in mazes}
     # build every planner (loading its model) before any work starts, so bad input fails fast
@@ -74,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
                 save_episode_png(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png",
                                  episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
                                  plans=episode.plans, executed=episode.path,
+                                 background_plans=episode.search_plans,
                                  title=f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
                                        f"{'success' if result.success else 'failure'}, {result.steps} steps")
             bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")

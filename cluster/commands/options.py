@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
 
+from cmctd.planners import PlannerSettings
 from cmctd.worlds import MAZES
 
 
@@ -45,3 +47,27 @@ def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
         parser.add_argument("--task", type=int, default=None, help="evaluation task 1-5")
     parser.add_argument("--start-cell", metavar="I,J", help="custom start cell (row,column)")
     parser.add_argument("--goal-cell", metavar="I,J", help="custom goal cell (row,column)")
+
+
+def add_planner_options(p: argparse.ArgumentParser) -> None:
+    """The settings of the learned planners (`PlannerSettings`), shared by eval and plan."""
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model checkpoint (default: the one shipped for each maze)")
+    p.add_argument("--samples", type=positive_int, default=None,
+                   help="candidates per planning call (default: per planner; replan 1)")
+    p.add_argument("--ddim-steps", type=positive_int, default=PlannerSettings.ddim_steps,
+                   help=f"DDIM steps per plan (default {PlannerSettings.ddim_steps})")
+    p.add_argument("--budget", type=positive_int, default=PlannerSettings.budget,
+                   help=f"search expansions per query (default {PlannerSettings.budget})")
+    p.add_argument("--max-concat", type=positive_int, default=PlannerSettings.max_concat,
+                   help=f"plans per stitched plan (default {PlannerSettings.max_concat})")
+    p.add_argument("--fixed-guidance", type=float, default=None,
+                   help="ablation: one guidance scale instead of the maze's guidance set")
+    p.add_argument("--no-fast-replanning", action="store_true",
+                   help="ablation: score a node by its own plan only")
+
+
+def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
+    return PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
+                           budget=args.budget, max_concat=args.max_concat,
+                           fixed_guidance=args.fixed_guidance, fast_replanning=not args.no_fast_replanning)

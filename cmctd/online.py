@@ -1,0 +1,37 @@
+"""The Online Composer planner: one search tree from the start toward the goal, then execute its plan.
+
+On failure the plan of the node that came closest is executed, so the env still gets an honest try.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from cmctd.execution import Episode
+from cmctd.sampler import Sampler
+from cmctd.tree import SearchSpec, SearchTree
+
+
+class OnlineComposer:
+    """`spec` carries everything but the target, which each episode supplies."""
+
+    name = "online"
+
+    def __init__(self, sampler: Sampler, spec: SearchSpec):
+        self.sampler = sampler
+        self.spec = spec
+
+    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+        spec = replace(self.spec, target=tuple(map(float, episode.goal_xy)))
+        tree = SearchTree(episode.world.geometry, episode.start_xy, spec)
+        tree.grow(self.sampler, rng)
+        result = tree.result()
+        episode.search_plans = tree.plans()
+        plan = result.plan if result.success else tree.plan(tree.best_node())
+        episode.follow(plan)
+        return {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
+                "sampler_calls": result.sampler_calls, "samples": result.samples,
+                "search_seconds": round(result.seconds, 3), "nodes": result.nodes,
+                "plan_steps": int(len(plan) - 1)}

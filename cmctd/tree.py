@@ -1,0 +1,302 @@
+"""The Online Composer's search tree (paper §3.1, appendix D): a Monte Carlo tree over whole plans.
+
+Every node holds one diffusion plan (its *segment*) stitched onto its parent's end: the parent's tail is
+the history the new plan is conditioned on, so a node's full plan is the concatenation of the segments
+on its root path. One iteration selects a node by UCT, expands it with a best-of-N plan sampled over the
+guidance set, estimates the child by *fast replanning* (jumpy plans, one after another, toward the
+target until the full-plan horizon or no progress) and backs the reward up (max, as MCTD does).
+
+The tree knows nothing of where the denoiser runs (`Sampler`) nor what the target means: `SearchSpec`
+names the target, the guidance kind and the limits, so the same tree serves the task goal (Online and
+Distributed Composer), a waypoint (Preplan graph edges) and any origin.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
+from cmctd.reward import score_plans
+from cmctd.sampler import Sampler
+from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, make_request
+
+UCT_C = math.sqrt(2.0)
+#: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
+RETRIES = 2
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """What one tree searches for and within which limits.
+
+    target: world xy the plans are guided to; kind: 'goal' (J = -sum of distances) or 'position'
+    (J = -min distance). budget: expansions; max_concat: plans per root path; full_horizon: steps of
+    the whole plan (L); samples: best-of-N candidates per expansion, spread over `guidance`;
+    children: children per node; fast_replanning: estimate children by jumpy rollouts (False: by the
+    child's own plan only); sim_samples: candidates per rollout plan; min_progress: a rollout stops when
+    a plan brings it less than this much closer to the target. adopt_rollouts: when a rollout arrives,
+    its plans (valid model plans, each conditioned on the one before) join the tree as a chain of
+    nodes, so the search ends with that plan (our addition; the paper only scores rollouts).
+    """
+
+    target: tuple[float, float]
+    guidance: tuple[float, ...]
+    kind: str = "goal"
+    tolerance: float = GOAL_TOLERANCE
+    budget: int = 500
+    max_concat: int = 10
+    full_horizon: int = 1000
+    samples: int = 50
+    children: int = 2
+    fast_replanning: bool = True
+    sim_samples: int = 5
+    ddim_steps: int = DEFAULT_STEPS
+    jump: int = DEFAULT_JUMP
+    min_progress: float = 0.5
+    adopt_rollouts: bool = True
+    uct_c: float = UCT_C
+
+
+@dataclass(eq=False)
+class Node:
+    """One plan in the tree. segment: [T, 2] world frames, its first frame the parent's last."""
+
+    parent: int
+    segment: np.ndarray
+    depth: int
+    visits: int = 0
+    value: float = 0.0
+    reached: bool = False
+    attempts: int = 0
+    children: list[int] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """A finished (or stopped) search: the plan to the target or a failure reason, and statistics."""
+
+    success: bool
+    reason: str
+    plan: np.ndarray | None
+    expansions: int
+    sampler_calls: int
+    samples: int
+    seconds: float
+    nodes: int
+
+
+class SearchTree:
+    """A tree rooted at `origin` (optionally with a history of frames that led there)."""
+
+    def __init__(self, geometry: MazeGeometry, origin, spec: SearchSpec, *, history=None):
+        self.geometry = geometry
+        self.spec = spec
+        self.target = np.asarray(spec.target, dtype=np.float64)
+        origin = np.asarray(origin, dtype=np.float64).reshape(1, 2)
+        root = np.asarray(history, dtype=np.float64).reshape(-1, 2) if history is not None else origin
+        self.nodes: list[Node] = [Node(-1, root, 0, reached=self._reaches(root))]
+        self.expansions = 0
+        self.sampler_calls = 0
+        self.samples = 0
+        self.seconds = 0.0
+        self.goal_node: int | None = 0 if self.nodes[0].reached else None
+        self.dead_end = False
+
+    # ---- plans ---------------------------------------------------------------------------
+    def plan(self, index: int) -> np.ndarray:
+        """The full stitched plan of node `index`: root frames, then each segment without its first frame."""
+        parts = []
+        while index >= 0:
+            node = self.nodes[index]
+            parts.append(node.segment if node.parent < 0 else node.segment[1:])
+            index = node.parent
+        return np.concatenate(parts[::-1])
+
+    def steps_of(self, index: int) -> int:
+        """Env steps the node's plan takes from the origin (the root holds 0 steps)."""
+        return sum(len(self.nodes[i].segment) - 1 for i in self._path(index) if self.nodes[i].parent >= 0)
+
+    def _path(self, index: int) -> list[int]:
+        out = []
+        while index >= 0:
+            out.append(index)
+            index = self.nodes[index].parent
+        return out[::-1]
+
+    def _reaches(self, frames: np.ndarray) -> bool:
+        return bool((np.linalg.norm(frames - self.target, axis=-1) <= self.spec.tolerance).any())
+
+    # ---- the four steps --------------------------------------------------------------------
+    def expandable(self, index: int) -> bool:
+        node = self.nodes[index]
+        return (len(node.children) < self.spec.children and node.attempts < self.spec.children + RETRIES
+                and node.depth < self.spec.max_concat and not node.reached)
+
+    def select(self) -> int | None:
+        """Descend from the root by UCT until a node with room for a child; None if nothing is left."""
+        index = 0
+        while not self.expandable(index):
+            kids = [k for k in self.nodes[index].children if self._alive(k)]
+            if not kids:
+                return None
+            parent_visits = max(1, self.nodes[index].visits)
+            index = max(kids, key=lambda k: self.uct(k, parent_visits))
+        return index
+
+    def uct(self, index: int, parent_visits: int) -> float:
+        node = self.nodes[index]
+        if node.visits == 0:
+            return math.inf
+        return node.value + self.spec.uct_c * math.sqrt(math.log(parent_visits) / node.visits)
+
+    def _alive(self, index: int) -> bool:
+        """Whether the subtree under `index` still has a node to expand (a walk: trees are small)."""
+        return self.expandable(index) or any(self._alive(k) for k in self.nodes[index].children)
+
+    def expand(self, index: int, sampler: Sampler, rng: np.random.Generator) -> int | None:
+        """Best-of-N plan from node `index`'s end, stitched on; returns the new child's index, or None
+        when no candidate was plausible (the node may be tried again, `RETRIES` times in all)."""
+        spec = self.spec
+        parent = self.nodes[index]
+        history = self.plan(index)[-(sampler.frame_stack + 1):]
+        start = history[-1]
+        n = spec.samples
+        scales = np.resize(np.asarray(spec.guidance, dtype=np.float64), n)
+        request = make_request(np.repeat(start[None], n, 0), self.target, scales, spec.kind,
+                               history=np.repeat(history[None], n, 0),
+                               has_history=np.full(n, len(history) > 1))
+        plans = self._sample(sampler, request, rng, spec.ddim_steps, 1)
+        scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
+        best = int(np.argmax(scores.ranking_key()))
+        parent.attempts += 1
+        self.expansions += 1
+        if not scores.valid[best]:
+            return None
+        segment = plans[best]
+        reached = bool(scores.arrival[best] >= 0)
+        if reached:
+            segment = segment[: scores.arrival[best] + 1]
+        child = Node(index, segment, parent.depth + 1, reached=reached)
+        self.nodes.append(child)
+        parent.children.append(len(self.nodes) - 1)
+        if reached and self.goal_node is None:
+            self.goal_node = len(self.nodes) - 1
+        return len(self.nodes) - 1
+
+    def simulate(self, index: int, sampler: Sampler, rng: np.random.Generator) -> float:
+        """Reward of node `index`: its plan completed by fast replanning, scored over the full horizon."""
+        spec = self.spec
+        node = self.nodes[index]
+        used = self.steps_of(index)
+        if node.reached:
+            return (spec.full_horizon - used) / spec.full_horizon
+        if not spec.fast_replanning or used >= spec.full_horizon:
+            return self._progress_reward(node.segment[-1])
+        frames = self.plan(index)[-(sampler.frame_stack + 1):]
+        dist = float(np.linalg.norm(frames[-1] - self.target))
+        rollout: list[np.ndarray] = []
+        n = spec.sim_samples
+        scales = np.resize(np.asarray(spec.guidance, dtype=np.float64), n)
+        while used < spec.full_horizon:
+            request = make_request(np.repeat(frames[-1][None], n, 0), self.target, scales, spec.kind,
+                                   history=np.repeat(frames[None], n, 0))
+            plans = self._sample(sampler, request, rng, spec.ddim_steps, spec.jump)
+            scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
+            best = int(np.argmax(scores.ranking_key()))
+            if not scores.valid[best]:
+                break
+            if scores.arrival[best] >= 0:
+                used += int(scores.arrival[best])
+                segments = len(rollout) + 1
+                if spec.adopt_rollouts and node.depth + segments <= spec.max_concat:
+                    self._adopt(index, rollout + [plans[best][: scores.arrival[best] + 1]])
+                return max(0.0, (spec.full_horizon - used) / spec.full_horizon)
+            rollout.append(plans[best])
+            used += sampler.horizon
+            new_dist = float(scores.final_distance[best])
+            if dist - new_dist < spec.min_progress:
+                break
+            dist = new_dist
+            frames = plans[best][-(sampler.frame_stack + 1):]
+        return self._progress_reward(frames[-1])
+
+    def _adopt(self, index: int, segments: list[np.ndarray]) -> None:
+        """Hang an arriving rollout's plans under node `index` as a chain; its last node reaches."""
+        for k, segment in enumerate(segments):
+            node = Node(index, segment, self.nodes[index].depth + 1, reached=k == len(segments) - 1)
+            self.nodes.append(node)
+            self.nodes[index].children.append(len(self.nodes) - 1)
+            index = len(self.nodes) - 1
+        if self.goal_node is None:
+            self.goal_node = index
+
+    def _progress_reward(self, xy: np.ndarray) -> float:
+        """For a rollout that never arrives: up to 0.1 for having come closer to the target than the
+        root (our addition; MCTD gives 0), so the search still prefers progress over standing still."""
+        d0 = float(np.linalg.norm(self.nodes[0].segment[-1] - self.target))
+        d = float(np.linalg.norm(xy - self.target))
+        return 0.1 * max(0.0, 1.0 - d / d0) if d0 > 0 else 0.0
+
+    def backpropagate(self, index: int, reward: float) -> None:
+        """Visits +1 and value = max(value, reward) from `index` up to the root."""
+        while index >= 0:
+            node = self.nodes[index]
+            node.visits += 1
+            node.value = max(node.value, reward)
+            index = node.parent
+
+    def _sample(self, sampler: Sampler, request, rng: np.random.Generator, steps: int, jump: int) -> np.ndarray:
+        self.sampler_calls += 1
+        self.samples += len(request)
+        return sampler.sample(request, int(rng.integers(2**63 - 1)), steps, jump)
+
+    # ---- driving ---------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        return self.goal_node is not None or self.expansions >= self.spec.budget or self.dead_end
+
+    def iterate(self, sampler: Sampler, rng: np.random.Generator) -> int | None:
+        """One select-expand-simulate-backpropagate round; returns the new node (None: tree exhausted)."""
+        t0 = time.perf_counter()
+        index = self.select()
+        if index is None:
+            self.dead_end = True
+            return None
+        child = self.expand(index, sampler, rng)
+        if child is None:
+            self.backpropagate(index, 0.0)
+        else:
+            self.backpropagate(child, self.simulate(child, sampler, rng))
+        self.seconds += time.perf_counter() - t0
+        return child
+
+    def grow(self, sampler: Sampler, rng: np.random.Generator, iterations: int | None = None,
+             should_stop=lambda: False) -> None:
+        """Iterate until done, `iterations` rounds have run, or `should_stop()` says so."""
+        k = 0
+        while not self.done and (iterations is None or k < iterations) and not should_stop():
+            self.iterate(sampler, rng)
+            k += 1
+
+    def best_node(self) -> int:
+        """The node whose plan ends closest to the target (the goal node when there is one)."""
+        if self.goal_node is not None:
+            return self.goal_node
+        return min(range(len(self.nodes)), key=lambda i: float(np.linalg.norm(self.nodes[i].segment[-1] - self.target)))
+
+    def result(self) -> SearchResult:
+        if self.goal_node is not None:
+            success, reason, plan = True, "reached", self.plan(self.goal_node)
+        else:
+            reason = "no progress" if self.dead_end else "budget"
+            success, plan = False, None
+        return SearchResult(success, reason, plan, self.expansions, self.sampler_calls, self.samples,
+                            self.seconds, len(self.nodes))
+
+    def plans(self) -> list[np.ndarray]:
+        """Every node's segment (for pictures of the tree)."""
+        return [n.segment for n in self.nodes[1:]]
