@@ -1,6 +1,7 @@
 """The Online Composer planner: one search tree from the start toward the goal, then execute its plan.
 
 On failure the plan of the node that came closest is executed, so the env still gets an honest try.
+The plan is shortcut (`cmctd.paths.shortcut`) before execution unless `shortcut=False`.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 
 from cmctd.execution import Episode
+from cmctd.paths import shortcut
 from cmctd.sampler import Sampler
 from cmctd.tree import SearchSpec, SearchTree
 
@@ -19,9 +21,10 @@ class OnlineComposer:
 
     name = "online"
 
-    def __init__(self, sampler: Sampler, spec: SearchSpec):
+    def __init__(self, sampler: Sampler, spec: SearchSpec, *, shortcut: bool = True):
         self.sampler = sampler
         self.spec = spec
+        self.shortcut = shortcut
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         spec = replace(self.spec, target=tuple(map(float, episode.goal_xy)))
@@ -30,6 +33,8 @@ class OnlineComposer:
         result = tree.result()
         episode.search_plans = tree.plans()
         plan = result.plan if result.success else tree.plan(tree.best_node())
+        if self.shortcut:
+            plan = shortcut(episode.world.geometry, plan)
         episode.follow(plan)
         return {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
                 "sampler_calls": result.sampler_calls, "samples": result.samples,

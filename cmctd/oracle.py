@@ -8,19 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.execution import Episode
-from cmctd.maze import STEP, MazeGeometry
-
-
-def densify(waypoints: np.ndarray, step: float = STEP) -> np.ndarray:
-    """Points along the polyline `waypoints` [K, 2], at most `step` apart per axis, ends included."""
-    waypoints = np.asarray(waypoints, dtype=np.float64)
-    out = [waypoints[:1]]
-    for a, b in zip(waypoints[:-1], waypoints[1:]):
-        n = int(np.ceil(np.abs(b - a).max() / step - 1e-9))
-        if n > 0:
-            t = np.arange(1, n + 1)[:, None] / n
-            out.append(a + t * (b - a))
-    return np.concatenate(out)
+from cmctd.maze import MazeGeometry
+from cmctd.paths import densify
 
 
 def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:

@@ -43,18 +43,19 @@ class PlannerSettings:
     max_concat: int = 10
     fixed_guidance: float | None = None
     fast_replanning: bool = True
+    shortcut: bool = True
 
 
 def _online(maze: str, s: PlannerSettings) -> Planner:
     spec = SearchSpec(target=(0.0, 0.0), guidance=(s.fixed_guidance,) if s.fixed_guidance is not None
                       else guidance_set(maze), samples=s.samples or 50, budget=s.budget,
                       max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning)
-    return OnlineComposer(ModelSampler(load_model(maze, s.checkpoint)), spec)
+    return OnlineComposer(ModelSampler(load_model(maze, s.checkpoint)), spec, shortcut=s.shortcut)
 
 
 def _replan(maze: str, s: PlannerSettings) -> Planner:
     return ReplanPlanner(load_model(maze, s.checkpoint), samples=s.samples or 1, steps=s.ddim_steps,
-                         execute=s.execute)
+                         execute=s.execute, shortcut=s.shortcut)
 
 
 PLANNERS: dict[str, Callable[[str, PlannerSettings], Planner]] = {

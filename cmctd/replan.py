@@ -2,7 +2,8 @@
 
 Each round samples `samples` candidate plans from where the agent is (the executed path's tail is the
 history, so each plan is stitched onto what happened), keeps the best by reward, and executes its first
-`execute` steps in the env. No search across rounds: this is the myopic planner the composers beat.
+`execute` steps in the env (shortcut first, as the composers do, unless `shortcut=False`). No search
+across rounds: this is the myopic planner the composers beat.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
 from cmctd.model import PlannerModel
+from cmctd.paths import shortcut
 from cmctd.reward import best_of, score_plans
 from cmctd.sampling import DEFAULT_STEPS, sample
 
@@ -24,7 +26,8 @@ class ReplanPlanner:
     name = "replan"
 
     def __init__(self, model: PlannerModel, *, samples: int = 1, steps: int = DEFAULT_STEPS,
-                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None):
+                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True):
+        self.shortcut = shortcut
         self.model = model
         self.samples = samples
         self.steps = steps
@@ -48,6 +51,8 @@ class ReplanPlanner:
                            history=np.repeat(history, self.samples, 0),
                            has_history=np.full(self.samples, len(episode.path) > 1))
             best = plans[best_of(score_plans(geometry, plans, episode.goal_xy))]
+            if self.shortcut:
+                best = shortcut(geometry, best)
             rounds += 1
             result = episode.follow(best, max_steps=self.execute)
             if result.steps == 0:  # cannot happen unless the episode is over; guard against a stall

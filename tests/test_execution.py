@@ -2,7 +2,8 @@ import numpy as np
 
 from cmctd.controller import WaypointTracker
 from cmctd.execution import Episode
-from cmctd.oracle import densify, oracle_plan
+from cmctd.oracle import oracle_plan
+from cmctd.paths import densify
 from cmctd.worlds import cell_query, task_query
 
 
@@ -52,3 +53,20 @@ def test_oracle_reaches_goal_and_episode_limit_holds(medium):
     ep.follow(oracle_plan(medium.geometry, ep.start_xy, ep.goal_xy))
     assert ep.success and ep.steps < 1000
     assert np.linalg.norm(ep.xy - ep.goal_xy) <= 1.0
+
+
+def test_shortcut_drops_detours_but_keeps_the_route(medium):
+    from cmctd.paths import CLEARANCE, shortcut
+
+    g = medium.geometry
+    route = densify(g.ij_to_xy([(1, 1), (2, 1), (2, 2), (3, 2), (3, 3)]))  # around the wall at (2, 3)... a bend
+    rng = np.random.default_rng(0)
+    wiggly = route + rng.normal(0, 0.3, route.shape)
+    wiggly[0], wiggly[-1] = route[0], route[-1]
+    short = shortcut(g, wiggly)
+    assert np.allclose(short[0], wiggly[0]) and np.allclose(short[-1], wiggly[-1])
+    assert np.abs(np.diff(short, axis=0)).max() <= 0.2 + 1e-9
+    assert len(short) < len(wiggly)
+    assert not g.segment_hits_wall(short[:-1], short[1:]).any()
+    # never cuts through a wall to save steps: the straight line from start to end is blocked
+    assert g.segment_hits_wall(route[0], route[-1], margin=CLEARANCE)

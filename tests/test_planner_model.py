@@ -163,3 +163,24 @@ def test_train_cli_tiny(tmp_path, capsys):
     assert model.info["train_steps"] == 3 and "cmctd-cluster train --maze medium" in model.info["command"]
     assert main(["train", "--maze", "medium", "--dataset", str(tmp_path / "missing.npz"), "--steps", "3",
                  "--out", str(out)]) == 2
+
+
+def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path, capsys):
+    ck = tmp_path / "m.pt"
+    save_checkpoint(tiny_model, ck)
+    code = main(["eval", "--maze", "medium", "--planner", "replan,online", "--checkpoint", str(ck),
+                 "--tasks", "3", "--seeds", "0", "--budget", "2", "--samples", "4", "--ddim-steps", "3",
+                 "--max-steps", "120", "--out", str(tmp_path / "ev")])
+    assert code == 0
+    import json
+    runs = json.loads((tmp_path / "ev" / "results.json").read_text())["runs"]
+    assert [r["planner"] for r in runs] == ["replan", "online"]
+    assert runs[0]["stats"]["rounds"] >= 1 and runs[0]["steps"] <= 120
+    assert runs[1]["stats"]["expansions"] == 2 or runs[1]["stats"]["search_success"]
+    code = main(["plan", "--maze", "medium", "--composer", "online", "--checkpoint", str(ck), "--task", "3",
+                 "--budget", "2", "--samples", "4", "--ddim-steps", "3", "--out", str(tmp_path / "pl")])
+    out = capsys.readouterr().out
+    assert code in (0, 1) and "medium task3 online" in out
+    assert (tmp_path / "pl" / "medium-online-task3-s0.png").read_bytes()[:4] == b"\x89PNG"
+    record = json.loads((tmp_path / "pl" / "medium-online-task3-s0.json").read_text())
+    assert record["plan"] and record["executed"][0] == pytest.approx([8.0, 12.0])

@@ -65,9 +65,12 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help="ablation: one guidance scale instead of the maze's guidance set")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
+    p.add_argument("--no-shortcut", action="store_true",
+                   help="execute the raw diffusion plan instead of its shortcut at top speed")
 
 
 def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
     return PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
-                           fixed_guidance=args.fixed_guidance, fast_replanning=not args.no_fast_replanning)
+                           fixed_guidance=args.fixed_guidance, fast_replanning=not args.no_fast_replanning,
+                           shortcut=not args.no_shortcut)
