@@ -183,4 +183,4 @@ def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path
     assert code in (0, 1) and "medium task3 online" in out
     assert (tmp_path / "pl" / "medium-online-task3-s0.png").read_bytes()[:4] == b"\x89PNG"
     record = json.loads((tmp_path / "pl" / "medium-online-task3-s0.json").read_text())
-    assert record["plan"] and record["executed"][0] == pytest.approx([8.0, 12.0])
+    assert record["plan"] and record["executed"][0] == pytest.approx([8.0, 16.0])  # task 3 starts in cell (5, 3)
