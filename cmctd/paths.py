@@ -29,9 +29,9 @@ def densify(waypoints: np.ndarray, step: float = STEP) -> np.ndarray:
     return np.concatenate(out)
 
 
-#: Wall clearance a shortcut segment keeps: the agent's radius less a little (the env's contact lets the
-#: centre come to about 0.66 of a wall face).
-CLEARANCE = AGENT_RADIUS - 0.05
+#: Wall clearance a shortcut segment keeps: the agent's radius and a margin (the boxes are grown as
+#: squares, so corners get more).
+CLEARANCE = AGENT_RADIUS + 0.05
 
 
 def shortcut(geometry: MazeGeometry, plan: np.ndarray, clearance: float = CLEARANCE) -> np.ndarray:

@@ -18,12 +18,14 @@ from cmctd.guidance import ascent_direction, kind_codes
 from cmctd.model import PlannerModel
 from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
 
-#: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling.
-DEFAULT_STEPS = 20
-DEFAULT_JUMP = 4
-#: World-unit move of the predicted clean plan per DDIM step at guidance scale 1, for a 20-step pass;
-#: scaled by 20 / steps so a scale means the same total push at any step count.
-GUIDE_STEP = 0.25
+#: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling (every 2nd level: 5).
+DEFAULT_STEPS = 10
+DEFAULT_JUMP = 2
+#: Guidance strength: at scale 1 the predicted clean plan's last frame is pushed this many world units
+#: along the guidance gradient over one whole pass (split evenly over the DDIM steps; earlier frames get
+#: a share growing linearly along the plan). Chosen on the medium model so that the paper's guidance set
+#: {0, 0.1, 0.5, 1, 2} spans unguided plans to about half of one-horizon goals reached.
+GUIDE_TOTAL = 20.0
 
 _ABAR = alpha_bars(NUM_LEVELS)
 
@@ -93,7 +95,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     hist_level = torch.where(has_hist, 0, NUM_LEVELS - 1).view(-1, 1)
     targets = torch.as_tensor(request.targets, dtype=torch.float32)
     kinds = torch.as_tensor(request.kinds, dtype=torch.long)
-    push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_STEP * DEFAULT_STEPS / steps).view(-1, 1, 1)
+    push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL / len(schedule.levels)).view(-1, 1, 1)
     guided = bool((push != 0).any())
 
     # frames near the start cannot move far (speed limit), so the push grows along the plan: in
