@@ -4,7 +4,7 @@ A plan is physically implausible, reward 0, if before it reaches the target any 
 states moves more than `WARP` per axis (MCTD's "warp" test; the agent itself moves at most 0.2), or — our
 addition — a segment passes through a wall block. Otherwise the reward is (H - t) / H at the first step
 t within `tolerance` of the target, and 0 if it never gets there. Ties (most plans toward a far goal
-never arrive) are broken by the remaining distance to the target, so best-of-N still prefers progress.
+never arrive) are broken by the closest approach to the target or at random (`PlanScores.ranking_key`).
 """
 
 from __future__ import annotations
@@ -29,9 +29,12 @@ class PlanScores:
     final_distance: np.ndarray
     closest_distance: np.ndarray
 
-    def ranking_key(self) -> np.ndarray:
-        """Higher is better: reward first, then (for valid plans) nearness of the closest approach."""
-        return np.where(self.valid, self.reward * 1e3 - self.closest_distance, -1e9)
+    def ranking_key(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Higher is better: reward first; ties (valid plans that do not arrive) are broken by nearness of
+        the closest approach, or at random when `rng` is given (the paper's ties: a search needs the
+        diversity, a greedy rollout the progress)."""
+        tie = -self.closest_distance if rng is None else rng.random(len(self.reward))
+        return np.where(self.valid, self.reward * 1e3 + tie, -1e9)
 
 
 def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, *,

@@ -41,6 +41,8 @@ class SearchSpec:
     a plan brings it less than this much closer to the target. adopt_rollouts: when a rollout arrives,
     its plans (valid model plans, each conditioned on the one before) join the tree as a chain of
     nodes, so the search ends with that plan (our addition; the paper only scores rollouts).
+    random_ties: an expansion whose candidates all miss the target keeps a random valid one (the
+    paper's reward ties them; this keeps siblings diverse), else the one that came closest.
     """
 
     target: tuple[float, float]
@@ -58,6 +60,7 @@ class SearchSpec:
     jump: int = DEFAULT_JUMP
     min_progress: float = 0.5
     adopt_rollouts: bool = True
+    random_ties: bool = True
     uct_c: float = UCT_C
 
 
@@ -171,7 +174,7 @@ class SearchTree:
                                has_history=np.full(n, len(history) > 1))
         plans = self._sample(sampler, request, rng, spec.ddim_steps, 1)
         scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
-        best = int(np.argmax(scores.ranking_key()))
+        best = int(np.argmax(scores.ranking_key(rng if spec.random_ties else None)))
         parent.attempts += 1
         self.expansions += 1
         if not scores.valid[best]:

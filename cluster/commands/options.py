@@ -67,9 +67,15 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="torch threads for sampling (default 1: measured fastest per process here)")
 
 
 def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
+    """The planner settings of the parsed flags; also sets torch's thread count (process-wide)."""
+    import torch
+
+    torch.set_num_threads(args.threads)
     return PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
                            fixed_guidance=args.fixed_guidance, fast_replanning=not args.no_fast_replanning,
