@@ -114,9 +114,21 @@ class MazeGeometry:
         shape = np.broadcast_shapes(a.shape, b.shape)[:-1]
         a = np.broadcast_to(a, shape + (2,)).reshape(-1, 1, 2)
         b = np.broadcast_to(b, shape + (2,)).reshape(-1, 1, 2)
-        lo, hi = self._wall_boxes
-        lo = (lo - margin)[None]
-        hi = (hi + margin)[None]
+        half = self.unit / 2
+        if np.abs(b - a).max(initial=0.0) <= half and abs(margin) < half:
+            # short segments (every plan step): only the 3x3 cells around the start can be touched
+            ij = self.xy_to_ij(a[:, 0])[:, None, :] + self._around[None]       # [N, 9, 2]
+            rows, cols = self.grid.shape
+            inside = (ij[..., 0] >= 0) & (ij[..., 0] < rows) & (ij[..., 1] >= 0) & (ij[..., 1] < cols)
+            wall = np.ones(inside.shape, dtype=bool)
+            wall[inside] = self.grid[ij[..., 0][inside], ij[..., 1][inside]] == 1
+            centre = self.ij_to_xy(ij)
+            lo, hi = centre - half - margin, centre + half + margin
+        else:
+            wall = None
+            lo, hi = self._wall_boxes
+            lo = (lo - margin)[None]
+            hi = (hi + margin)[None]
         d = b - a
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
@@ -131,7 +143,14 @@ class MazeGeometry:
         tmax = np.where(flat, np.where(inside, np.inf, -np.inf), tmax)
         enter = np.maximum(np.maximum(tmin[..., 0], tmin[..., 1]), 0.0)
         leave = np.minimum(np.minimum(tmax[..., 0], tmax[..., 1]), 1.0)
-        return (enter < leave).any(axis=-1).reshape(shape)
+        hit = enter < leave
+        if wall is not None:
+            hit &= wall
+        return hit.any(axis=-1).reshape(shape)
+
+    @cached_property
+    def _around(self) -> np.ndarray:
+        return np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)])
 
     @cached_property
     def _wall_boxes(self) -> tuple[np.ndarray, np.ndarray]:

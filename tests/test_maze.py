@@ -62,3 +62,17 @@ def test_physical_minimum_matches_measured(maze):
     mins = [w.geometry.physical_min_steps(w.geometry.ij_to_xy(t.start_ij), w.geometry.ij_to_xy(t.goal_ij),
                                           w.goal_tolerance) for t in w.tasks]
     assert abs(np.mean(mins) - MEASURED_MEAN_MIN[maze]) < 1.5
+
+
+def test_short_segment_fast_path_matches_full_test(giant):
+    g = giant.geometry
+    rng = np.random.default_rng(0)
+    lo, hi = g.bounds
+    a = rng.uniform(lo, hi, (4000, 2))
+    b = a + rng.uniform(-1.9, 1.9, (4000, 2))
+    for margin in (0.0, 0.75):
+        fast = g.segment_hits_wall(a, b, margin=margin)
+        # force the full test with one long segment in the batch, then drop it
+        full = g.segment_hits_wall(np.vstack([a, [[0.0, 0.0]]]), np.vstack([b, [[40.0, 0.0]]]), margin=margin)[:-1]
+        assert np.array_equal(fast, full)
+        assert 0.05 < fast.mean() < 0.95
