@@ -57,7 +57,8 @@ class WindowSampler:
         return frames, t0 >= self.k, frames[:, self.k]
 
 
-def fit_normalizer(episodes: np.ndarray, config: NetConfig, rng: np.random.Generator) -> Normalizer:
+def fit_normalizer(episodes: np.ndarray) -> Normalizer:
+    """Start statistics over all positions, increment statistics over all steps."""
     flat = episodes.reshape(-1, 2)
     steps = np.diff(episodes, axis=1).reshape(-1, 2)
     return Normalizer(flat.mean(0), flat.std(0), steps.std(0))
@@ -89,7 +90,7 @@ class Trainer:
         self.maze = maze
         self.rng = np.random.default_rng(train_config.seed)
         self.trng = torch.Generator().manual_seed(train_config.seed)
-        self.norm = fit_normalizer(episodes, net_config, self.rng)
+        self.norm = fit_normalizer(episodes)
         self.sampler = WindowSampler(episodes, net_config)
         self.net = Denoiser(net_config)
         self.ema = copy.deepcopy(self.net).eval()

@@ -50,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{world.name} {query.label} {planner.name}: {'SUCCESS' if result.success else 'FAILURE'}; "
           f"executed {result.steps} steps (physical minimum {result.physical_min}, {ratio}); "
           f"planning {result.planning_time:.2f} s")
-    stats = {k: v for k, v in result.stats.items()}
-    if stats:
-        print("search: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    if result.stats:
+        print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items()))
     print(f"wrote {out / (name + '.json')} and {name}.png")
     return 0 if result.success else 1
