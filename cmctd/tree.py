@@ -43,6 +43,8 @@ class SearchSpec:
     nodes, so the search ends with that plan (our addition; the paper only scores rollouts).
     random_ties: an expansion whose candidates all miss the target keeps a random valid one (the
     paper's reward ties them; this keeps siblings diverse), else the one that came closest.
+    progress_reward: the most a rollout that never arrives earns for ending closer to the target than
+    the root (0 is the paper's rule).
     """
 
     target: tuple[float, float]
@@ -61,6 +63,7 @@ class SearchSpec:
     min_progress: float = 0.5
     adopt_rollouts: bool = True
     random_ties: bool = True
+    progress_reward: float = 0.1
     uct_c: float = UCT_C
 
 
@@ -238,11 +241,11 @@ class SearchTree:
             self.goal_node = index
 
     def _progress_reward(self, xy: np.ndarray) -> float:
-        """For a rollout that never arrives: up to 0.1 for having come closer to the target than the
-        root (our addition; MCTD gives 0), so the search still prefers progress over standing still."""
+        """For a rollout that never arrives: up to `progress_reward` for having come closer to the target
+        than the root (our addition; MCTD gives 0), so the search still prefers progress."""
         d0 = float(np.linalg.norm(self.nodes[0].segment[-1] - self.target))
         d = float(np.linalg.norm(xy - self.target))
-        return 0.1 * max(0.0, 1.0 - d / d0) if d0 > 0 else 0.0
+        return self.spec.progress_reward * max(0.0, 1.0 - d / d0) if d0 > 0 else 0.0
 
     def backpropagate(self, index: int, reward: float) -> None:
         """Visits +1 and value = max(value, reward) from `index` up to the root."""
