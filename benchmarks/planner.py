@@ -23,7 +23,7 @@ import torch
 from cmctd.guidance import guidance_set
 from cmctd.model import load_checkpoint, shipped_checkpoint
 from cmctd.reward import score_plans
-from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, sample
+from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request, denoise, draw_noise, sample
 from cmctd.worlds import load_world
 
 
@@ -46,10 +46,10 @@ def quality(world, model, n: int, best_n: int, steps: int, rng: np.random.Genera
     g = world.geometry
     plain = sample(model, starts, goals, 1.0, "goal", steps=steps, rng=rng)
     sp = score_plans(g, plain, goals)
-    scales = np.resize(guidance_set(world.name), best_n)
     best = []
     for s, goal in zip(starts, goals):
-        cands = sample(model, np.repeat(s[None], best_n, 0), goal, scales, "goal", steps=steps, rng=rng)
+        request = candidates_request(s, goal, guidance_set(world.name), best_n)
+        cands = denoise(model, request, draw_noise(model, best_n, rng), steps)
         sc = score_plans(g, cands, goal)
         best.append(cands[int(np.argmax(sc.ranking_key()))])
     best = np.array(best)

@@ -15,7 +15,7 @@ from cmctd.guidance import guidance_set
 from cmctd.model import PlannerModel
 from cmctd.paths import shortcut
 from cmctd.reward import best_of, score_plans
-from cmctd.sampling import DEFAULT_STEPS, sample
+from cmctd.sampling import DEFAULT_STEPS, candidates_request, denoise, draw_noise
 
 EXECUTE_STEPS = 50
 
@@ -34,22 +34,17 @@ class ReplanPlanner:
         self.execute = execute
         self.scales = scales if scales is not None else guidance_set(model.maze)
 
-    def _scales(self) -> np.ndarray:
+    def _scales(self) -> tuple[float, ...]:
         """One sample: the set's middle level; several: spread over the set."""
-        if self.samples == 1:
-            return np.array([self.scales[len(self.scales) // 2]])
-        return np.resize(np.asarray(self.scales, dtype=np.float64), self.samples)
+        return (self.scales[len(self.scales) // 2],) if self.samples == 1 else tuple(self.scales)
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         geometry = episode.world.geometry
         rounds = 0
         while not episode.done:
-            xy = episode.xy
-            history = np.array(episode.path[-(self.model.config.frame_stack + 1):])[None]
-            plans = sample(self.model, np.repeat(xy[None], self.samples, 0), episode.goal_xy, self._scales(),
-                           "goal", steps=self.steps, rng=rng,
-                           history=np.repeat(history, self.samples, 0),
-                           has_history=np.full(self.samples, len(episode.path) > 1))
+            history = np.array(episode.path[-(self.model.config.frame_stack + 1):])
+            request = candidates_request(history, episode.goal_xy, self._scales(), self.samples)
+            plans = denoise(self.model, request, draw_noise(self.model, self.samples, rng), self.steps)
             best = plans[best_of(score_plans(geometry, plans, episode.goal_xy))]
             if self.shortcut:
                 best = shortcut(geometry, best)

@@ -61,6 +61,15 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
     return SampleRequest(starts, targets, scales, kinds, history, has_history)
 
 
+def candidates_request(history, target, guidance, n: int, kind="goal") -> SampleRequest:
+    """`n` candidates from one state toward one target, their scales spread over `guidance`.
+    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past)."""
+    history = np.asarray(history, dtype=np.float64).reshape(-1, 2)
+    scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
+    return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
+                        history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1))
+
+
 def draw_noise(model: PlannerModel, batch: int, rng: np.random.Generator) -> torch.Tensor:
     """The standard-normal noise of `batch` rows: [B, tokens, 2 * frame_stack]."""
     c = model.config

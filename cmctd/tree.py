@@ -22,7 +22,7 @@ import numpy as np
 from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
 from cmctd.reward import score_plans
 from cmctd.sampler import Sampler
-from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, make_request
+from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
 
 UCT_C = math.sqrt(2.0)
 #: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
@@ -169,12 +169,7 @@ class SearchTree:
         spec = self.spec
         parent = self.nodes[index]
         history = self.plan(index)[-(sampler.frame_stack + 1):]
-        start = history[-1]
-        n = spec.samples
-        scales = np.resize(np.asarray(spec.guidance, dtype=np.float64), n)
-        request = make_request(np.repeat(start[None], n, 0), self.target, scales, spec.kind,
-                               history=np.repeat(history[None], n, 0),
-                               has_history=np.full(n, len(history) > 1))
+        request = candidates_request(history, self.target, spec.guidance, spec.samples, spec.kind)
         plans = self._sample(sampler, request, rng, spec.ddim_steps, 1)
         scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
         best = int(np.argmax(scores.ranking_key(rng if spec.random_ties else None)))
@@ -205,11 +200,8 @@ class SearchTree:
         frames = self.plan(index)[-(sampler.frame_stack + 1):]
         dist = float(np.linalg.norm(frames[-1] - self.target))
         rollout: list[np.ndarray] = []
-        n = spec.sim_samples
-        scales = np.resize(np.asarray(spec.guidance, dtype=np.float64), n)
         while used < spec.full_horizon:
-            request = make_request(np.repeat(frames[-1][None], n, 0), self.target, scales, spec.kind,
-                                   history=np.repeat(frames[None], n, 0))
+            request = candidates_request(frames, self.target, spec.guidance, spec.sim_samples, spec.kind)
             plans = self._sample(sampler, request, rng, spec.ddim_steps, spec.jump)
             scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
             best = int(np.argmax(scores.ranking_key()))
