@@ -23,7 +23,8 @@ import torch
 from cmctd.guidance import guidance_set
 from cmctd.model import load_checkpoint, shipped_checkpoint
 from cmctd.reward import score_plans
-from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request, denoise, draw_noise, sample
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
+from cmctd.sampling import denoise, draw_noise, sample
 from cmctd.worlds import load_world
 
 

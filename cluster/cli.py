@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cluster.commands import dataset, evaluate, plan, train
+from cluster.commands import dataset, evaluate, plan, train, waypoints
 from cmctd.errors import UserError
 
-COMMANDS = (plan, dataset, train, evaluate)
+COMMANDS = (plan, dataset, train, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:

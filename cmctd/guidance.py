@@ -11,22 +11,9 @@ from __future__ import annotations
 
 import torch
 
-GOAL = 0
-POSITION = 1
-KINDS = {"goal": GOAL, "position": POSITION}
+from cmctd.request import GOAL
+
 SOFTMIN_TEMPERATURE = 1.0
-
-
-def kind_codes(kind, batch: int) -> torch.Tensor:
-    """'goal' / 'position' / a per-row sequence of either (names or codes) -> [B] int tensor."""
-    if isinstance(kind, str):
-        if kind not in KINDS:
-            raise ValueError(f"unknown guidance kind {kind!r}; choose one of: {', '.join(KINDS)}")
-        return torch.full((batch,), KINDS[kind], dtype=torch.long)
-    codes = [KINDS[k] if isinstance(k, str) else int(k) for k in kind]
-    if len(codes) != batch or any(c not in KINDS.values() for c in codes):
-        raise ValueError("per-row guidance kinds must be 'goal' or 'position', one per row")
-    return torch.tensor(codes, dtype=torch.long)
 
 
 def ascent_direction(frames: torch.Tensor, targets: torch.Tensor, kinds: torch.Tensor) -> torch.Tensor:

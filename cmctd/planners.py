@@ -20,8 +20,8 @@ from cmctd.model import load_model
 from cmctd.online import OnlineComposer
 from cmctd.oracle import OraclePlanner
 from cmctd.replan import EXECUTE_STEPS, ReplanPlanner
-from cmctd.sampler import ModelSampler
-from cmctd.sampling import DEFAULT_STEPS
+from cmctd.model_server import ModelServer
+from cmctd.request import DEFAULT_STEPS
 from cmctd.tree import SearchSpec
 
 
@@ -46,11 +46,15 @@ class PlannerSettings:
     shortcut: bool = True
 
 
-def _online(maze: str, s: PlannerSettings) -> Planner:
-    spec = SearchSpec(target=(0.0, 0.0), guidance=(s.fixed_guidance,) if s.fixed_guidance is not None
+def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:
+    """The search spec of a composer's trees on `maze` (the target is set per query)."""
+    return SearchSpec(target=(0.0, 0.0), guidance=(s.fixed_guidance,) if s.fixed_guidance is not None
                       else guidance_set(maze), samples=s.samples or 50, budget=s.budget,
                       max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning)
-    return OnlineComposer(ModelSampler(load_model(maze, s.checkpoint)), spec, shortcut=s.shortcut)
+
+
+def _online(maze: str, s: PlannerSettings) -> Planner:
+    return OnlineComposer(ModelServer(load_model(maze, s.checkpoint)), search_spec(maze, s), shortcut=s.shortcut)
 
 
 def _replan(maze: str, s: PlannerSettings) -> Planner:

@@ -29,14 +29,21 @@ def draw_maze(ax, geometry: MazeGeometry) -> None:
 
 
 def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, plans=(),
-                     executed=None, background_plans=(), title: str = "") -> None:
-    """Maze, grey `background_plans` (e.g. a search tree), blue `plans`, red executed path."""
+                     executed=None, background_plans=(), origins=None, graph_edges=(), title: str = "") -> None:
+    """Maze, grey `background_plans` (e.g. a search tree), blue `plans`, red executed path; for graph
+    composers also the tree origins / waypoints (purple dots) and the graph's edges (thin purple)."""
     rows, cols = geometry.shape
     fig, ax = plt.subplots(figsize=(cols * 0.45 + 1, rows * 0.45 + 0.8), dpi=110)
     draw_maze(ax, geometry)
     for p in background_plans:
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], color="#bbbbbb", lw=0.6, zorder=1)
+    for k, (a, b) in enumerate(graph_edges):
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:purple", lw=0.5, alpha=0.5, zorder=1.5,
+                label="graph edge" if k == 0 else None)
+    if origins is not None and len(origins):
+        o = np.asarray(origins)
+        ax.scatter(o[:, 0], o[:, 1], c="tab:purple", s=12, zorder=3.5, label="origins")
     for k, p in enumerate(plans):
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.4, zorder=2, label="plan" if k == 0 else None)
@@ -52,3 +59,10 @@ def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, p
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
+
+
+def save_episode(path: Path, episode, title: str) -> None:
+    """The picture of a finished `cmctd.execution.Episode`: plans, execution, what the search explored."""
+    save_episode_png(path, episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
+                     plans=episode.plans, executed=episode.path, background_plans=episode.search_plans,
+                     origins=episode.origins, graph_edges=episode.graph_edges, title=title)

@@ -15,7 +15,8 @@ from cmctd.guidance import guidance_set
 from cmctd.model import PlannerModel
 from cmctd.paths import shortcut
 from cmctd.reward import best_of, score_plans
-from cmctd.sampling import DEFAULT_STEPS, candidates_request, denoise, draw_noise
+from cmctd.request import DEFAULT_STEPS, candidates_request
+from cmctd.sampling import denoise, draw_noise
 
 EXECUTE_STEPS = 50
 

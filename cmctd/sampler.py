@@ -1,42 +1,41 @@
-"""The denoiser as the search sees it: a protocol, and the in-process implementation.
+"""The denoiser as the search sees it: a protocol, and one sampling call as a record.
 
-A tree never holds a model. It sends a `SampleRequest` plus a seed to a `Sampler`, which returns plans.
-`ModelSampler` runs the model in this process; the Ray model-server actor implements the same call and
-merges the requests of many trees into shared batches. The seed fixes the request's noise, so a plan
-does not depend on which other requests shared its batch.
+A tree never holds a model. It sends `SampleCall`s (a request, the seed that fixes its noise, DDIM steps
+and jump) to a `Sampler` and gets plans back. `sample_many` hands over several independent calls at
+once, so a server can run them in one batch (`cmctd.model_server.ModelServer`, in this process) or keep
+them in flight together (the Ray model-server actor). The seed fixes each call's noise, so a plan does
+not depend on which other calls shared its batch. This module never imports torch: Ray tree actors use it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from cmctd.model import PlannerModel
-from cmctd.sampling import SampleRequest, denoise, draw_noise
+from cmctd.request import SampleRequest
+
+
+@dataclass(frozen=True)
+class SampleCall:
+    """One unit of work for a denoiser: plans for `request` from noise seeded by `seed`."""
+
+    request: SampleRequest
+    seed: int
+    steps: int
+    jump: int = 1
 
 
 class Sampler(Protocol):
-    """What the search calls: plans [B, H + 1, 2] for a request, deterministic in `seed`."""
+    """What the search calls: plans [B, H + 1, 2] per call, deterministic in the call's seed."""
 
     horizon: int
     frame_stack: int
 
-    def sample(self, request: SampleRequest, seed: int, steps: int, jump: int = 1) -> np.ndarray: ...
+    def sample_many(self, calls: list[SampleCall]) -> list[np.ndarray]: ...
 
 
-class ModelSampler:
-    """In-process sampler over one `PlannerModel`; counts its calls and samples."""
-
-    def __init__(self, model: PlannerModel):
-        self.model = model
-        self.horizon = model.horizon
-        self.frame_stack = model.config.frame_stack
-        self.calls = 0
-        self.samples = 0
-
-    def sample(self, request: SampleRequest, seed: int, steps: int, jump: int = 1) -> np.ndarray:
-        self.calls += 1
-        self.samples += len(request)
-        noise = draw_noise(self.model, len(request), np.random.default_rng(seed))
-        return denoise(self.model, request, noise, steps, jump)
+def sample_one(sampler: Sampler, request: SampleRequest, seed: int, steps: int, jump: int = 1) -> np.ndarray:
+    """Plans for one request (a one-call `sample_many`)."""
+    return sampler.sample_many([SampleCall(request, seed, steps, jump)])[0]

@@ -9,18 +9,15 @@ rows and run one batch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
-from cmctd.guidance import ascent_direction, kind_codes
+from cmctd.guidance import ascent_direction
 from cmctd.model import PlannerModel
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, SampleRequest, make_request
 from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
 
-#: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling (every 2nd level: 5).
-DEFAULT_STEPS = 10
-DEFAULT_JUMP = 2
+__all__ = ["DEFAULT_JUMP", "DEFAULT_STEPS", "denoise", "draw_noise", "history_frames", "sample"]
 #: Guidance strength: at scale 1 the predicted clean plan's last frame is pushed this many world units
 #: along the guidance gradient over one whole pass (split evenly over the DDIM steps; earlier frames get
 #: a share growing linearly along the plan). Chosen on the medium model so that the paper's guidance set
@@ -28,46 +25,6 @@ DEFAULT_JUMP = 2
 GUIDE_TOTAL = 20.0
 
 _ABAR = alpha_bars(NUM_LEVELS)
-
-
-@dataclass(frozen=True)
-class SampleRequest:
-    """One batch of rows to sample. Shapes: starts, targets [B, 2]; scales [B]; history [B, k, 2] world
-    frames ending at the start (or None); `has_history` [B] says which rows' history is real."""
-
-    starts: np.ndarray
-    targets: np.ndarray
-    scales: np.ndarray
-    kinds: tuple[int, ...]
-    history: np.ndarray | None = None
-    has_history: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return len(self.starts)
-
-
-def make_request(starts, targets, scales, kind="goal", history=None, has_history=None) -> SampleRequest:
-    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind)."""
-    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
-    b = len(starts)
-    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2)).copy()
-    scales = np.broadcast_to(np.asarray(scales, dtype=np.float64), (b,)).copy()
-    kinds = tuple(kind_codes(kind, b).tolist())
-    if history is not None:
-        history = np.asarray(history, dtype=np.float64)
-        if history.ndim != 3 or history.shape[0] != b or history.shape[2] != 2:
-            raise ValueError(f"history must be [B, k, 2] with B = {b}, got {history.shape}")
-        has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
-    return SampleRequest(starts, targets, scales, kinds, history, has_history)
-
-
-def candidates_request(history, target, guidance, n: int, kind="goal") -> SampleRequest:
-    """`n` candidates from one state toward one target, their scales spread over `guidance`.
-    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past)."""
-    history = np.asarray(history, dtype=np.float64).reshape(-1, 2)
-    scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
-    return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
-                        history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1))
 
 
 def draw_noise(model: PlannerModel, batch: int, rng: np.random.Generator) -> torch.Tensor:

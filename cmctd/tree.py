@@ -2,8 +2,8 @@
 
 Every node holds one diffusion plan (its *segment*) stitched onto its parent's end: the parent's tail is
 the history the new plan is conditioned on, so a node's full plan is the concatenation of the segments
-on its root path. One iteration selects a node by UCT, expands it with a best-of-N plan sampled over the
-guidance set, estimates the child by *fast replanning* (jumpy plans, one after another, toward the
+on its root path. One iteration selects a node by UCT, fills its child slots with best-of-N plans sampled
+over the guidance set, estimates the child by *fast replanning* (jumpy plans, one after another, toward the
 target until the full-plan horizon or no progress) and backs the reward up (max, as MCTD does).
 
 The tree knows nothing of where the denoiser runs (`Sampler`) nor what the target means: `SearchSpec`
@@ -21,8 +21,8 @@ import numpy as np
 
 from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
 from cmctd.reward import score_plans
-from cmctd.sampler import Sampler
-from cmctd.sampling import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
+from cmctd.sampler import SampleCall, Sampler
 
 UCT_C = math.sqrt(2.0)
 #: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
@@ -79,6 +79,18 @@ class Node:
     reached: bool = False
     attempts: int = 0
     children: list[int] = field(default_factory=list)
+
+
+@dataclass(eq=False)
+class _Rollout:
+    """A fast-replanning rollout in progress: which child it scores, its last frames, plans so far."""
+
+    slot: int
+    index: int
+    frames: np.ndarray
+    dist: float
+    used: int
+    plans: list[np.ndarray] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -163,64 +175,83 @@ class SearchTree:
         """Whether the subtree under `index` still has a node to expand (a walk: trees are small)."""
         return self.expandable(index) or any(self._alive(k) for k in self.nodes[index].children)
 
-    def expand(self, index: int, sampler: Sampler, rng: np.random.Generator) -> int | None:
-        """Best-of-N plan from node `index`'s end, stitched on; returns the new child's index, or None
-        when no candidate was plausible (the node may be tried again, `RETRIES` times in all)."""
+    def expand(self, index: int, sampler: Sampler, rng: np.random.Generator) -> list[int]:
+        """Fill node `index`'s free child slots at once: one best-of-N call per slot, all sent together
+        (so a server batches them, or keeps them in flight side by side), each child stitched onto the
+        node's end. Returns the new children; a slot whose candidates were all implausible stays free
+        (a node gets `children + RETRIES` attempts in all)."""
         spec = self.spec
         parent = self.nodes[index]
+        slots = min(spec.children - len(parent.children), spec.children + RETRIES - parent.attempts,
+                    max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
         request = candidates_request(history, self.target, spec.guidance, spec.samples, spec.kind)
-        plans = self._sample(sampler, request, rng, spec.ddim_steps, 1)
-        scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
-        best = int(np.argmax(scores.ranking_key(rng if spec.random_ties else None)))
-        parent.attempts += 1
-        self.expansions += 1
-        if not scores.valid[best]:
-            return None
-        segment = plans[best]
-        reached = bool(scores.arrival[best] >= 0)
-        if reached:
-            segment = segment[: scores.arrival[best] + 1]
-        child = Node(index, segment, parent.depth + 1, reached=reached)
-        self.nodes.append(child)
-        parent.children.append(len(self.nodes) - 1)
-        if reached and self.goal_node is None:
-            self.goal_node = len(self.nodes) - 1
-        return len(self.nodes) - 1
-
-    def simulate(self, index: int, sampler: Sampler, rng: np.random.Generator) -> float:
-        """Reward of node `index`: its plan completed by fast replanning, scored over the full horizon."""
-        spec = self.spec
-        node = self.nodes[index]
-        used = self.steps_of(index)
-        if node.reached:
-            return (spec.full_horizon - used) / spec.full_horizon
-        if not spec.fast_replanning or used >= spec.full_horizon:
-            return self._progress_reward(node.segment[-1])
-        frames = self.plan(index)[-(sampler.frame_stack + 1):]
-        dist = float(np.linalg.norm(frames[-1] - self.target))
-        rollout: list[np.ndarray] = []
-        while used < spec.full_horizon:
-            request = candidates_request(frames, self.target, spec.guidance, spec.sim_samples, spec.kind)
-            plans = self._sample(sampler, request, rng, spec.ddim_steps, spec.jump)
+        batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
+        kids = []
+        for plans in batches:
             scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
-            best = int(np.argmax(scores.ranking_key()))
+            best = int(np.argmax(scores.ranking_key(rng if spec.random_ties else None)))
+            parent.attempts += 1
+            self.expansions += 1
             if not scores.valid[best]:
-                break
-            if scores.arrival[best] >= 0:
-                used += int(scores.arrival[best])
-                segments = len(rollout) + 1
-                if spec.adopt_rollouts and node.depth + segments <= spec.max_concat:
-                    self._adopt(index, rollout + [plans[best][: scores.arrival[best] + 1]])
-                return max(0.0, (spec.full_horizon - used) / spec.full_horizon)
-            rollout.append(plans[best])
-            used += sampler.horizon
-            new_dist = float(scores.final_distance[best])
-            if dist - new_dist < spec.min_progress:
-                break
-            dist = new_dist
-            frames = plans[best][-(sampler.frame_stack + 1):]
-        return self._progress_reward(frames[-1])
+                continue
+            segment = plans[best]
+            reached = bool(scores.arrival[best] >= 0)
+            if reached:
+                segment = segment[: scores.arrival[best] + 1]
+            self.nodes.append(Node(index, segment, parent.depth + 1, reached=reached))
+            parent.children.append(len(self.nodes) - 1)
+            kids.append(len(self.nodes) - 1)
+            if reached and self.goal_node is None:
+                self.goal_node = len(self.nodes) - 1
+        return kids
+
+    def simulate(self, kids: list[int], sampler: Sampler, rng: np.random.Generator) -> list[float]:
+        """Rewards of nodes `kids`: each plan completed by fast replanning (the rollouts advance in
+        lockstep, one call per rollout per step, sent together), scored over the full horizon."""
+        spec = self.spec
+        rewards: list[float] = [0.0] * len(kids)
+        active = []
+        for slot, index in enumerate(kids):
+            node = self.nodes[index]
+            used = self.steps_of(index)
+            if node.reached:
+                rewards[slot] = (spec.full_horizon - used) / spec.full_horizon
+            elif not spec.fast_replanning or used >= spec.full_horizon:
+                rewards[slot] = self._progress_reward(node.segment[-1])
+            else:
+                frames = self.plan(index)[-(sampler.frame_stack + 1):]
+                active.append(_Rollout(slot, index, frames, float(np.linalg.norm(frames[-1] - self.target)), used))
+        while active:
+            requests = [candidates_request(r.frames, self.target, spec.guidance, spec.sim_samples, spec.kind)
+                        for r in active]
+            batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
+            still = []
+            for r, plans in zip(active, batches):
+                scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
+                best = int(np.argmax(scores.ranking_key()))
+                if not scores.valid[best]:
+                    rewards[r.slot] = self._progress_reward(r.frames[-1])
+                    continue
+                if scores.arrival[best] >= 0:
+                    used = r.used + int(scores.arrival[best])
+                    depth = self.nodes[r.index].depth + len(r.plans) + 1
+                    if spec.adopt_rollouts and depth <= spec.max_concat:
+                        self._adopt(r.index, r.plans + [plans[best][: scores.arrival[best] + 1]])
+                    rewards[r.slot] = max(0.0, (spec.full_horizon - used) / spec.full_horizon)
+                    continue
+                r.plans.append(plans[best])
+                r.used += sampler.horizon
+                new_dist = float(scores.final_distance[best])
+                progressed = r.dist - new_dist >= spec.min_progress
+                r.dist = new_dist
+                r.frames = plans[best][-(sampler.frame_stack + 1):]
+                if progressed and r.used < spec.full_horizon:
+                    still.append(r)
+                else:
+                    rewards[r.slot] = self._progress_reward(r.frames[-1])
+            active = still
+        return rewards
 
     def _adopt(self, index: int, segments: list[np.ndarray]) -> None:
         """Hang an arriving rollout's plans under node `index` as a chain; its last node reaches."""
@@ -247,30 +278,33 @@ class SearchTree:
             node.value = max(node.value, reward)
             index = node.parent
 
-    def _sample(self, sampler: Sampler, request, rng: np.random.Generator, steps: int, jump: int) -> np.ndarray:
-        self.sampler_calls += 1
-        self.samples += len(request)
-        return sampler.sample(request, int(rng.integers(2**63 - 1)), steps, jump)
+    def _sample(self, sampler: Sampler, requests: list, rng: np.random.Generator, steps: int,
+                jump: int) -> list[np.ndarray]:
+        calls = [SampleCall(r, int(rng.integers(2**63 - 1)), steps, jump) for r in requests]
+        self.sampler_calls += len(calls)
+        self.samples += sum(len(r) for r in requests)
+        return sampler.sample_many(calls)
 
     # ---- driving ---------------------------------------------------------------------------
     @property
     def done(self) -> bool:
         return self.goal_node is not None or self.expansions >= self.spec.budget or self.dead_end
 
-    def iterate(self, sampler: Sampler, rng: np.random.Generator) -> int | None:
-        """One select-expand-simulate-backpropagate round; returns the new node (None: tree exhausted)."""
+    def iterate(self, sampler: Sampler, rng: np.random.Generator) -> list[int]:
+        """One select-expand-simulate-backpropagate round; returns the new children (none: no plausible
+        plan, or the tree is exhausted, which sets `dead_end`)."""
         t0 = time.perf_counter()
         index = self.select()
         if index is None:
             self.dead_end = True
-            return None
-        child = self.expand(index, sampler, rng)
-        if child is None:
+            return []
+        kids = self.expand(index, sampler, rng)
+        if not kids:
             self.backpropagate(index, 0.0)
-        else:
-            self.backpropagate(child, self.simulate(child, sampler, rng))
+        for kid, reward in zip(kids, self.simulate(kids, sampler, rng)):
+            self.backpropagate(kid, reward)
         self.seconds += time.perf_counter() - t0
-        return child
+        return kids
 
     def grow(self, sampler: Sampler, rng: np.random.Generator, iterations: int | None = None,
              should_stop=lambda: False) -> None:

@@ -23,3 +23,23 @@ def giant():
 
 def pytest_configure(config):
     os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture(scope="session")
+def tiny_model():
+    """A 30-step model on 12 medium episodes: fixed weights for shape and plumbing tests."""
+    import torch
+
+    from cmctd import dataset as ds
+    from cmctd.network import NetConfig
+    from cmctd.training import TrainConfig, train
+
+    torch.set_num_threads(1)
+    w = load_world("medium")
+    tr = ds.episodes_of(ds.generate_stitch(w, episodes=12, seed=0))
+    va = ds.episodes_of(ds.generate_stitch(w, episodes=3, seed=1))
+    lo, hi = w.geometry.bounds
+    net = NetConfig(frame_stack=5, plan_tokens=4, d_model=32, layers=1, heads=2, ffn=64,
+                    extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+    return train(tr, va, "medium", net_config=net,
+                 train_config=TrainConfig(steps=30, batch=32, warmup=5, val_every=15, val_batch=64, threads=1))

@@ -5,28 +5,12 @@ import pytest
 import torch
 
 from cluster.cli import main
-from cmctd import dataset as ds
 from cmctd.errors import UserError
 from cmctd.model import load_checkpoint, save_checkpoint, shipped_checkpoint
-from cmctd.network import NetConfig
 from cmctd.reward import best_of, score_plans
 from cmctd.sampling import sample
 from cmctd.schedule import DDIMSchedule
-from cmctd.training import TrainConfig, train
 from cmctd.worlds import MAZES, load_world
-
-
-@pytest.fixture(scope="module")
-def tiny_model():
-    torch.set_num_threads(1)
-    w = load_world("medium")
-    tr = ds.episodes_of(ds.generate_stitch(w, episodes=12, seed=0))
-    va = ds.episodes_of(ds.generate_stitch(w, episodes=3, seed=1))
-    lo, hi = w.geometry.bounds
-    net = NetConfig(frame_stack=5, plan_tokens=4, d_model=32, layers=1, heads=2, ffn=64,
-                    extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
-    return train(tr, va, "medium", net_config=net,
-                 train_config=TrainConfig(steps=30, batch=32, warmup=5, val_every=15, val_batch=64, threads=1))
 
 
 def test_training_records_validation_and_shapes(tiny_model):
@@ -45,7 +29,8 @@ def test_sampling_is_deterministic_per_seed_and_rows_independent(tiny_model):
     c = sample(tiny_model, starts, [20.0, 20.0], 1.0, rng=np.random.default_rng(6), steps=6)
     assert np.array_equal(a, b) and not np.allclose(a, c)
     # a row's result depends only on its own inputs and noise, not on the rows beside it
-    from cmctd.sampling import denoise, draw_noise, make_request
+    from cmctd.request import make_request
+    from cmctd.sampling import denoise, draw_noise
     noise = draw_noise(tiny_model, 2, np.random.default_rng(9))
     both = denoise(tiny_model, make_request(starts, [20.0, 20.0], [0.0, 2.0], ["goal", "position"]), noise, 6)
     one = denoise(tiny_model, make_request(starts[1:], [20.0, 20.0], [2.0], ["position"]), noise[1:], 6)

@@ -7,6 +7,7 @@ import pytest
 
 from cmctd.maze import MazeGeometry
 from cmctd.tree import Node, SearchSpec, SearchTree
+from line_sampler import LineSampler
 
 # a corridor of four free cells and a U-shaped maze, world xy = (4j - 4, 4i - 4)
 CORRIDOR = np.array([[1, 1, 1, 1, 1, 1],
@@ -17,25 +18,6 @@ U_MAZE = np.array([[1, 1, 1, 1, 1],
                    [1, 1, 1, 0, 1],
                    [1, 0, 0, 0, 1],
                    [1, 1, 1, 1, 1]])
-
-
-class LineSampler:
-    """A fixed tiny 'model': straight plans of `horizon` steps at top speed, heading toward the target
-    with a random turn that a larger guidance scale narrows. Deterministic in the seed."""
-
-    horizon = 20
-    frame_stack = 5
-
-    def __init__(self):
-        self.histories = []
-
-    def sample(self, request, seed, steps, jump=1):
-        rng = np.random.default_rng(seed)
-        self.histories.append(request.history)
-        d = request.targets - request.starts
-        angle = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, 2.0, len(request)) / (1.0 + request.scales)
-        step = 0.2 * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-        return request.starts[:, None] + np.arange(self.horizon + 1)[None, :, None] * step[:, None]
 
 
 def spec(target, **kw):

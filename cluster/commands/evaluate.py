@@ -9,12 +9,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_planner_options, add_query, int_list, positive_int, settings_from_args
+from cluster.commands.options import (add_planner_options, add_query, add_runtime_options, int_list, positive_int,
+                                      runtime_from_args, settings_from_args)
 from cluster.commands.queries import queries_from_args
+from cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
 from cmctd.evaluation import RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
-from cmctd.planners import PLANNERS, check_planner, make_planner
-from cmctd.plotting import save_episode_png
+from cmctd.plotting import save_episode
 from cmctd.worlds import MAZES, check_maze, load_world
 
 
@@ -24,7 +25,7 @@ def add_parser(sub) -> None:
                                    "Prints a table, writes results.json and a PNG per run.")
     p.add_argument("--maze", required=True, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
     p.add_argument("--planner", default="oracle",
-                   help=f"planner or comma list ({', '.join(PLANNERS)}; default oracle)")
+                   help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle)")
     add_query(p, many=True)
     p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
     p.add_argument("--max-steps", type=positive_int, default=MAX_EPISODE_STEPS,
@@ -32,6 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
     add_planner_options(p)
+    add_runtime_options(p)
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder (default runs/eval)")
     p.add_argument("--no-png", action="store_true", help="skip the per-run pictures")
     p.set_defaults(run=run)
@@ -49,12 +51,14 @@ def format_table(summaries: list[Summary]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
-    planner_names = [check_planner(p.strip()) for p in args.planner.split(",")]
+    planner_names = [check_planner_name(p.strip()) for p in args.planner.split(",")]
     settings = settings_from_args(args)
+    runtime = runtime_from_args(args)
     worlds = {m: load_world(m) for m in mazes}
     queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell) for m in mazes}
     # build every planner (loading its model) before any work starts, so bad input fails fast
-    planners = {(m, name): make_planner(name, m, settings) for m in mazes for name in planner_names}
+    planners = {(m, name): make_composer(name, m, settings, runtime, args.threads)
+                for m in mazes for name in planner_names}
     total = sum(len(queries[m]) for m in mazes) * len(planner_names) * len(args.seeds)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -66,19 +70,23 @@ def run(args: argparse.Namespace) -> int:
             all_results.append(result)
             _write_json(out / "results.json", all_results, summaries)
             if not args.no_png:
-                save_episode_png(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png",
-                                 episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
-                                 plans=episode.plans, executed=episode.path,
-                                 background_plans=episode.search_plans,
-                                 title=f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
-                                       f"{'success' if result.success else 'failure'}, {result.steps} steps")
+                save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", episode,
+                             f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
+                             f"{'success' if result.success else 'failure'}, {result.steps} steps")
             bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
             bar.update(1)
 
         for m in mazes:
             for name in planner_names:
-                results = evaluate(worlds[m], planners[m, name], queries[m], args.seeds, max_steps=args.max_steps,
-                                   noisy=args.noisy, on_run=on_run)
+                planner = planners[m, name]
+                try:
+                    if hasattr(planner, "prepare"):
+                        planner.prepare()
+                    results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
+                                       noisy=args.noisy, on_run=on_run)
+                finally:
+                    if hasattr(planner, "close"):   # a Ray composer's actors
+                        planner.close()
                 summaries.append(Summary.of(results))
     _write_json(out / "results.json", all_results, summaries)
     print(format_table(summaries))

@@ -6,7 +6,10 @@ import argparse
 import re
 from pathlib import Path
 
+from cluster.composers import RuntimeOptions
+from cmctd.errors import UserError
 from cmctd.planners import PlannerSettings
+from runtime.distributed import DistributedSettings
 from cmctd.worlds import MAZES
 
 
@@ -69,6 +72,28 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
     p.add_argument("--threads", type=positive_int, default=1,
                    help="torch threads for sampling (default 1: measured fastest per process here)")
+
+
+def add_runtime_options(p: argparse.ArgumentParser) -> None:
+    """Where the Distributed Composer's trees run, and its search limits."""
+    g = p.add_argument_group("distributed composer")
+    g.add_argument("--address", default=None,
+                   help="Ray cluster: 'auto' or HOST:PORT of a `ray start --head` (default: $RAY_ADDRESS, "
+                        "else an embedded single-node Ray started for this command)")
+    g.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess' (no Ray)")
+    g.add_argument("--tree-iterations", type=positive_int, default=DistributedSettings.iterations,
+                   help=f"search cap per tree (default {DistributedSettings.iterations}, as the paper)")
+    g.add_argument("--per-call", type=positive_int, default=DistributedSettings.per_call,
+                   help=f"tree iterations per tree call / round (default {DistributedSettings.per_call})")
+    g.add_argument("--epsilon", type=float, default=DistributedSettings.epsilon,
+                   help=f"connection distance to another origin (default {DistributedSettings.epsilon})")
+
+
+def runtime_from_args(args: argparse.Namespace) -> RuntimeOptions:
+    if not args.epsilon > 0:
+        raise UserError(f"--epsilon must be positive, got {args.epsilon}")
+    dc = DistributedSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon)
+    return RuntimeOptions(backend=args.backend, address=args.address, dc=dc)
 
 
 def settings_from_args(args: argparse.Namespace) -> PlannerSettings:

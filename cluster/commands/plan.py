@@ -6,14 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
-from cluster.commands.options import add_maze, add_planner_options, add_query, settings_from_args
+from cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
+                                      runtime_from_args, settings_from_args)
 from cluster.commands.queries import queries_from_args
+from cluster.composers import COMPOSER_NAMES, make_composer
 from cmctd.evaluation import run_query
-from cmctd.planners import make_planner
-from cmctd.plotting import save_episode_png
+from cmctd.plotting import save_episode
 from cmctd.worlds import load_world
 
-COMPOSERS = ("online", "replan", "oracle")
 
 
 def add_parser(sub) -> None:
@@ -22,9 +22,11 @@ def add_parser(sub) -> None:
                                    "MuJoCo env, print a summary, and write plan.json and plan.png.")
     add_maze(p)
     add_query(p, many=False)
-    p.add_argument("--composer", default="online", help=f"one of: {', '.join(COMPOSERS)} (default online)")
+    p.add_argument("--composer", default="distributed",
+                   help=f"one of: {', '.join(COMPOSER_NAMES)} (default distributed)")
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     add_planner_options(p)
+    add_runtime_options(p)
     p.add_argument("--out", type=Path, default=Path("runs/plan"), help="output folder (default runs/plan)")
     p.set_defaults(run=run)
 
@@ -35,22 +37,30 @@ def run(args: argparse.Namespace) -> int:
     if tasks is None and args.start_cell is None:
         tasks = [1]
     query = queries_from_args(world, tasks, args.start_cell, args.goal_cell)[0]
-    planner = make_planner(args.composer, world.name, settings_from_args(args))
-    result, episode = run_query(world, query, planner, args.seed)
+    planner = make_composer(args.composer, world.name, settings_from_args(args), runtime_from_args(args),
+                            args.threads)
+    try:
+        if hasattr(planner, "prepare"):
+            planner.prepare()
+        result, episode = run_query(world, query, planner, args.seed)
+        extra = planner.runtime_summary() if hasattr(planner, "runtime_summary") else {}
+    finally:
+        if hasattr(planner, "close"):
+            planner.close()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     name = f"{world.name}-{planner.name}-{query.label}-s{args.seed}"
-    record = {**result.to_json(), "plan": [p.tolist() for p in episode.plans],
+    record = {**result.to_json(), **extra, "plan": [p.tolist() for p in episode.plans],
               "executed": [list(map(float, xy)) for xy in episode.path]}
     (out / f"{name}.json").write_text(json.dumps(record))
-    save_episode_png(out / f"{name}.png", world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
-                     plans=episode.plans, executed=episode.path, background_plans=episode.search_plans,
-                     title=f"{name}: {'success' if result.success else 'failure'}, {result.steps} steps")
+    save_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, {result.steps} steps")
     ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
     print(f"{world.name} {query.label} {planner.name}: {'SUCCESS' if result.success else 'FAILURE'}; "
           f"executed {result.steps} steps (physical minimum {result.physical_min}, {ratio}); "
           f"planning {result.planning_time:.2f} s")
     if result.stats:
-        print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items()))
+        print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items() if k != "path"))
+    for key, value in extra.items():
+        print(f"{key}: {value}")
     print(f"wrote {out / (name + '.json')} and {name}.png")
     return 0 if result.success else 1

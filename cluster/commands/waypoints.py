@@ -1,0 +1,39 @@
+"""`cmctd-cluster waypoints`: k-means waypoints of a maze's dataset (the composers' origins)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cluster.commands.options import add_maze, positive_int
+from cmctd import dataset as ds
+from cmctd.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
+from cmctd.worlds import load_world
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("waypoints", help="compute a maze's k-means waypoints from its dataset",
+                       description="k-means centroids of the training dataset's positions, each snapped to "
+                                   "the nearest dataset position; the Distributed and Preplan Composers' "
+                                   "origins. Writes the file the composers read (the shipped one by default).")
+    add_maze(p)
+    p.add_argument("--count", type=positive_int, default=None,
+                   help="number of waypoints (default: 10 / 30 / 70 for medium / large / giant)")
+    p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
+    p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
+    p.add_argument("--out", type=Path, default=None, help="output JSON (default: the shipped file)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    world = load_world(args.maze)
+    path = args.dataset or ds.default_dataset_path(world.name)
+    data = ds.load_dataset(path, world.name)
+    ds.check_positions(world, data, path)
+    k = args.count or WAYPOINT_COUNTS[world.name]
+    points = compute_waypoints(data["observations"], k, args.seed)
+    out = args.out or waypoints_path(world.name)
+    save_waypoints(out, world.name, points, f"k-means (k={k}, seed {args.seed}) of {path.name}")
+    free = world.geometry.wall_clearance(points)
+    print(f"{world.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}")
+    return 0

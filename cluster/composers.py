@@ -1,0 +1,114 @@
+"""Planners by name for the CLI: `cmctd.planners`' in-process ones plus the Distributed Composer,
+whose trees run on Ray actors (default) or in this process (`backend='inprocess'`).
+
+The Ray actors of a maze (model-server replicas, one tree actor per origin, the coordinator) are
+created at the first query and reused by the next ones; `close()` removes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+
+from cmctd.errors import UserError
+from cmctd.planners import PLANNERS, Planner, PlannerSettings, make_planner, search_spec
+from cmctd.waypoints import load_waypoints
+from runtime.distributed import DistributedComposer, DistributedSettings
+
+BACKENDS = ("ray", "inprocess")
+COMPOSER_NAMES = tuple(PLANNERS) + ("distributed",)
+
+
+@dataclass(frozen=True)
+class RuntimeOptions:
+    backend: str = "ray"
+    address: str | None = None
+    dc: DistributedSettings = DistributedSettings()
+
+
+def check_planner_name(name: str) -> str:
+    if name not in COMPOSER_NAMES:
+        raise UserError(f"unknown planner {name!r}; choose one of: {', '.join(COMPOSER_NAMES)}")
+    return name
+
+
+class RayActors:
+    """The actors of a Distributed Composer, placed by `cluster.placement`: model-server replicas built
+    from `factory` (a picklable callable returning a `Sampler`), `trees` tree actors, the coordinator."""
+
+    def __init__(self, factory, trees: int, threads: int = 1):
+        import ray
+
+        from actors.coordinator import CoordinatorActor
+        from actors.model_server import ModelServerActor
+        from actors.tree_actor import TreeActor
+        from cluster.placement import plan_placement
+        from runtime.ray_backend import RayRuntime
+
+        placement = plan_placement(ray.cluster_resources())
+        self.servers = [ModelServerActor.options(**opt).remote(factory, threads) for opt in placement.servers]
+        self.trees = [TreeActor.options(**placement.tree).remote(self.servers[i % len(self.servers)])
+                      for i in range(trees)]
+        self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees)
+        ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
+        self.runtime = RayRuntime(self.coordinator, self.servers)
+
+    def close(self) -> None:
+        """Wait for the trees' stopped calls to return (seconds at most), then remove every actor."""
+        import ray
+
+        ray.wait([t.idle.remote() for t in self.trees], num_returns=len(self.trees), timeout=30)
+        for actor in [self.coordinator, *self.trees, *self.servers]:
+            ray.kill(actor)
+
+
+class LazyRayRuntime:
+    """A `Runtime` whose actors are created at the first search (and removed by `close`)."""
+
+    def __init__(self, maze: str, checkpoint, trees: int, address: str | None, threads: int):
+        from cmctd.model_server import load_server
+
+        self.args = (partial(load_server, maze, checkpoint), trees, threads)
+        self.address = address
+        self.actors: RayActors | None = None
+
+    def prepare(self) -> None:
+        """Connect and start the actors (done before the first query is timed)."""
+        if self.actors is None:
+            from cluster.connection import connect
+
+            connect(self.address)
+            self.actors = RayActors(*self.args)
+
+    def search(self, job):
+        self.prepare()
+        return self.actors.runtime.search(job)
+
+    def server_stats(self) -> list[dict]:
+        return self.actors.runtime.server_stats() if self.actors else []
+
+    def close(self) -> None:
+        if self.actors is not None:
+            self.actors.close()
+            self.actors = None
+
+
+def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
+                  threads: int = 1) -> Planner:
+    """Planner `name` for `maze`; 'distributed' on the back end `options` names."""
+    if check_planner_name(name) != "distributed":
+        return make_planner(name, maze, settings)
+    if options.backend not in BACKENDS:
+        raise UserError(f"unknown backend {options.backend!r}; choose one of: {', '.join(BACKENDS)}")
+    waypoints = load_waypoints(maze)
+    if options.backend == "inprocess":
+        from cmctd.model_server import load_server
+        from runtime.distributed import InProcessRuntime
+
+        runtime = InProcessRuntime(load_server(maze, settings.checkpoint))
+    else:
+        from cmctd.model import load_model
+
+        load_model(maze, settings.checkpoint)    # a bad checkpoint fails here, before any actor starts
+        runtime = LazyRayRuntime(maze, settings.checkpoint, len(waypoints) + 1, options.address, threads)
+    return DistributedComposer(runtime, waypoints, search_spec(maze, settings), options.dc, shortcut=settings.shortcut)

@@ -1,0 +1,65 @@
+"""Connecting to Ray: an embedded single-node Ray by default, or a running cluster by address.
+
+Facts measured with Ray 2.60 that shape this: `ray.init` to an address where nothing listens hangs
+for minutes, so the address is probed with a plain socket first; token authentication is on by default
+and a client naming an explicit address needs `RAY_AUTH_MODE=token` (set here when the token file
+exists); `address="local"` always starts a private instance, even when a `ray start` cluster runs.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+
+from cmctd.errors import UserError
+
+PROBE_SECONDS = 2.0
+TOKEN_FILE = Path.home() / ".ray" / "auth_token"
+
+
+def parse_address(address: str) -> tuple[str, int]:
+    host, _, port = address.rpartition(":")
+    if host.startswith("ray://"):
+        host = host[len("ray://"):]
+    if not host or not port.isdigit():
+        raise UserError(f"--address {address!r} is not HOST:PORT (or 'auto')")
+    return host, int(port)
+
+
+def probe(address: str) -> None:
+    """One clear error, in seconds, when nothing listens at `address`."""
+    host, port = parse_address(address)
+    try:
+        with socket.create_connection((host, port), timeout=PROBE_SECONDS):
+            pass
+    except OSError as e:
+        raise UserError(f"no Ray cluster answers at {address} ({e.strerror or type(e).__name__}); start one "
+                        f"with `ray start --head --port={port}`, or leave --address out to run on an "
+                        f"embedded local Ray") from None
+
+
+def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
+    """Initialise Ray once per process; returns a description of what it connected to."""
+    import ray
+
+    if ray.is_initialized():
+        return "Ray (already connected)"
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    quiet = dict(log_to_driver=False, logging_level="ERROR")
+    if address is None:
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
+                 object_store_memory=256 * 2**20, **quiet)
+        return f"embedded local Ray ({int(ray.cluster_resources().get('CPU', 0))} CPUs)"
+    if address != "auto":
+        probe(address)
+        if TOKEN_FILE.is_file():
+            os.environ.setdefault("RAY_AUTH_MODE", "token")
+    try:
+        ray.init(address=address, **quiet)
+    except Exception as e:  # ConnectionError, AuthenticationError, RuntimeError: all one line for the user
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UserError(f"cannot connect to the Ray cluster at {address}: {msg}") from None
+    res = ray.cluster_resources()
+    return (f"Ray cluster at {address} ({len(ray.nodes())} nodes, {int(res.get('CPU', 0))} CPUs, "
+            f"{int(res.get('GPU', 0))} GPUs)")

@@ -1,0 +1,97 @@
+"""The in-process denoiser: runs the calls of one or many trees as shared batched forward passes.
+
+Calls with the same DDIM schedule (steps, jump) are concatenated row-wise, each with the noise drawn
+from its own seed, and denoised together in chunks of at most `max_batch` rows. The Ray model-server
+actor wraps this class; in-process composers use it directly, which makes it the baseline of the
+batching benchmark. It keeps the statistics the server reports: batches, rows, busy time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from cmctd.model import PlannerModel
+from cmctd.request import concat_requests
+from cmctd.sampler import SampleCall
+from cmctd.sampling import denoise, draw_noise
+
+MAX_BATCH = 1024
+
+
+@dataclass
+class ServerStats:
+    """Counters of a model server: forward batches, calls and rows served, seconds spent denoising."""
+
+    batches: int = 0
+    calls: int = 0
+    samples: int = 0
+    busy_seconds: float = 0.0
+    max_batch: int = 0
+
+    def as_dict(self) -> dict:
+        return {"batches": self.batches, "calls": self.calls, "samples": self.samples,
+                "mean_batch": round(self.samples / self.batches, 1) if self.batches else 0.0,
+                "max_batch": self.max_batch, "busy_s": round(self.busy_seconds, 3),
+                "samples_per_s": round(self.samples / self.busy_seconds, 1) if self.busy_seconds else 0.0}
+
+
+class ModelServer:
+    """A `Sampler` over one `PlannerModel` that merges the calls it is given into shared batches."""
+
+    def __init__(self, model: PlannerModel, max_batch: int = MAX_BATCH):
+        self.model = model
+        self.horizon = model.horizon
+        self.frame_stack = model.config.frame_stack
+        self.max_batch = max_batch
+        self.stats = ServerStats()
+
+    def sample_many(self, calls: list[SampleCall]) -> list[np.ndarray]:
+        out: list[np.ndarray | None] = [None] * len(calls)
+        groups: dict[tuple[int, int], list[int]] = {}
+        for i, call in enumerate(calls):
+            groups.setdefault((call.steps, call.jump), []).append(i)
+        for (steps, jump), members in groups.items():
+            for chunk in _chunks(members, [len(calls[i].request) for i in members], self.max_batch):
+                plans = self._forward([calls[i] for i in chunk], steps, jump)
+                for i, p in zip(chunk, plans):
+                    out[i] = p
+        return out  # type: ignore[return-value]
+
+    def _forward(self, calls: list[SampleCall], steps: int, jump: int) -> list[np.ndarray]:
+        t0 = time.perf_counter()
+        request = concat_requests([c.request for c in calls], self.frame_stack + 1)
+        noise = torch.cat([draw_noise(self.model, len(c.request), np.random.default_rng(c.seed)) for c in calls])
+        plans = denoise(self.model, request, noise, steps, jump)
+        s = self.stats
+        s.batches += 1
+        s.calls += len(calls)
+        s.samples += len(request)
+        s.max_batch = max(s.max_batch, len(request))
+        s.busy_seconds += time.perf_counter() - t0
+        return np.split(plans, np.cumsum([len(c.request) for c in calls])[:-1])
+
+
+def _chunks(members: list[int], sizes: list[int], cap: int) -> list[list[int]]:
+    """Consecutive groups of calls of at most `cap` rows (a call larger than `cap` is its own group)."""
+    groups, current, rows = [], [], 0
+    for m, n in zip(members, sizes):
+        if current and rows + n > cap:
+            groups.append(current)
+            current, rows = [], 0
+        current.append(m)
+        rows += n
+    if current:
+        groups.append(current)
+    return groups
+
+
+def load_server(maze: str, checkpoint=None) -> ModelServer:
+    """A server over `maze`'s model (the shipped checkpoint unless `checkpoint`): the factory that the
+    model-server actor is built from, so a restarted actor rebuilds it."""
+    from cmctd.model import load_model
+
+    return ModelServer(load_model(maze, checkpoint))

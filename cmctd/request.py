@@ -1,0 +1,92 @@
+"""What a search asks the denoiser for: `SampleRequest` rows, built without torch.
+
+Trees (and the Ray tree actors, which never load a model) build requests here; `cmctd.sampling` turns
+them into plans. Each row has its own start, target, guidance scale and kind, and optional history.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling (every 2nd level: 5).
+DEFAULT_STEPS = 10
+DEFAULT_JUMP = 2
+
+GOAL = 0
+POSITION = 1
+KINDS = {"goal": GOAL, "position": POSITION}
+
+
+def kind_codes(kind, batch: int) -> np.ndarray:
+    """'goal' / 'position' / a per-row sequence of either (names or codes) -> [B] int codes."""
+    if isinstance(kind, str):
+        if kind not in KINDS:
+            raise ValueError(f"unknown guidance kind {kind!r}; choose one of: {', '.join(KINDS)}")
+        return np.full(batch, KINDS[kind], dtype=np.int64)
+    codes = [KINDS[k] if isinstance(k, str) else int(k) for k in kind]
+    if len(codes) != batch or any(c not in KINDS.values() for c in codes):
+        raise ValueError("per-row guidance kinds must be 'goal' or 'position', one per row")
+    return np.asarray(codes, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class SampleRequest:
+    """One batch of rows to sample. Shapes: starts, targets [B, 2]; scales [B]; history [B, k, 2] world
+    frames ending at the start (or None); `has_history` [B] says which rows' history is real."""
+
+    starts: np.ndarray
+    targets: np.ndarray
+    scales: np.ndarray
+    kinds: tuple[int, ...]
+    history: np.ndarray | None = None
+    has_history: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+
+def make_request(starts, targets, scales, kind="goal", history=None, has_history=None) -> SampleRequest:
+    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind)."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    b = len(starts)
+    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2)).copy()
+    scales = np.broadcast_to(np.asarray(scales, dtype=np.float64), (b,)).copy()
+    kinds = tuple(kind_codes(kind, b).tolist())
+    if history is not None:
+        history = np.asarray(history, dtype=np.float64)
+        if history.ndim != 3 or history.shape[0] != b or history.shape[2] != 2:
+            raise ValueError(f"history must be [B, k, 2] with B = {b}, got {history.shape}")
+        has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
+    return SampleRequest(starts, targets, scales, kinds, history, has_history)
+
+
+def candidates_request(history, target, guidance, n: int, kind="goal") -> SampleRequest:
+    """`n` candidates from one state toward one target, their scales spread over `guidance`.
+    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past)."""
+    history = np.asarray(history, dtype=np.float64).reshape(-1, 2)
+    scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
+    return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
+                        history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1))
+
+
+
+def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest:
+    """One request holding the rows of several (a model server's shared batch). Histories are cut or
+    padded at the front to `frames` frames (the model reads only the last k + 1). Always a fresh copy
+    (arrays that arrive through Ray are read-only)."""
+    hist, has = [], []
+    for r in requests:
+        if r.history is None:
+            hist.append(np.repeat(r.starts[:, None], frames, axis=1))
+            has.append(np.zeros(len(r), bool))
+        else:
+            h = r.history[:, -frames:]
+            if h.shape[1] < frames:
+                h = np.concatenate([np.repeat(h[:, :1], frames - h.shape[1], axis=1), h], axis=1)
+            hist.append(h)
+            has.append(r.has_history)
+    return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
+                         np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
+                         np.concatenate(hist), np.concatenate(has))

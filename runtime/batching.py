@@ -1,0 +1,83 @@
+"""Merging concurrent sampling calls into shared batches (the model server's queue, plain asyncio).
+
+Calls that arrive while a batch is being denoised wait in the queue; when the batch is done, everything
+queued (up to `max_rows` rows) goes into the next `sample_many` at once. The denoising runs in one
+worker thread, so the event loop keeps accepting calls meanwhile. Records queue waits for the stats.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from cmctd.sampler import SampleCall, Sampler
+
+MAX_ROWS = 1024
+
+
+class RequestBatcher:
+    def __init__(self, sampler: Sampler, max_rows: int = MAX_ROWS):
+        self.sampler = sampler
+        self.max_rows = max_rows
+        self._pending: list[tuple[SampleCall, asyncio.Future, float]] = []
+        self._executor = ThreadPoolExecutor(1, thread_name_prefix="denoise")
+        self._busy = False
+        self.reset_stats()
+
+    def reset_stats(self) -> None:
+        self.calls = 0
+        self.rows = 0
+        self.batches = 0
+        self.wait_seconds = 0.0
+        self.busy_seconds = 0.0
+        self.batch_rows: list[int] = []
+
+    async def sample(self, call: SampleCall) -> np.ndarray:
+        future = asyncio.get_running_loop().create_future()
+        self._pending.append((call, future, time.perf_counter()))
+        if not self._busy:
+            self._busy = True
+            asyncio.ensure_future(self._drain())
+        return await future
+
+    async def _drain(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            while self._pending:
+                batch, rows = [], 0
+                while self._pending and (not batch or rows + len(self._pending[0][0].request) <= self.max_rows):
+                    item = self._pending.pop(0)
+                    batch.append(item)
+                    rows += len(item[0].request)
+                t0 = time.perf_counter()
+                self.wait_seconds += sum(t0 - t for _, _, t in batch)
+                try:
+                    plans = await loop.run_in_executor(self._executor, self.sampler.sample_many,
+                                                       [c for c, _, _ in batch])
+                except Exception as e:  # every waiting caller sees the error
+                    for _, f, _ in batch:
+                        if not f.done():
+                            f.set_exception(e)
+                    continue
+                self.busy_seconds += time.perf_counter() - t0
+                self.calls += len(batch)
+                self.rows += rows
+                self.batches += 1
+                self.batch_rows.append(rows)
+                for (_, f, _), p in zip(batch, plans):
+                    if not f.done():
+                        f.set_result(p)
+        finally:
+            self._busy = False
+
+    def stats(self) -> dict:
+        b = np.asarray(self.batch_rows or [0])
+        return {"calls": self.calls, "samples": self.rows, "batches": self.batches,
+                "mean_batch": round(float(b.mean()), 1), "median_batch": float(np.median(b)),
+                "max_batch": int(b.max()),
+                "mean_wait_ms": round(1e3 * self.wait_seconds / self.calls, 2) if self.calls else 0.0,
+                "busy_s": round(self.busy_seconds, 3),
+                "samples_per_busy_s": round(self.rows / self.busy_seconds, 1) if self.busy_seconds else 0.0}

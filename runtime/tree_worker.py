@@ -1,0 +1,94 @@
+"""One search tree behind a call boundary: the plain class a Ray tree actor wraps.
+
+A worker grows the tree of one `TreeJob` K iterations per `grow` call and reports the plans of the
+nodes that call added. The job travels with every call, so a worker that was restarted (its state lost)
+or reused for a new query rebuilds the tree from the job, replaying earlier rounds deterministically
+from the job's seed; a report for round r is therefore the same whichever process computed it. Stops are
+by run id: `stop(run_id)` ends that run's calls, also one that has not started yet, and no call resets it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cmctd.maze import MazeGeometry
+from cmctd.sampler import Sampler
+from cmctd.tree import SearchResult, SearchSpec, SearchTree
+
+
+@dataclass(frozen=True)
+class TreeJob:
+    """What a tree searches: the maze (name and layout), its origin, the spec, the seed of its rng.
+    `search` names the query the tree belongs to (a new search rebuilds the tree)."""
+
+    search: str
+    maze: str
+    grid: np.ndarray
+    origin: tuple[float, float]
+    spec: SearchSpec
+    seed: int
+
+
+@dataclass
+class TreeReport:
+    """What one `grow` call sends back: the full plans (from the tree's origin) of the nodes it added."""
+
+    tree: int
+    round: int
+    plans: list[np.ndarray]
+    done: bool
+    stopped: bool = False
+    expansions: int = 0
+    result: SearchResult | None = None
+    dead: bool = False
+    stats: dict = field(default_factory=dict)
+
+
+class TreeWorker:
+    def __init__(self, sampler: Sampler):
+        self.sampler = sampler
+        self.stopped_run = -1
+        self._geometries: dict[str, MazeGeometry] = {}
+        self._key: tuple | None = None
+        self.tree: SearchTree | None = None
+        self.rng: np.random.Generator | None = None
+        self.rounds_done = 0
+
+    def stop(self, run_id: int) -> None:
+        """Stop every call of run `run_id` (and of earlier runs), including one not started yet."""
+        self.stopped_run = max(self.stopped_run, run_id)
+
+    def grow(self, index: int, job: TreeJob, round_: int, iterations: int, run_id: int) -> TreeReport:
+        """Round `round_` of tree `index`: `iterations` more iterations (after replaying any rounds this
+        process has not seen), unless the run is stopped or the tree is done."""
+        stopped = lambda: self.stopped_run >= run_id  # noqa: E731
+        if stopped():
+            return TreeReport(index, round_, [], done=False, stopped=True)
+        key = (job.search, job.seed, index)
+        if key != self._key or self.rounds_done > round_:
+            self._build(job)
+            self._key = key
+        while self.rounds_done < round_ and not stopped():     # catch up after a restart
+            self.tree.grow(self.sampler, self.rng, iterations)
+            self.rounds_done += 1
+        tree = self.tree
+        before = len(tree.nodes)
+        k0 = tree.expansions
+        tree.grow(self.sampler, self.rng, iterations, should_stop=stopped)
+        if not stopped():
+            self.rounds_done += 1
+        plans = [tree.plan(i) for i in range(before, len(tree.nodes))]
+        return TreeReport(index, round_, plans, done=tree.done, stopped=stopped(),
+                          expansions=tree.expansions - k0, result=tree.result() if tree.done else None,
+                          stats={"expansions": tree.expansions, "sampler_calls": tree.sampler_calls,
+                                 "samples": tree.samples, "nodes": len(tree.nodes)})
+
+    def _build(self, job: TreeJob) -> None:
+        geometry = self._geometries.get(job.maze)
+        if geometry is None or not np.array_equal(geometry.grid, job.grid):
+            geometry = self._geometries[job.maze] = MazeGeometry(job.maze, np.asarray(job.grid))
+        self.tree = SearchTree(geometry, job.origin, job.spec)
+        self.rng = np.random.default_rng(job.seed)
+        self.rounds_done = 0

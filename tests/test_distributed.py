@@ -1,0 +1,133 @@
+"""The Distributed Composer's pieces without Ray: connectivity graph, tree worker, search, batching."""
+
+import asyncio
+
+import numpy as np
+from line_sampler import LineSampler
+
+from cmctd.connectivity import ConnectivityGraph
+from cmctd.maze import MazeGeometry
+from cmctd.request import candidates_request
+from cmctd.sampler import SampleCall
+from cmctd.tree import SearchSpec
+from runtime.backend import InProcessBackend
+from runtime.batching import RequestBatcher
+from runtime.distributed import DistributedSettings, InProcessRuntime, SearchJob, run_search
+from runtime.tree_worker import TreeWorker
+
+# an S-shaped maze: the start (1,1) and goal (5,1) are 16 apart in a straight line but ~48 along the maze
+S_MAZE = np.array([[1, 1, 1, 1, 1, 1, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 1, 1, 1, 1, 0, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 0, 1, 1, 1, 1, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 1, 1, 1, 1, 1, 1]])
+GEOMETRY = MazeGeometry("s", S_MAZE)
+
+
+def s_job(seed=0, iterations=60, **kw) -> SearchJob:
+    g = GEOMETRY
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((5, 1))
+    origins = np.stack([start] + [g.ij_to_xy(c) for c in [(1, 5), (3, 5), (3, 1), (5, 5)]])
+    spec = SearchSpec(target=tuple(goal), guidance=(0.0, 1.0, 4.0), samples=12, budget=2 * iterations, max_concat=6)
+    settings = DistributedSettings(iterations=iterations, per_call=2, **kw)
+    return SearchJob(f"s-{seed}", "s", S_MAZE, origins, tuple(goal), spec, seed, settings)
+
+
+def test_graph_connects_plans_that_pass_an_origin_and_synthesises_the_shortest_stitch():
+    origins = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0]])
+    g = ConnectivityGraph(origins, goal=(12.0, 0.0), epsilon=1.0, reversible=False)
+    line = lambda a, b, n: np.linspace(a, b, n)  # noqa: E731
+    assert g.add_plan(0, line([0, 0], [4.5, 0], 46)) == [1]          # passes origin 1 within 1.0
+    assert g.graph.edges[0, 1]["cost"] == 31                           # cut at its first frame within ε
+    assert g.synthesize() is None
+    g.add_plan(1, line([4, 0], [12, 0], 81))                           # origin 1 -> 2 and -> goal
+    s = g.synthesize()
+    assert s.path == [0, 1, 3] and s.steps == 31 + 71
+    assert np.allclose(s.plan[0], origins[0]) and np.linalg.norm(s.plan[-1] - [12, 0]) < 1.0
+    g.add_plan(0, line([0, 0], [12, 0], 61))                           # a direct, shorter plan wins
+    assert g.synthesize().path == [0, 3]
+
+
+def test_reversible_edges_let_a_plan_through_the_start_connect_it():
+    origins = np.array([[0.0, 0.0], [-4.0, 0.0]])
+    plan = np.linspace([-4.0, 0.0], [8.0, 0.0], 61)                   # tree 1 passes the start on its way
+    one_way = ConnectivityGraph(origins, (8.0, 0.0), reversible=False)
+    one_way.add_plan(1, plan)
+    assert one_way.synthesize() is None
+    both = ConnectivityGraph(origins, (8.0, 0.0), reversible=True)
+    both.add_plan(1, plan)
+    s = both.synthesize()
+    assert s.path == [0, 1, 2]
+    assert np.abs(np.diff(s.plan, axis=0)).max() <= 1.0                # the stitch hops less than ε
+
+
+def test_worker_stop_before_start_and_deterministic_replay():
+    job = s_job().tree_jobs()[0]
+    worker = TreeWorker(LineSampler())
+    worker.stop(5)
+    assert worker.grow(0, job, 0, 2, run_id=5).stopped              # a stop that came first still stops
+    assert worker.tree is None
+    reports = [worker.grow(0, job, r, 2, run_id=6).plans for r in range(3)]
+    fresh = TreeWorker(LineSampler())                                 # e.g. a restarted actor
+    replayed = fresh.grow(0, job, 2, 2, run_id=6).plans               # asked for round 2 straight away
+    assert len(replayed) == len(reports[2]) and all(np.array_equal(a, b) for a, b in zip(replayed, reports[2]))
+
+
+def test_distributed_search_in_process_reaches_goal_and_is_deterministic():
+    a = run_search(s_job(seed=1), InProcessBackend(LineSampler()), run_id=1)
+    b = InProcessRuntime(LineSampler()).search(s_job(seed=1))
+    assert a.success and a.reason == "fits" and a.plan_steps <= 1000
+    assert a.path[0] == 0 and a.path[-1] == 5
+    assert np.linalg.norm(a.plan[-1] - GEOMETRY.ij_to_xy((5, 1))) < 1.0
+    assert np.array_equal(a.plan, b.plan) and a.edges == b.edges
+    assert not GEOMETRY.segment_hits_wall(a.plan[:-1], a.plan[1:]).any()
+
+
+def test_search_stops_at_the_first_plan_that_fits():
+    full = run_search(s_job(seed=1), InProcessBackend(LineSampler()), run_id=1)
+    # the same search with a length limit nothing can meet runs every tree to its cap
+    capped = run_search(s_job(seed=1, full_horizon=10), InProcessBackend(LineSampler()), run_id=1)
+    assert full.success and not capped.success and capped.reason in ("too long", "no path")
+    assert full.expansions < capped.expansions
+
+
+class CountingSampler(LineSampler):
+    def __init__(self):
+        super().__init__()
+        self.batch_sizes = []
+
+    def sample_many(self, calls):
+        self.batch_sizes.append(len(calls))
+        return super().sample_many(calls)
+
+
+def test_batcher_merges_concurrent_calls_and_keeps_each_result():
+    request = candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 4)
+    calls = [SampleCall(request, seed, 10) for seed in range(6)]
+    sampler = CountingSampler()
+    batcher = RequestBatcher(sampler)
+
+    async def main():
+        return await asyncio.gather(*(batcher.sample(c) for c in calls))
+
+    merged = asyncio.run(main())
+    assert sampler.batch_sizes[0] > 1 and sum(sampler.batch_sizes) == 6 and len(sampler.batch_sizes) < 6
+    direct = LineSampler().sample_many(calls)
+    assert all(np.array_equal(m, d) for m, d in zip(merged, direct))
+    assert batcher.stats()["calls"] == 6
+
+
+def test_model_server_merged_batch_matches_separate_calls(tiny_model):
+    from cmctd.model_server import ModelServer
+
+    server = ModelServer(tiny_model)
+    reqs = [candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 3),
+            candidates_request(np.array([[1.0, 0.0], [1.2, 0.1]]), (0.0, 8.0), (2.0,), 2, "position")]
+    calls = [SampleCall(reqs[0], 1, 4), SampleCall(reqs[1], 2, 4), SampleCall(reqs[0], 3, 4, jump=2)]
+    merged = server.sample_many(calls)
+    assert server.stats.batches == 2                      # two schedules: (4, 1) merged, (4, 2) alone
+    alone = [ModelServer(tiny_model).sample_many([c])[0] for c in calls]
+    for m, a in zip(merged, alone):
+        assert m.shape == a.shape and np.allclose(m, a, atol=1e-5)
