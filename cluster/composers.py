@@ -71,13 +71,14 @@ class LazyRayRuntime:
         self.args = (partial(load_server, maze, checkpoint), trees, threads)
         self.address = address
         self.actors: RayActors | None = None
+        self.description = "Ray (not started)"
 
     def prepare(self) -> None:
         """Connect and start the actors (done before the first query is timed)."""
         if self.actors is None:
             from cluster.connection import connect
 
-            connect(self.address)
+            self.description = connect(self.address)
             self.actors = RayActors(*self.args)
 
     def search(self, job):

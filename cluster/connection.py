@@ -41,20 +41,20 @@ def probe(address: str) -> None:
 
 def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
     """Initialise Ray once per process; returns a description of what it connected to."""
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address not in (None, "auto"):
+        probe(address)
+        if TOKEN_FILE.is_file():   # read when ray is imported, so set first
+            os.environ.setdefault("RAY_AUTH_MODE", "token")
     import ray
 
     if ray.is_initialized():
         return "Ray (already connected)"
-    address = address or os.environ.get("RAY_ADDRESS") or None
     quiet = dict(log_to_driver=False, logging_level="ERROR")
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
                  object_store_memory=256 * 2**20, **quiet)
         return f"embedded local Ray ({int(ray.cluster_resources().get('CPU', 0))} CPUs)"
-    if address != "auto":
-        probe(address)
-        if TOKEN_FILE.is_file():
-            os.environ.setdefault("RAY_AUTH_MODE", "token")
     try:
         ray.init(address=address, **quiet)
     except Exception as e:  # ConnectionError, AuthenticationError, RuntimeError: all one line for the user

@@ -193,9 +193,12 @@ class DistributedComposer:
                 "search_seconds": round(result.seconds, 3)}
 
     def runtime_summary(self) -> dict:
-        """The model servers' batching statistics, where the runtime has servers."""
+        """Where the search ran, and the model servers' batching statistics where it has servers."""
+        out = {"runtime": getattr(self.runtime, "description", "in-process")}
         stats = getattr(self.runtime, "server_stats", None)
-        return {"model_servers": stats()} if stats else {}
+        if stats:
+            out["model_servers"] = stats()
+        return out
 
     def prepare(self) -> None:
         """Start the runtime's workers (Ray actors) before the first query is timed."""
