@@ -19,7 +19,7 @@ from cmctd.request import concat_requests
 from cmctd.sampler import SampleCall
 from cmctd.sampling import denoise, draw_noise
 
-MAX_BATCH = 1024
+MAX_BATCH = 512
 
 
 @dataclass

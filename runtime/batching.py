@@ -1,7 +1,9 @@
 """Merging concurrent sampling calls into shared batches (the model server's queue, plain asyncio).
 
 Calls that arrive while a batch is being denoised wait in the queue; when the batch is done, everything
-queued (up to `max_rows` rows) goes into the next `sample_many` at once. The denoising runs in one
+queued (up to `max_rows` rows) goes into the next `sample_many` at once. An idle server starts at once:
+measured here, waiting a few ms to gather the calls a tree sends together drained the pipeline (the
+tree had nothing left in flight) and cost more than the larger batch gained. The denoising runs in one
 worker thread, so the event loop keeps accepting calls meanwhile. Records queue waits for the stats.
 """
 
@@ -15,7 +17,7 @@ import numpy as np
 
 from cmctd.sampler import SampleCall, Sampler
 
-MAX_ROWS = 1024
+MAX_ROWS = 512
 
 
 class RequestBatcher:
