@@ -1,7 +1,7 @@
 """The coordinator actor: keeps the connectivity graph, runs synthesis, stops the trees.
 
-It runs `runtime.distributed.run_search` over a `RayBackend` of the tree actors it was given, so the
-Distributed Composer logic is the in-process one. `stop()` (from the driver, e.g. on Ctrl-C) ends the
+It runs `runtime.graph_search.run_search` over a `RayBackend` of the tree actors it was given, so the
+graph composers' logic is the in-process one. `stop()` (from the driver, e.g. on Ctrl-C) ends the
 running search; it runs beside `search` (two threads), and run ids keep a stale stop from ending the
 next search.
 """
@@ -12,7 +12,7 @@ import os
 
 import ray
 
-from runtime.distributed import DistributedResult, SearchJob, run_search
+from runtime.graph_search import GraphSearchJob, SearchOutcome, run_search
 from runtime.ray_backend import RayBackend, run_id_now
 
 
@@ -23,7 +23,7 @@ class CoordinatorActor:
         self.run_id = 0
         self.stopped = -1
 
-    def search(self, job: SearchJob) -> DistributedResult:
+    def search(self, job: GraphSearchJob) -> SearchOutcome:
         self.run_id = run_id = run_id_now()
         return run_search(job, self.backend, run_id, should_stop=lambda: self.stopped >= run_id)
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 
-from cluster.commands import dataset, evaluate, plan, train, waypoints
+from cluster.commands import build_graph, dataset, evaluate, plan, train, waypoints
 from cmctd.errors import UserError
 
-COMMANDS = (plan, dataset, train, evaluate, waypoints)
+COMMANDS = (plan, build_graph, dataset, train, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,9 +23,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    """SIGTERM ends a command like Ctrl-C: finished results are kept and an embedded Ray is shut down."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.run(args) or 0)
     except UserError as e:

@@ -9,21 +9,29 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
+from pathlib import Path
 
 from cmctd.errors import UserError
 from cmctd.planners import PLANNERS, Planner, PlannerSettings, make_planner, search_spec
 from cmctd.waypoints import load_waypoints
-from runtime.distributed import DistributedComposer, DistributedSettings
+from runtime.distributed import DistributedComposer
+from runtime.graph_search import SearchSettings
 
 BACKENDS = ("ray", "inprocess")
-COMPOSER_NAMES = tuple(PLANNERS) + ("distributed",)
+COMPOSER_NAMES = tuple(PLANNERS) + ("distributed", "preplan")
 
 
 @dataclass(frozen=True)
 class RuntimeOptions:
+    """Where graph composers run (back end, Ray address) and their search settings; for the Preplan
+    Composer also the graph file and how many waypoints near the start and the goal its query links."""
+
     backend: str = "ray"
     address: str | None = None
-    dc: DistributedSettings = DistributedSettings()
+    dc: SearchSettings = SearchSettings()
+    graph: Path | None = None
+    neighbours: int = 4
+    query: SearchSettings = SearchSettings(iterations=20, per_call=1)
 
 
 def check_planner_name(name: str) -> str:
@@ -94,22 +102,39 @@ class LazyRayRuntime:
             self.actors = None
 
 
-def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
-                  threads: int = 1) -> Planner:
-    """Planner `name` for `maze`; 'distributed' on the back end `options` names."""
-    if check_planner_name(name) != "distributed":
-        return make_planner(name, maze, settings)
+def make_runtime(maze: str, model, checkpoint, trees: int, options: RuntimeOptions, threads: int = 1):
+    """A graph-search runtime: in this process, or Ray actors (created at the first query)."""
     if options.backend not in BACKENDS:
         raise UserError(f"unknown backend {options.backend!r}; choose one of: {', '.join(BACKENDS)}")
-    waypoints = load_waypoints(maze)
     if options.backend == "inprocess":
-        from cmctd.model_server import load_server
-        from runtime.distributed import InProcessRuntime
+        from cmctd.model_server import ModelServer
+        from runtime.graph_search import InProcessRuntime
 
-        runtime = InProcessRuntime(load_server(maze, settings.checkpoint))
-    else:
-        from cmctd.model import load_model
+        return InProcessRuntime(ModelServer(model))
+    return LazyRayRuntime(maze, checkpoint, trees, options.address, threads)
 
-        load_model(maze, settings.checkpoint)    # a bad checkpoint fails here, before any actor starts
-        runtime = LazyRayRuntime(maze, settings.checkpoint, len(waypoints) + 1, options.address, threads)
-    return DistributedComposer(runtime, waypoints, search_spec(maze, settings), options.dc, shortcut=settings.shortcut)
+
+def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
+                  threads: int = 1) -> Planner:
+    """Planner `name` for `maze`; the graph composers on the back end `options` names."""
+    if check_planner_name(name) not in ("distributed", "preplan"):
+        return make_planner(name, maze, settings)
+    from cmctd.model import load_model
+
+    model = load_model(maze, settings.checkpoint)    # a bad checkpoint fails here, before any actor starts
+    spec = search_spec(maze, settings)
+    if name == "distributed":
+        waypoints = load_waypoints(maze)
+        runtime = make_runtime(maze, model, settings.checkpoint, len(waypoints) + 1, options, threads)
+        return DistributedComposer(runtime, waypoints, spec, options.dc, shortcut=settings.shortcut)
+    from cmctd import graph_file
+    from runtime.preplan import PreplanComposer
+
+    path = graph_file.find(maze, options.graph)
+    graph = graph_file.read(path, maze, model.content_hash)
+    if not graph.complete:
+        raise UserError(f"graph file {path} holds {len(graph.done)} of {len(graph.pairs)} pairs (an interrupted "
+                        f"build); finish it with `cmctd-cluster build-graph --maze {maze} --out {path}`")
+    runtime = make_runtime(maze, model, settings.checkpoint, 2 * options.neighbours + 1, options, threads)
+    return PreplanComposer(runtime, graph, spec, model.horizon, options.query, neighbours=options.neighbours,
+                           shortcut=settings.shortcut)

@@ -5,7 +5,7 @@ keeps `LOOKAHEAD` rounds queued, so no tree idles while the reports are consumed
 tree whose actor is gone for good reports `dead` and the search goes on without it. `RemoteSampler` is
 the `Sampler` a tree actor uses: each call of a `sample_many` goes to the model server at once, so a
 tree's calls are in flight side by side and the server merges them with other trees' calls.
-`RayRuntime` runs a whole Distributed Composer search inside the coordinator actor. This module takes
+`RayRuntime` runs a whole graph search inside the coordinator actor. This module takes
 actor handles; it never creates actors (that is `cluster/`'s placement job).
 """
 
@@ -19,7 +19,7 @@ import ray
 from ray.exceptions import RayActorError
 
 from cmctd.sampler import SampleCall
-from runtime.distributed import DistributedResult, SearchJob
+from runtime.graph_search import GraphSearchJob, SearchOutcome
 from runtime.tree_worker import TreeJob, TreeReport
 
 LOOKAHEAD = 2
@@ -72,6 +72,33 @@ class RayBackend:
             if all(done):
                 return
 
+    def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]:
+        """Each job on the next free tree actor, to the end of its search; reports as jobs finish. A job
+        whose actor died for good goes to another actor (twice at most)."""
+        free = list(self.trees)
+        self._active = list(self.trees)
+        queue = list(range(len(jobs)))
+        tries = [0] * len(jobs)
+        pending: dict = {}
+        while queue or pending:
+            while queue and free:
+                i = queue.pop(0)
+                actor = free.pop(0)
+                pending[actor.grow.remote(i, jobs[i], 0, iterations, run_id)] = (i, actor)
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            i, actor = pending.pop(ready[0])
+            try:
+                report = ray.get(ready[0])
+            except RayActorError:
+                tries[i] += 1
+                if tries[i] <= 2 and len(self.trees) > 1:
+                    queue.append(i)
+                else:
+                    yield TreeReport(i, 0, [], done=True, dead=True)
+                continue
+            free.append(actor)
+            yield report
+
     def stop(self, run_id: int) -> None:
         """Tell every tree of the run to stop (their queued and running calls return at once)."""
         for tree in self._active:
@@ -79,13 +106,13 @@ class RayBackend:
 
 
 class RayRuntime:
-    """Distributed Composer searches run by the coordinator actor (`actors.coordinator`)."""
+    """Graph searches run by the coordinator actor (`actors.coordinator`)."""
 
     def __init__(self, coordinator, servers: list):
         self.coordinator = coordinator
         self.servers = servers
 
-    def search(self, job: SearchJob) -> DistributedResult:
+    def search(self, job: GraphSearchJob) -> SearchOutcome:
         return ray.get(self.coordinator.search.remote(job))
 
     def server_stats(self) -> list[dict]:

@@ -12,7 +12,8 @@ from cmctd.sampler import SampleCall
 from cmctd.tree import SearchSpec
 from runtime.backend import InProcessBackend
 from runtime.batching import RequestBatcher
-from runtime.distributed import DistributedSettings, InProcessRuntime, SearchJob, run_search
+from runtime.distributed import distributed_job
+from runtime.graph_search import InProcessRuntime, SearchSettings, run_search
 from runtime.tree_worker import TreeWorker
 
 # an S-shaped maze: the start (1,1) and goal (5,1) are 16 apart in a straight line but ~48 along the maze
@@ -26,45 +27,46 @@ S_MAZE = np.array([[1, 1, 1, 1, 1, 1, 1],
 GEOMETRY = MazeGeometry("s", S_MAZE)
 
 
-def s_job(seed=0, iterations=60, **kw) -> SearchJob:
+def s_job(seed=0, iterations=60, **kw):
     g = GEOMETRY
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((5, 1))
     origins = np.stack([start] + [g.ij_to_xy(c) for c in [(1, 5), (3, 5), (3, 1), (5, 5)]])
     spec = SearchSpec(target=tuple(goal), guidance=(0.0, 1.0, 4.0), samples=12, budget=2 * iterations, max_concat=6)
-    settings = DistributedSettings(iterations=iterations, per_call=2, **kw)
-    return SearchJob(f"s-{seed}", "s", S_MAZE, origins, tuple(goal), spec, seed, settings)
+    settings = SearchSettings(iterations=iterations, per_call=2, **kw)
+    return distributed_job(f"s-{seed}", GEOMETRY, origins, goal, spec, seed, settings)
 
 
 def test_graph_connects_plans_that_pass_an_origin_and_synthesises_the_shortest_stitch():
     origins = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0]])
-    g = ConnectivityGraph(origins, goal=(12.0, 0.0), epsilon=1.0, reversible=False)
+    g = ConnectivityGraph(np.vstack([origins, [[12.0, 0.0]]]), epsilon=1.0, reversible=False, sinks={3})
     line = lambda a, b, n: np.linspace(a, b, n)  # noqa: E731
     assert g.add_plan(0, line([0, 0], [4.5, 0], 46)) == [1]          # passes origin 1 within 1.0
     assert g.graph.edges[0, 1]["cost"] == 31                           # cut at its first frame within ε
-    assert g.synthesize() is None
+    assert g.synthesize(0, 3) is None
     g.add_plan(1, line([4, 0], [12, 0], 81))                           # origin 1 -> 2 and -> goal
-    s = g.synthesize()
+    s = g.synthesize(0, 3)
     assert s.path == [0, 1, 3] and s.steps == 31 + 71
     assert np.allclose(s.plan[0], origins[0]) and np.linalg.norm(s.plan[-1] - [12, 0]) < 1.0
     g.add_plan(0, line([0, 0], [12, 0], 61))                           # a direct, shorter plan wins
-    assert g.synthesize().path == [0, 3]
+    assert g.synthesize(0, 3).path == [0, 3]
 
 
 def test_reversible_edges_let_a_plan_through_the_start_connect_it():
     origins = np.array([[0.0, 0.0], [-4.0, 0.0]])
     plan = np.linspace([-4.0, 0.0], [8.0, 0.0], 61)                   # tree 1 passes the start on its way
-    one_way = ConnectivityGraph(origins, (8.0, 0.0), reversible=False)
+    points = np.vstack([origins, [[8.0, 0.0]]])
+    one_way = ConnectivityGraph(points, reversible=False, sinks={2})
     one_way.add_plan(1, plan)
-    assert one_way.synthesize() is None
-    both = ConnectivityGraph(origins, (8.0, 0.0), reversible=True)
+    assert one_way.synthesize(0, 2) is None
+    both = ConnectivityGraph(points, reversible=True, sinks={2})
     both.add_plan(1, plan)
-    s = both.synthesize()
+    s = both.synthesize(0, 2)
     assert s.path == [0, 1, 2]
     assert np.abs(np.diff(s.plan, axis=0)).max() <= 1.0                # the stitch hops less than ε
 
 
 def test_worker_stop_before_start_and_deterministic_replay():
-    job = s_job().tree_jobs()[0]
+    job = s_job().trees[0]
     worker = TreeWorker(LineSampler())
     worker.stop(5)
     assert worker.grow(0, job, 0, 2, run_id=5).stopped              # a stop that came first still stops

@@ -12,7 +12,7 @@ from line_sampler import LineSampler
 from test_distributed import s_job
 
 from runtime.backend import InProcessBackend
-from runtime.distributed import run_search
+from runtime.graph_search import run_search
 
 ray = pytest.importorskip("ray")
 
@@ -52,7 +52,7 @@ def test_ray_back_end_finds_the_in_process_plan(local_ray):
 def test_stop_reaches_running_and_not_yet_started_tree_calls(local_ray):
     a = actors(1, delay=0.05)
     tree = a.trees[0]
-    job = s_job(seed=0, iterations=10_000).tree_jobs()[0]
+    job = s_job(seed=0, iterations=10_000).trees[0]
     try:
         running = tree.grow.remote(0, job, 0, 10_000, 7)
         queued = tree.grow.remote(0, job, 1, 10_000, 7)          # waits behind the running call

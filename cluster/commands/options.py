@@ -9,7 +9,7 @@ from pathlib import Path
 from cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
 from cmctd.planners import PlannerSettings
-from runtime.distributed import DistributedSettings
+from runtime.graph_search import SearchSettings
 from cmctd.worlds import MAZES
 
 
@@ -76,24 +76,36 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
 
 def add_runtime_options(p: argparse.ArgumentParser) -> None:
     """Where the Distributed Composer's trees run, and its search limits."""
-    g = p.add_argument_group("distributed composer")
+    g = p.add_argument_group("graph composers (distributed, preplan)")
     g.add_argument("--address", default=None,
                    help="Ray cluster: 'auto' or HOST:PORT of a `ray start --head` (default: $RAY_ADDRESS, "
                         "else an embedded single-node Ray started for this command)")
     g.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess' (no Ray)")
-    g.add_argument("--tree-iterations", type=positive_int, default=DistributedSettings.iterations,
-                   help=f"search cap per tree (default {DistributedSettings.iterations}, as the paper)")
-    g.add_argument("--per-call", type=positive_int, default=DistributedSettings.per_call,
-                   help=f"tree iterations per tree call / round (default {DistributedSettings.per_call})")
-    g.add_argument("--epsilon", type=float, default=DistributedSettings.epsilon,
-                   help=f"connection distance to another origin (default {DistributedSettings.epsilon})")
+    g.add_argument("--tree-iterations", type=positive_int, default=SearchSettings.iterations,
+                   help=f"search cap per tree (default {SearchSettings.iterations}, as the paper)")
+    g.add_argument("--per-call", type=positive_int, default=SearchSettings.per_call,
+                   help=f"tree iterations per tree call / round (default {SearchSettings.per_call})")
+    g.add_argument("--epsilon", type=float, default=SearchSettings.epsilon,
+                   help=f"connection distance to another origin (default {SearchSettings.epsilon})")
+
+
+    g = p.add_argument_group("preplan composer")
+    g.add_argument("--graph", type=Path, default=None,
+                   help="plan graph file (default: the one `build-graph` wrote, else the shipped one)")
+    g.add_argument("--neighbours", type=positive_int, default=RuntimeOptions.neighbours,
+                   help=f"waypoints near the start and near the goal a query links to (default "
+                        f"{RuntimeOptions.neighbours})")
+    g.add_argument("--query-iterations", type=positive_int, default=RuntimeOptions.query.iterations,
+                   help=f"search cap per query tree (default {RuntimeOptions.query.iterations})")
 
 
 def runtime_from_args(args: argparse.Namespace) -> RuntimeOptions:
     if not args.epsilon > 0:
         raise UserError(f"--epsilon must be positive, got {args.epsilon}")
-    dc = DistributedSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon)
-    return RuntimeOptions(backend=args.backend, address=args.address, dc=dc)
+    dc = SearchSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon)
+    query = SearchSettings(iterations=args.query_iterations, per_call=1, epsilon=args.epsilon)
+    return RuntimeOptions(backend=args.backend, address=args.address, dc=dc, graph=args.graph,
+                          neighbours=args.neighbours, query=query)
 
 
 def settings_from_args(args: argparse.Namespace) -> PlannerSettings:

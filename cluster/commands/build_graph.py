@@ -1,0 +1,122 @@
+"""`cmctd-cluster build-graph`: the Preplan Composer's offline plan graph, one tree per waypoint pair."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from functools import partial
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cluster.commands.options import add_maze, positive_int
+from cmctd import graph_file
+from cmctd.planners import PlannerSettings, search_spec
+from cmctd.waypoints import load_waypoints
+from cmctd.worlds import load_world
+from runtime.preplan import BuildSettings, build_graph
+
+DEFAULT_TREES = 16
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("build-graph", help="build the Preplan Composer's waypoint plan graph",
+                       description="Grow an Online Composer tree for every waypoint pair within reach (position "
+                                   "guidance toward the other waypoint), on Ray tree actors sharing the "
+                                   "model server, and write the edges to a msgpack graph file pair by pair. "
+                                   "Run it again to resume an interrupted build.")
+    add_maze(p)
+    p.add_argument("--out", type=Path, default=None,
+                   help="graph file (default: $CMCTD_HOME/graphs/MAZE.msgpack)")
+    p.add_argument("--force", action="store_true", help="start over instead of resuming")
+    p.add_argument("--all-pairs", action="store_true",
+                   help="every waypoint pair, as the paper (default: only pairs within one edge's reach)")
+    p.add_argument("--edge-iterations", type=positive_int, default=None,
+                   help="search cap per edge tree (default: the paper's 20, giant 10)")
+    p.add_argument("--edge-concat", type=positive_int, default=None,
+                   help="plans per edge (default: the paper's 2, giant 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the edge trees (default 0)")
+    p.add_argument("--checkpoint", type=Path, default=None, help="model checkpoint (default: the shipped one)")
+    p.add_argument("--samples", type=positive_int, default=None, help="candidates per expansion (default 50)")
+    p.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess'")
+    p.add_argument("--address", default=None,
+                   help="Ray cluster: 'auto' or HOST:PORT (default: $RAY_ADDRESS, else an embedded local Ray)")
+    p.add_argument("--trees", type=positive_int, default=DEFAULT_TREES,
+                   help=f"tree actors working on pairs at once (default {DEFAULT_TREES})")
+    p.add_argument("--threads", type=positive_int, default=1, help="torch threads per model server (default 1)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from cmctd.errors import UserError
+    from cmctd.model import load_model
+
+    if args.backend not in ("ray", "inprocess"):
+        raise UserError(f"unknown backend {args.backend!r}; choose one of: ray, inprocess")
+    torch.set_num_threads(args.threads)
+    world = load_world(args.maze)
+    model = load_model(world.name, args.checkpoint)
+    waypoints = load_waypoints(world.name)
+    settings = BuildSettings.paper(world.name, iterations=args.edge_iterations, max_concat=args.edge_concat,
+                                   all_pairs=args.all_pairs, seed=args.seed)
+    spec = search_spec(world.name, PlannerSettings(samples=args.samples))
+    path = args.out or graph_file.default_path(world.name)
+    actors = None
+    if args.backend == "inprocess":
+        from cmctd.model_server import ModelServer
+        from runtime.backend import InProcessBackend
+
+        backend, where = InProcessBackend(ModelServer(model)), "in-process"
+    else:
+        from cluster.composers import RayActors
+        from cluster.connection import connect
+        from cmctd.model_server import load_server
+        from runtime.ray_backend import RayBackend
+
+        where = connect(args.address)
+        actors = RayActors(partial(load_server, world.name, args.checkpoint), args.trees, args.threads)
+        backend = RayBackend(actors.trees)
+    t0 = time.perf_counter()
+    bar = None
+    state = {"edges": 0}
+
+    def on_start(graph) -> None:
+        nonlocal bar
+        state["edges"] = len(graph.edges())
+        state["resumed"] = len(graph.done)
+        bar = tqdm(total=len(graph.pairs), initial=len(graph.done), desc=f"{world.name} pairs", unit="pair")
+        bar.set_postfix(edges=state["edges"])
+
+    def on_pair(graph, pair, edges) -> None:
+        state["edges"] += len(edges)
+        bar.set_postfix(edges=state["edges"])
+        bar.update(1)
+
+    try:
+        graph = build_graph(world.geometry, waypoints, spec, model.horizon, settings, backend, path,
+                            model.content_hash, force=args.force, on_start=on_start, on_pair=on_pair)
+    except KeyboardInterrupt:
+        backend.stop(1)
+        if bar is not None:
+            bar.close()
+        print(f"interrupted: the finished pairs are in {path}; run the same command to resume")
+        return 130
+    finally:
+        if actors is not None:
+            actors.close()
+    if bar is not None:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    edges = graph.edges()
+    connected = len({a for a, _, _, _ in edges} | {b for _, b, _, _ in edges})
+    summary = {"maze": world.name, "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
+               "pairs_built_now": len(graph.pairs) - state.get("resumed", 0), "edges": len(edges),
+               "waypoints_connected": connected, "waypoints": len(waypoints), "seconds": round(seconds, 1),
+               "runtime": where, "settings": graph.settings}
+    path.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    print(f"{world.name}: {len(graph.pairs)} pairs, {len(edges)} edges, {connected}/{len(waypoints)} waypoints "
+          f"connected, {seconds:.1f} s ({where}); wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0

@@ -1,0 +1,164 @@
+"""The Preplan Composer's plan graph on disk: msgpack records, appended as the build goes.
+
+The file is a stream of msgpack maps: first a header (format, version, maze, the checkpoint's content
+hash, the waypoints, the build settings, the pair list), then one record per finished waypoint pair
+with the edges it found (a, b, cost, plan as float32 bytes). Each record is written with one `write` and
+flushed to disk, so an interrupted build (Ctrl-C, a killed driver) loses at most the pair in flight and
+a new build resumes after the last whole record. Nothing is ever unpickled: msgpack holds only maps,
+lists, numbers, strings and bytes.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import msgpack
+import numpy as np
+
+from cmctd.errors import UserError
+
+FORMAT = "cmctd-plan-graph"
+VERSION = 1
+SHIPPED_DIR = Path(__file__).parent / "graphs"
+
+
+def default_path(maze: str) -> Path:
+    """Where `build-graph` writes by default, and the first place a query looks."""
+    from cmctd.dataset import cache_dir
+
+    return cache_dir() / "graphs" / f"{maze}.msgpack"
+
+
+def shipped_path(maze: str) -> Path:
+    return SHIPPED_DIR / f"{maze}.msgpack"
+
+
+def find(maze: str, path: Path | None = None) -> Path:
+    """The graph file a query uses: `path`, else the user's built one, else the shipped one."""
+    if path is not None:
+        return Path(path)
+    for candidate in (default_path(maze), shipped_path(maze)):
+        if candidate.is_file():
+            return candidate
+    raise UserError(f"no plan graph for {maze}; build it with `cmctd-cluster build-graph --maze {maze}` "
+                    f"(or name one with --graph FILE)")
+
+
+@dataclass
+class PlanGraph:
+    """What a graph file holds: header fields, and the edges of every finished pair."""
+
+    maze: str
+    checkpoint: str
+    waypoints: np.ndarray
+    settings: dict
+    pairs: list[tuple[int, int]]
+    done: dict[tuple[int, int], list[tuple[int, int, int, np.ndarray]]] = field(default_factory=dict)
+    truncated: bool = False
+    good_bytes: int = 0
+
+    @property
+    def complete(self) -> bool:
+        return len(self.done) == len(self.pairs)
+
+    def edges(self) -> list[tuple[int, int, int, np.ndarray]]:
+        """The cheapest edge per (a, b) over all finished pairs."""
+        best: dict[tuple[int, int], tuple[int, int, int, np.ndarray]] = {}
+        for edges in self.done.values():
+            for e in edges:
+                if (e[0], e[1]) not in best or e[2] < best[e[0], e[1]][2]:
+                    best[e[0], e[1]] = e
+        return sorted(best.values(), key=lambda e: (e[0], e[1]))
+
+
+def _pack_edge(a: int, b: int, cost: int, plan: np.ndarray) -> list:
+    plan = np.ascontiguousarray(plan, dtype=np.float32)
+    return [int(a), int(b), int(cost), plan.shape[0], plan.tobytes()]
+
+
+def _unpack_edge(e) -> tuple[int, int, int, np.ndarray]:
+    a, b, cost, n, raw = e
+    return int(a), int(b), int(cost), np.frombuffer(raw, dtype=np.float32).reshape(int(n), 2).astype(np.float64)
+
+
+def create(path: Path, graph: PlanGraph) -> None:
+    """Start a new file with `graph`'s header (replacing any file there)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"format": FORMAT, "version": VERSION, "maze": graph.maze, "checkpoint": graph.checkpoint,
+              "waypoints": np.asarray(graph.waypoints, dtype=np.float64).tolist(), "settings": graph.settings,
+              "pairs": [list(p) for p in graph.pairs]}
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(msgpack.packb(header))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def append_pair(path: Path, pair: tuple[int, int], edges, stats: dict | None = None) -> None:
+    """Record one finished pair and its edges [(a, b, cost, plan)], durably, in one write."""
+    record = {"pair": [int(pair[0]), int(pair[1])], "edges": [_pack_edge(*e) for e in edges],
+              "stats": stats or {}}
+    with open(path, "ab") as f:
+        f.write(msgpack.packb(record))
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def drop_partial_tail(path: Path, graph: PlanGraph) -> None:
+    """Cut a half-written last record off (before a build appends after it)."""
+    if graph.truncated:
+        with open(path, "r+b") as f:
+            f.truncate(graph.good_bytes)
+        graph.truncated = False
+
+
+def read(path: Path, maze: str | None = None, checkpoint: str | None = None, *, allow_partial: bool = False) -> PlanGraph:
+    """Load and check a graph file. Errors are one `UserError` line: missing, not a graph file,
+    another version, another maze or checkpoint, or truncated (unless `allow_partial`, as a resuming
+    build does: the half-written last record is then ignored)."""
+    path = Path(path)
+    hint = f"rebuild it with `cmctd-cluster build-graph --maze {maze or 'MAZE'} --out {path}`"
+    if not path.is_file():
+        raise UserError(f"graph file {path} does not exist; build it with "
+                        f"`cmctd-cluster build-graph --maze {maze or 'MAZE'}`")
+    raw = path.read_bytes()
+    unpacker = msgpack.Unpacker(strict_map_key=False)
+    unpacker.feed(raw)
+    try:
+        header = next(unpacker)
+    except (StopIteration, ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError):
+        raise UserError(f"graph file {path} is empty or not a plan graph; {hint}") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise UserError(f"{path} is not a cmctd plan graph file; {hint}")
+    if header.get("version") != VERSION:
+        raise UserError(f"graph file {path} has format version {header.get('version')}, this cmctd reads "
+                        f"version {VERSION}; {hint}")
+    if maze is not None and header.get("maze") != maze:
+        raise UserError(f"graph file {path} is for maze {header.get('maze')!r}, not {maze!r}")
+    if checkpoint is not None and header.get("checkpoint") != checkpoint:
+        raise UserError(f"graph file {path} was built with checkpoint {str(header.get('checkpoint'))[:12]}…, "
+                        f"not the one in use ({checkpoint[:12]}…); {hint}")
+    try:
+        graph = PlanGraph(header["maze"], header["checkpoint"], np.asarray(header["waypoints"], dtype=np.float64),
+                          dict(header["settings"]), [tuple(p) for p in header["pairs"]])
+    except (KeyError, TypeError, ValueError):
+        raise UserError(f"graph file {path} has a damaged header; {hint}") from None
+    good = unpacker.tell()
+    try:
+        for record in unpacker:
+            pair = tuple(record["pair"])
+            graph.done[pair] = [_unpack_edge(e) for e in record["edges"]]
+            good = unpacker.tell()
+    except (ValueError, KeyError, TypeError, msgpack.FormatError, msgpack.StackError):
+        raise UserError(f"graph file {path} is corrupt after {len(graph.done)} pairs; {hint}") from None
+    if good < len(raw):
+        if not allow_partial:
+            raise UserError(f"graph file {path} is truncated after {len(graph.done)} of {len(graph.pairs)} pairs; "
+                            f"run `cmctd-cluster build-graph --maze {graph.maze} --out {path}` to resume it")
+        graph.truncated = True
+    graph.good_bytes = good
+    return graph

@@ -1,0 +1,149 @@
+"""The graph composers' search loop (paper §3.2 and §3.3), written once for every back end.
+
+Trees grow from nodes of a plan graph (`cmctd.connectivity`). After every tree report the loop adds the
+report's plans to the graph, and when an edge changed it runs shortest-path synthesis from the source
+to the target node; as soon as the stitched plan fits the full-plan horizon L it stops every tree,
+in-flight work included. Reports arrive in canonical order (`runtime.backend`), so the in-process and
+the Ray back end find the same plan. The Distributed Composer starts from an empty graph with one tree
+per origin; a Preplan query starts from the prebuilt graph with a few trees linking the start and the
+goal to it. `run_search` is what the coordinator actor runs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from cmctd.connectivity import ConnectivityGraph
+from cmctd.maze import GOAL_TOLERANCE
+from runtime.backend import Backend
+from runtime.tree_worker import TreeJob
+
+#: Plans kept per search for pictures (each decimated to every `EXPLORED_STRIDE`-th frame).
+EXPLORED_MAX = 3000
+EXPLORED_STRIDE = 4
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """iterations: the per-tree search cap (paper: 100 for the Distributed Composer); per_call:
+    iterations per tree per round (K); epsilon: the connection distance; full_horizon: the length limit
+    L of the stitched plan; reversible: a plan also connects backwards (`cmctd.connectivity`; False is
+    the paper's rule)."""
+
+    iterations: int = 100
+    per_call: int = 2
+    epsilon: float = GOAL_TOLERANCE
+    full_horizon: int = 1000
+    reversible: bool = True
+
+    @property
+    def rounds(self) -> int:
+        return -(-self.iterations // self.per_call)
+
+
+@dataclass(frozen=True)
+class GraphSearchJob:
+    """One query: graph `points` (source and target among them), the trees to grow and the node each
+    grows from, and optionally the prebuilt edges to start from (`base`: [(a, b, cost, plan)])."""
+
+    search: str
+    points: np.ndarray
+    source: int
+    target: int
+    trees: list[TreeJob]
+    nodes: list[int]
+    settings: SearchSettings = SearchSettings()
+    base: list | None = None
+
+
+@dataclass
+class SearchOutcome:
+    """success: the stitched plan reaches the target within L. reason: 'fits', 'too long' (a path, over
+    L), 'no path' or 'stopped'. plan: the stitched plan (on failure the best effort: the path to the
+    reachable node nearest the target); path: graph nodes from source to target."""
+
+    success: bool
+    reason: str
+    plan: np.ndarray
+    path: list[int]
+    plan_steps: int
+    edges: list[tuple[int, int, int]]
+    rounds: int
+    trees: int
+    dead_trees: int
+    expansions: int
+    samples: int
+    sampler_calls: int
+    seconds: float
+    explored: list[np.ndarray] = field(default_factory=list)
+
+
+def run_search(job: GraphSearchJob, backend: Backend, run_id: int,
+               should_stop: Callable[[], bool] = lambda: False) -> SearchOutcome:
+    """Grow the job's trees on `backend` until a stitched plan fits L, the trees are spent, or a stop."""
+    t0 = time.perf_counter()
+    s = job.settings
+    graph = ConnectivityGraph(job.points, s.epsilon, s.reversible, sinks={job.target})
+    for a, b, cost, plan in job.base or ():
+        graph.offer(a, b, plan, cost)
+    stats = {i: {} for i in range(len(job.trees))}
+    explored: list[np.ndarray] = []
+    dead: set[int] = set()
+    rounds = 0
+    found = graph.synthesize(job.source, job.target) if job.base else None
+    reason = "no path" if found is None else "too long"
+    if found is not None and found.steps <= s.full_horizon:
+        reason = "fits"
+    reports = backend.reports(job.trees, s.rounds, s.per_call, run_id) if reason != "fits" else ()
+    for report in reports:
+        rounds = max(rounds, report.round + 1)
+        if report.dead:
+            dead.add(report.tree)
+        stats[report.tree] = report.stats or stats[report.tree]
+        changed = False
+        for plan in report.plans:
+            changed |= bool(graph.add_plan(job.nodes[report.tree], plan))
+            if len(explored) < EXPLORED_MAX:
+                explored.append(plan[-101::EXPLORED_STRIDE].astype(np.float32))
+        if changed:
+            found = graph.synthesize(job.source, job.target)
+            if found is not None and found.steps <= s.full_horizon:
+                reason = "fits"
+                break
+            if found is not None:
+                reason = "too long"
+        if should_stop():
+            reason = "stopped"
+            break
+    backend.stop(run_id)
+    best = found if found is not None else graph.closest_reachable(job.source, job.target)
+    total = lambda key: int(sum(st.get(key, 0) for st in stats.values()))  # noqa: E731
+    base_edges = len(job.base or ())
+    return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps,
+                         graph.edge_list() if base_edges == 0 else [], rounds, len(job.trees), len(dead),
+                         total("expansions"), total("samples"), total("sampler_calls"),
+                         time.perf_counter() - t0, explored)
+
+
+class Runtime(Protocol):
+    """Where a graph search runs: `InProcessRuntime` or the Ray coordinator (`runtime.ray_backend`)."""
+
+    def search(self, job: GraphSearchJob) -> SearchOutcome: ...
+
+
+class InProcessRuntime:
+    """The whole search in this process: the baseline, the unit-test back end, the determinism reference."""
+
+    def __init__(self, sampler):
+        from runtime.backend import InProcessBackend
+
+        self.backend = InProcessBackend(sampler)
+        self.run_id = 0
+
+    def search(self, job: GraphSearchJob) -> SearchOutcome:
+        self.run_id += 1
+        return run_search(job, self.backend, self.run_id)

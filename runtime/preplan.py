@@ -1,0 +1,168 @@
+"""The Preplan Composer (paper §3.3, appendix D "Building Plan Graph" and "PC-Inference").
+
+Offline, one Online Composer tree per waypoint pair (i, j) grows from waypoint i with position guidance
+toward waypoint j (paper eq. 6); every plan it grows that passes another waypoint within ε adds that
+edge too, and (PointMaze being reversible) the reversed edge. Pairs: the paper tries all of them; we
+keep the pairs whose maze distance at top speed fits the per-edge concatenation limit (an edge tree
+cannot reach beyond it) and, with reversible edges, one order of each pair. The graph goes to a
+msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stopped.
+
+A query adds the start and the goal as nodes and grows a few trees on the runtime: start -> goal,
+start -> the waypoints nearest the start, and the waypoints nearest the goal -> goal (the paper grows
+one per waypoint; we restrict to the nearest by maze distance). Then the shared graph search
+(`runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from cmctd import graph_file
+from cmctd.connectivity import ConnectivityGraph
+from cmctd.errors import UserError
+from cmctd.execution import Episode
+from cmctd.graph_file import PlanGraph
+from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
+from cmctd.tree import SearchSpec
+from cmctd.waypoints import waypoint_steps
+from runtime.backend import Backend
+from runtime.distributed import GraphComposer, tree_seed
+from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
+from runtime.tree_worker import TreeJob
+
+#: The paper's per-edge limits (appendix C): (iterations, concatenations).
+PAPER_EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
+
+
+@dataclass(frozen=True)
+class BuildSettings:
+    """iterations / max_concat: each edge tree's search cap and depth; all_pairs: every unordered pair
+    instead of the ones within reach; epsilon: the connection distance; seed: the trees' seeds."""
+
+    iterations: int
+    max_concat: int
+    all_pairs: bool = False
+    epsilon: float = GOAL_TOLERANCE
+    seed: int = 0
+
+    @classmethod
+    def paper(cls, maze: str, **kw) -> "BuildSettings":
+        it, concat = PAPER_EDGE_LIMITS.get(maze, PAPER_EDGE_LIMITS["medium"])
+        return cls(iterations=kw.pop("iterations", None) or it, max_concat=kw.pop("max_concat", None) or concat, **kw)
+
+
+def edge_spec(spec: SearchSpec, settings: BuildSettings, horizon: int) -> SearchSpec:
+    """An edge tree's spec: position guidance, the edge limits, rollouts no longer than an edge."""
+    return replace(spec, kind="position", budget=settings.iterations * spec.children, max_concat=settings.max_concat,
+                   full_horizon=settings.max_concat * horizon, tolerance=settings.epsilon)
+
+
+def waypoint_pairs(geometry: MazeGeometry, waypoints, reach_steps: int, all_pairs: bool = False,
+                   epsilon: float = GOAL_TOLERANCE) -> list[tuple[int, int]]:
+    """Unordered pairs (i < j) to grow edge trees for: all, or those whose top-speed maze distance (to
+    within ε) is at most `reach_steps`."""
+    n = len(waypoints)
+    if all_pairs:
+        return [(i, j) for i in range(n) for j in range(i + 1, n)]
+    steps = waypoint_steps(geometry, waypoints, epsilon)
+    return [(i, j) for i in range(n) for j in range(i + 1, n) if 0 <= steps[i, j] <= reach_steps]
+
+
+def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[tuple[int, int, int, np.ndarray]]:
+    """The edges a pair tree's plans give: to every waypoint they pass within ε, both directions."""
+    g = ConnectivityGraph(waypoints, epsilon, reversible=True)
+    for plan in plans:
+        g.add_plan(i, plan)
+    return [(a, b, d["cost"], d["plan"]) for a, b, d in g.graph.edges(data=True)]
+
+
+def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+                backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
+                on_start: Callable[[PlanGraph], None] | None = None,
+                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None, run_id: int = 1) -> PlanGraph:
+    """Build (or resume) the plan graph in `path`. Each finished pair is on disk before the next report
+    is handled, so an interruption loses no finished edge."""
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    record = {**asdict(settings), "horizon": horizon, "samples": spec.samples, "guidance": list(spec.guidance)}
+    path = Path(path)
+    if path.exists() and not force:
+        graph = graph_file.read(path, geometry.name, checkpoint, allow_partial=True)
+        if graph.settings != record or not np.allclose(graph.waypoints, waypoints):
+            raise UserError(f"graph file {path} was built with other settings or waypoints; pass --force to "
+                            f"rebuild it, or --out another file")
+        graph_file.drop_partial_tail(path, graph)
+    else:
+        pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.all_pairs, settings.epsilon)
+        graph = PlanGraph(geometry.name, checkpoint, waypoints, record, pairs)
+        graph_file.create(path, graph)
+    if on_start:
+        on_start(graph)
+    todo = [p for p in graph.pairs if p not in graph.done]
+    tree_spec = edge_spec(spec, settings, horizon)
+    jobs = [TreeJob(f"pair:{geometry.name}:{i}-{j}:{settings.seed}", geometry.name, geometry.grid,
+                    tuple(map(float, waypoints[i])), replace(tree_spec, target=tuple(map(float, waypoints[j]))),
+                    tree_seed(settings.seed, i, j)) for i, j in todo]
+    for report in backend.run_jobs(jobs, settings.iterations, run_id):
+        pair = todo[report.tree]
+        edges = pair_edges(waypoints, pair[0], report.plans, settings.epsilon)
+        graph_file.append_pair(path, pair, edges, {**report.stats, "dead": report.dead})
+        graph.done[pair] = edges
+        if on_pair:
+            on_pair(graph, pair, edges)
+    return graph
+
+
+def nearest(steps_from: np.ndarray, k: int) -> list[int]:
+    """The k waypoints with the fewest steps (reachable ones only)."""
+    order = [int(i) for i in np.argsort(np.where(steps_from >= 0, steps_from, np.iinfo(np.int64).max))]
+    return [i for i in order if steps_from[i] >= 0][:k]
+
+
+class PreplanComposer(GraphComposer):
+    """Queries over a built `PlanGraph`: start and goal linked to it by a few trees, then synthesis."""
+
+    name = "preplan"
+
+    def __init__(self, runtime: Runtime, graph: PlanGraph, spec: SearchSpec, horizon: int,
+                 settings: SearchSettings = SearchSettings(iterations=20, per_call=1), *, neighbours: int = 4,
+                 max_concat: int = 2, shortcut: bool = True):
+        super().__init__(runtime, spec, settings, shortcut=shortcut)
+        self.graph = graph
+        self.base = graph.edges()
+        self.horizon = horizon
+        self.neighbours = neighbours
+        self.max_concat = max_concat
+
+    def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
+        seed = int(rng.integers(2**63 - 1))
+        g = episode.world.geometry
+        w = self.graph.waypoints
+        n = len(w)
+        start, goal = np.asarray(episode.start_xy, float), np.asarray(episode.goal_xy, float)
+        points = np.vstack([w, start, goal])
+        eps = self.settings.epsilon
+        spec = replace(self.spec, kind="position", budget=self.settings.iterations * self.spec.children,
+                       max_concat=self.max_concat, full_horizon=self.max_concat * self.horizon, tolerance=eps)
+        from_start = g.step_field(start, eps)
+        to_goal = g.step_field(goal, eps)
+        index = [g._lattice_index(p) for p in w]
+        steps_start = np.array([from_start[ix] if g._on_lattice(ix) else -1 for ix in index])
+        steps_goal = np.array([to_goal[ix] if g._on_lattice(ix) else -1 for ix in index])
+        search = f"pc:{g.name}:{start.tolist()}->{goal.tolist()}:{seed}"
+        trees, nodes = [], []
+
+        def add(origin_node: int, target) -> None:
+            k = len(trees)
+            trees.append(TreeJob(search, g.name, g.grid, tuple(map(float, points[origin_node])),
+                                 replace(spec, target=tuple(map(float, target))), tree_seed(seed, k)))
+            nodes.append(origin_node)
+
+        add(n, goal)
+        for a, b in zip(nearest(steps_start, self.neighbours), nearest(steps_goal, self.neighbours)):
+            add(n, w[a])
+            add(b, goal)
+        return GraphSearchJob(search, points, n, n + 1, trees, nodes, self.settings, base=self.base)
