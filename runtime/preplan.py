@@ -161,7 +161,9 @@ class PreplanComposer(GraphComposer):
                                  replace(spec, target=tuple(map(float, target))), tree_seed(seed, k)))
             nodes.append(origin_node)
 
-        add(n, goal)
+        goal_ix = g._lattice_index(goal)
+        if g._on_lattice(goal_ix) and 0 <= from_start[goal_ix] <= self.max_concat * self.horizon:
+            add(n, goal)                                    # the goal is within one query tree's reach
         for a, b in zip(nearest(steps_start, self.neighbours), nearest(steps_goal, self.neighbours)):
             add(n, w[a])
             add(b, goal)

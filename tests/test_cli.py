@@ -45,6 +45,12 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["eval", "--maze", "medium", "--start-cell", "a,b", "--goal-cell", "1,1"], "cannot read cell"),
     (["eval", "--maze", "medium", "--planner", "magic"], "unknown planner"),
     (["dataset", "--maze", "medium", "--stats", "--out", "/nonexistent/x.npz"], "does not exist"),
+    (["plan", "--maze", "medium", "--composer", "preplan", "--graph", "/nonexistent/g.msgpack"], "does not exist"),
+    (["plan", "--maze", "medium", "--composer", "distributed", "--backend", "gpu"], "unknown backend"),
+    (["plan", "--maze", "medium", "--epsilon", "-1"], "--epsilon must be positive"),
+    (["plan", "--maze", "medium", "--address", "nonsense"], "is not HOST:PORT"),
+    (["plan", "--maze", "medium", "--composer", "magic"], "unknown planner"),
+    (["build-graph", "--maze", "medium", "--backend", "x"], "unknown backend"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "eval" else []))
@@ -88,3 +94,30 @@ def test_help_lists_commands(capsys):
     assert e.value.code == 0
     out = capsys.readouterr().out
     assert "dataset" in out and "eval" in out
+
+
+def test_graph_composers_in_process_through_the_cli(tmp_path, capsys):
+    """build-graph, then preplan and distributed queries, all with --backend inprocess and tiny limits."""
+    graph = tmp_path / "medium.msgpack"
+    small = ["--samples", "8", "--backend", "inprocess"]
+    code, out, _ = run_cli(capsys, "build-graph", "--maze", "medium", "--out", str(graph), "--edge-iterations", "1",
+                           *small)
+    assert code == 0 and graph.is_file() and "pairs" in out
+    summary = json.loads(graph.with_suffix(".json").read_text())
+    assert summary["pairs"] > 0 and summary["edges"] > 0
+    code, out, _ = run_cli(capsys, "build-graph", "--maze", "medium", "--out", str(graph), *small,
+                           "--edge-iterations", "1")
+    assert code == 0 and json.loads(graph.with_suffix(".json").read_text())["pairs_built_now"] == 0  # resumed: done
+    for composer in ("preplan", "distributed"):
+        code, out, err = run_cli(capsys, "plan", "--maze", "medium", "--start-cell", "1,1", "--goal-cell", "2,2",
+                                 "--composer", composer, "--graph", str(graph), "--tree-iterations", "2",
+                                 "--query-iterations", "2", *small, "--out", str(tmp_path / composer))
+        assert code == 0, err
+        assert "SUCCESS" in out and "runtime: in-process" in out
+        record = json.loads(next((tmp_path / composer).glob("*.json")).read_text())
+        assert record["success"] and record["stats"]["reason"] == "fits"
+        assert next((tmp_path / composer).glob("*.png")).read_bytes()[:4] == b"\x89PNG"
+    graph.write_bytes(graph.read_bytes()[:-7])
+    code, _, err = run_cli(capsys, "plan", "--maze", "medium", "--task", "1", "--composer", "preplan",
+                           "--graph", str(graph), *small)
+    assert code == 2 and "truncated" in err and len(err.strip().splitlines()) == 1
