@@ -1,7 +1,9 @@
 """The in-process denoiser: runs the calls of one or many trees as shared batched forward passes.
 
 Calls with the same DDIM schedule (steps, jump) are concatenated row-wise, each with the noise drawn
-from its own seed, and denoised together in chunks of at most `max_batch` rows. The Ray model-server
+from its own seed (on the CPU, so a plan does not depend on the device), and denoised together in
+chunks of at most `max_batch` rows, on the GPU when the process has one (a Ray replica placed with
+`num_gpus=1`; that path has not been run on a GPU yet). The Ray model-server
 actor wraps this class; in-process composers use it directly, which makes it the baseline of the
 batching benchmark. It keeps the statistics the server reports: batches, rows, busy time.
 """
@@ -42,7 +44,9 @@ class ServerStats:
 class ModelServer:
     """A `Sampler` over one `PlannerModel` that merges the calls it is given into shared batches."""
 
-    def __init__(self, model: PlannerModel, max_batch: int = MAX_BATCH):
+    def __init__(self, model: PlannerModel, max_batch: int = MAX_BATCH, device: str | None = None):
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        model.net.to(self.device)
         self.model = model
         self.horizon = model.horizon
         self.frame_stack = model.config.frame_stack
@@ -65,7 +69,11 @@ class ModelServer:
         t0 = time.perf_counter()
         request = concat_requests([c.request for c in calls], self.frame_stack + 1)
         noise = torch.cat([draw_noise(self.model, len(c.request), np.random.default_rng(c.seed)) for c in calls])
-        plans = denoise(self.model, request, noise, steps, jump)
+        if self.device.type == "cpu":
+            plans = denoise(self.model, request, noise, steps, jump)
+        else:   # every tensor `denoise` makes lands beside the weights (a mode, so only off the CPU)
+            with self.device:
+                plans = denoise(self.model, request, noise.to(self.device), steps, jump)
         s = self.stats
         s.batches += 1
         s.calls += len(calls)

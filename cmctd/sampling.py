@@ -80,7 +80,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
         x = schedule.step(x, x0, i, _ABAR)
     plan = norm.plan_frames(x.reshape(b, c.horizon, 2), starts)
-    return np.concatenate([request.starts[:, None], plan.double().numpy()], axis=1)
+    return np.concatenate([request.starts[:, None], plan.double().cpu().numpy()], axis=1)
 
 
 def sample(model: PlannerModel, starts, targets, scales, kind="goal", *, steps: int = DEFAULT_STEPS,
