@@ -31,7 +31,7 @@ def draw_maze(ax, geometry: MazeGeometry) -> None:
 def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, plans=(),
                      executed=None, background_plans=(), origins=None, graph_edges=(), title: str = "") -> None:
     """Maze, grey `background_plans` (e.g. a search tree), blue `plans`, red executed path; for graph
-    composers also the tree origins / waypoints (purple dots) and the graph's edges (thin purple)."""
+    composers also the tree origins / waypoints (purple dots) and the graph's edges (thin dark grey)."""
     rows, cols = geometry.shape
     fig, ax = plt.subplots(figsize=(cols * 0.45 + 1, rows * 0.45 + 0.8), dpi=110)
     draw_maze(ax, geometry)
@@ -39,7 +39,7 @@ def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, p
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], color="#bbbbbb", lw=0.6, zorder=1)
     for k, (a, b) in enumerate(graph_edges):
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:purple", lw=0.5, alpha=0.5, zorder=1.5,
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="#666666", lw=0.4, alpha=0.6, zorder=1.5,
                 label="graph edge" if k == 0 else None)
     if origins is not None and len(origins):
         o = np.asarray(origins)

@@ -122,9 +122,8 @@ def run_search(job: GraphSearchJob, backend: Backend, run_id: int,
     backend.stop(run_id)
     best = found if found is not None else graph.closest_reachable(job.source, job.target)
     total = lambda key: int(sum(st.get(key, 0) for st in stats.values()))  # noqa: E731
-    base_edges = len(job.base or ())
     return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps,
-                         graph.edge_list() if base_edges == 0 else [], rounds, len(job.trees), len(dead),
+                         graph.edge_list(), rounds, len(job.trees), len(dead),
                          total("expansions"), total("samples"), total("sampler_calls"),
                          time.perf_counter() - t0, explored)
 

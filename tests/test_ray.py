@@ -103,3 +103,22 @@ def test_killed_tree_actor_and_model_server_still_give_the_plan(local_ray):
     # the restarted tree replayed its rounds from the job's seed: the plan is the undisturbed one
     assert result.success and result.dead_trees == 0
     assert np.array_equal(result.plan, local.plan)
+
+
+def test_graph_build_on_tree_actors_matches_the_in_process_build(local_ray, tmp_path):
+    from test_preplan import HORIZON, SETTINGS, SPEC, WAYPOINTS
+
+    from runtime.preplan import build_graph
+    from runtime.ray_backend import RayBackend
+    from test_distributed import GEOMETRY
+
+    local = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()),
+                        tmp_path / "local.msgpack", "h")
+    a = actors(3)                                  # fewer actors than pairs: each takes the next free pair
+    try:
+        remote = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, RayBackend(a.trees),
+                             tmp_path / "ray.msgpack", "h")
+    finally:
+        a.close()
+    assert remote.complete and set(remote.done) == set(local.done)
+    assert [(x, y, c) for x, y, c, _ in remote.edges()] == [(x, y, c) for x, y, c, _ in local.edges()]
