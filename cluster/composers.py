@@ -86,8 +86,13 @@ class LazyRayRuntime:
         if self.actors is None:
             from cluster.connection import connect
 
-            self.description = connect(self.address)
+            import time
+
+            t0 = time.perf_counter()
+            where = connect(self.address)
             self.actors = RayActors(*self.args)
+            self.description = (f"{where}; {len(self.actors.trees)} tree actors, {len(self.actors.servers)} model "
+                                f"server(s), coordinator: started in {time.perf_counter() - t0:.1f} s")
 
     def search(self, job):
         self.prepare()

@@ -46,6 +46,24 @@ class TreeReport:
     stats: dict = field(default_factory=dict)
 
 
+class Stopped(Exception):
+    """Raised inside a tree iteration when its run was stopped (the iteration is abandoned)."""
+
+
+class _StoppableSampler:
+    """The worker's sampler, checking for a stop before every call, so a stop also cuts an iteration
+    short instead of waiting for its remaining denoiser calls."""
+
+    def __init__(self, sampler: Sampler, stopped):
+        self.sampler, self.stopped = sampler, stopped
+        self.horizon, self.frame_stack = sampler.horizon, sampler.frame_stack
+
+    def sample_many(self, calls):
+        if self.stopped():
+            raise Stopped
+        return self.sampler.sample_many(calls)
+
+
 class TreeWorker:
     def __init__(self, sampler: Sampler):
         self.sampler = sampler
@@ -70,15 +88,22 @@ class TreeWorker:
         if key != self._key or self.rounds_done > round_:
             self._build(job)
             self._key = key
-        while self.rounds_done < round_ and not stopped():     # catch up after a restart
-            self.tree.grow(self.sampler, self.rng, iterations)
-            self.rounds_done += 1
+        sampler = _StoppableSampler(self.sampler, stopped)
         tree = self.tree
         before = len(tree.nodes)
         k0 = tree.expansions
-        tree.grow(self.sampler, self.rng, iterations, should_stop=stopped)
-        if not stopped():
+        try:
+            while self.rounds_done < round_:                    # catch up after a restart
+                tree.grow(sampler, self.rng, iterations)
+                self.rounds_done += 1
+            before = len(tree.nodes)
+            k0 = tree.expansions
+            tree.grow(sampler, self.rng, iterations, should_stop=stopped)
             self.rounds_done += 1
+        except Stopped:
+            pass
+        if stopped():             # a cut round (or iteration) leaves the tree off its schedule: rebuild next time
+            self._key = None
         plans = [tree.plan(i) for i in range(before, len(tree.nodes))]
         return TreeReport(index, round_, plans, done=tree.done, stopped=stopped(),
                           expansions=tree.expansions - k0, result=tree.result() if tree.done else None,
