@@ -39,7 +39,7 @@ def test_three_node_cluster_places_server_coordinator_and_trees_by_custom_resour
     try:
         ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
         job = s_job(seed=1)
-        a = RayActors(partial(LineSampler), len(job.origins))
+        a = RayActors(partial(LineSampler), len(job.trees))
         try:
             nodes = {"server": ray.get(a.servers[0].info.remote())["node"],
                      "coordinator": ray.get(a.coordinator.where.remote())["node"],

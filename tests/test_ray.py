@@ -37,7 +37,7 @@ def actors(trees: int, delay: float = 0.0):
 def test_ray_back_end_finds_the_in_process_plan(local_ray):
     job = s_job(seed=1)
     local = run_search(job, InProcessBackend(LineSampler()), run_id=1)
-    a = actors(len(job.origins))
+    a = actors(len(job.trees))
     try:
         remote = a.runtime.search(job)
         stats = a.runtime.server_stats()[0]
@@ -71,7 +71,7 @@ def test_stop_reaches_running_and_not_yet_started_tree_calls(local_ray):
 
 def test_coordinator_stop_ends_a_search_in_flight(local_ray):
     job = s_job(seed=1, iterations=10_000, full_horizon=10)      # can never fit: would run for hours
-    a = actors(len(job.origins), delay=0.02)
+    a = actors(len(job.trees), delay=0.02)
     try:
         ref = a.coordinator.search.remote(job)
         time.sleep(2.0)
@@ -86,14 +86,16 @@ def test_coordinator_stop_ends_a_search_in_flight(local_ray):
 def test_killed_tree_actor_and_model_server_still_give_the_plan(local_ray):
     job = s_job(seed=1)
     local = run_search(job, InProcessBackend(LineSampler()), run_id=1)
-    a = actors(len(job.origins), delay=0.01)
+    a = actors(len(job.trees), delay=0.01)
     try:
         tree_pid = ray.get(a.trees[0].where.remote())["pid"]
         server_pid = ray.get(a.servers[0].info.remote())["pid"]
         ref = a.coordinator.search.remote(job)
         time.sleep(1.0)
+        assert not ray.wait([ref], timeout=0)[0]                       # mid-run
         os.kill(tree_pid, signal.SIGKILL)
         time.sleep(0.5)
+        assert not ray.wait([ref], timeout=0)[0]
         os.kill(server_pid, signal.SIGKILL)
         result = ray.get(ref, timeout=120)
         assert ray.get(a.trees[0].where.remote())["pid"] != tree_pid        # it was restarted
