@@ -3,8 +3,9 @@
 Offline, one Online Composer tree per waypoint pair (i, j) grows from waypoint i with position guidance
 toward waypoint j (paper eq. 6); every plan it grows that passes another waypoint within ε adds that
 edge too, and (PointMaze being reversible) the reversed edge. Pairs: the paper tries all of them; we
-keep the pairs whose maze distance at top speed fits the per-edge concatenation limit (an edge tree
-cannot reach beyond it) and, with reversible edges, one order of each pair. The graph goes to a
+grow one order of each pair (edges are reversible), only pairs whose maze distance at top speed fits
+the per-edge concatenation limit (an edge tree cannot reach beyond it), and of those only pairs with no
+other waypoint on their way (that pair's route is the two shorter edges). The graph goes to a
 msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stopped.
 
 A query adds the start and the goal as nodes and grows a few trees on the runtime: start -> goal,
@@ -26,7 +27,7 @@ from cmctd.connectivity import ConnectivityGraph
 from cmctd.errors import UserError
 from cmctd.execution import Episode
 from cmctd.graph_file import PlanGraph
-from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
+from cmctd.maze import GOAL_TOLERANCE, STEP, MazeGeometry
 from cmctd.tree import SearchSpec
 from cmctd.waypoints import waypoint_steps
 from runtime.backend import Backend
@@ -40,12 +41,12 @@ PAPER_EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
 
 @dataclass(frozen=True)
 class BuildSettings:
-    """iterations / max_concat: each edge tree's search cap and depth; all_pairs: every unordered pair
-    instead of the ones within reach; epsilon: the connection distance; seed: the trees' seeds."""
+    """iterations / max_concat: each edge tree's search cap and depth; pairs: which waypoint pairs get a
+    tree (`waypoint_pairs`); epsilon: the connection distance; seed: the trees' seeds."""
 
     iterations: int
     max_concat: int
-    all_pairs: bool = False
+    pairs: str = "neighbours"
     epsilon: float = GOAL_TOLERANCE
     seed: int = 0
 
@@ -61,15 +62,35 @@ def edge_spec(spec: SearchSpec, settings: BuildSettings, horizon: int) -> Search
                    full_horizon=settings.max_concat * horizon, tolerance=settings.epsilon)
 
 
-def waypoint_pairs(geometry: MazeGeometry, waypoints, reach_steps: int, all_pairs: bool = False,
+#: A pair is skipped when another waypoint lies on its way: a route through it at most this much longer.
+DETOUR = 1.1
+PAIR_RULES = ("neighbours", "reach", "all")
+
+
+def waypoint_pairs(geometry: MazeGeometry, waypoints, reach_steps: int, rule: str = "neighbours",
                    epsilon: float = GOAL_TOLERANCE) -> list[tuple[int, int]]:
-    """Unordered pairs (i < j) to grow edge trees for: all, or those whose top-speed maze distance (to
-    within ε) is at most `reach_steps`."""
+    """Unordered pairs (i < j) to grow edge trees for (edges are reversible, so one order suffices).
+    'all': every pair (the paper, up to order). 'reach': pairs whose top-speed maze distance d(i, j)
+    (to within ε) fits one edge (`reach_steps`). 'neighbours': of those, the pairs with no waypoint k on
+    their way, d(i, k) + d(k, j) <= DETOUR * (d(i, j) + ε / 0.2): the graph still has a path i -> k -> j."""
+    if rule not in PAIR_RULES:
+        raise UserError(f"unknown pair rule {rule!r}; choose one of: {', '.join(PAIR_RULES)}")
     n = len(waypoints)
-    if all_pairs:
+    if rule == "all":
         return [(i, j) for i in range(n) for j in range(i + 1, n)]
-    steps = waypoint_steps(geometry, waypoints, epsilon)
-    return [(i, j) for i in range(n) for j in range(i + 1, n) if 0 <= steps[i, j] <= reach_steps]
+    d = waypoint_steps(geometry, waypoints, epsilon)
+    d = np.where(d >= 0, d, np.iinfo(np.int32).max).astype(np.int64)
+    pairs = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if d[i, j] > reach_steps:
+                continue
+            others = [k for k in range(n) if k not in (i, j)]
+            # distances run to within ε of their end, so a two-hop route saves ε once: add it back
+            if rule == "neighbours" and any(d[i, k] + d[k, j] <= DETOUR * (d[i, j] + epsilon / STEP) for k in others):
+                continue
+            pairs.append((i, j))
+    return pairs
 
 
 def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[tuple[int, int, int, np.ndarray]]:
@@ -96,7 +117,7 @@ def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: in
                             f"rebuild it, or --out another file")
         graph_file.drop_partial_tail(path, graph)
     else:
-        pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.all_pairs, settings.epsilon)
+        pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
         graph = PlanGraph(geometry.name, checkpoint, waypoints, record, pairs)
         graph_file.create(path, graph)
     if on_start:

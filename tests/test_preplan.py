@@ -34,10 +34,14 @@ def build(path, **kw):
 
 
 def test_pruned_pairs_are_the_neighbours_along_the_maze():
-    pairs = waypoint_pairs(GEOMETRY, WAYPOINTS, SETTINGS.max_concat * HORIZON)
-    assert (0, 1) in pairs and (1, 2) in pairs and (2, 3) in pairs     # neighbours along the corridor
-    assert (0, 5) not in pairs                                          # 8 apart, but behind a wall
-    assert len(pairs) < len(waypoint_pairs(GEOMETRY, WAYPOINTS, 0, all_pairs=True)) == 36
+    reach = SETTINGS.max_concat * HORIZON
+    pairs = waypoint_pairs(GEOMETRY, WAYPOINTS, reach)
+    # the S corridor visits the waypoints in order 0 1 2 3 4 5 6 7 8: exactly its consecutive pairs remain
+    assert pairs == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (7, 8)]
+    assert waypoint_pairs(GEOMETRY, WAYPOINTS, 3 * reach) == pairs     # longer reach: still no shortcuts
+    within = waypoint_pairs(GEOMETRY, WAYPOINTS, 3 * reach, "reach")
+    assert set(pairs) < set(within) and (0, 2) in within and (0, 5) not in within   # (0, 5): behind a wall
+    assert len(waypoint_pairs(GEOMETRY, WAYPOINTS, 0, "all")) == 36
 
 
 def test_build_writes_every_pair_and_the_edges_join_the_maze(tmp_path):

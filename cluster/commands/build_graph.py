@@ -30,8 +30,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="graph file (default: $CMCTD_HOME/graphs/MAZE.msgpack)")
     p.add_argument("--force", action="store_true", help="start over instead of resuming")
-    p.add_argument("--all-pairs", action="store_true",
-                   help="every waypoint pair, as the paper (default: only pairs within one edge's reach)")
+    p.add_argument("--pairs", default="neighbours",
+                   help="which waypoint pairs get a tree: 'neighbours' (default: within one edge's reach and "
+                        "no other waypoint on the way), 'reach' (within reach), 'all' (every pair, as the paper)")
     p.add_argument("--edge-iterations", type=positive_int, default=None,
                    help="search cap per edge tree (default: the paper's 20, giant 10)")
     p.add_argument("--edge-concat", type=positive_int, default=None,
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(world.name, args.checkpoint)
     waypoints = load_waypoints(world.name)
     settings = BuildSettings.paper(world.name, iterations=args.edge_iterations, max_concat=args.edge_concat,
-                                   all_pairs=args.all_pairs, seed=args.seed)
+                                   pairs=args.pairs, seed=args.seed)
     spec = search_spec(world.name, PlannerSettings(samples=args.samples))
     path = args.out or graph_file.default_path(world.name)
     actors = None
