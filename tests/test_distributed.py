@@ -133,3 +133,18 @@ def test_model_server_merged_batch_matches_separate_calls(tiny_model):
     alone = [ModelServer(tiny_model).sample_many([c])[0] for c in calls]
     for m, a in zip(merged, alone):
         assert m.shape == a.shape and np.allclose(m, a, atol=1e-5)
+
+
+def test_layers_cmctd_never_imports_ray_and_trees_never_import_torch():
+    import subprocess
+    import sys
+
+    code = ("import sys, cmctd.planners, cmctd.connectivity, cmctd.graph_file, cmctd.waypoints; "
+            "assert 'ray' not in sys.modules, 'cmctd imported ray'; "
+            "import runtime.tree_worker, runtime.graph_search, runtime.preplan; "
+            "assert 'ray' not in sys.modules, 'runtime logic imported ray'")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).returncode == 0
+    tree_only = ("import sys, runtime.tree_worker, runtime.backend; "
+                 "assert 'torch' not in sys.modules and 'ray' not in sys.modules")
+    out = subprocess.run([sys.executable, "-c", tree_only], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
