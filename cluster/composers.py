@@ -70,6 +70,25 @@ class RayActors:
             ray.kill(actor)
 
 
+def start_actors(address: str | None, factory, trees: int, threads: int = 1) -> tuple[RayActors, str]:
+    """Connect (`cluster.connection`), start the actors; returns them and a line saying where and how long."""
+    import time
+
+    from cluster.connection import connect
+
+    t0 = time.perf_counter()
+    where = connect(address)
+    actors = RayActors(factory, trees, threads)
+    return actors, (f"{where}; {len(actors.trees)} tree actors, {len(actors.servers)} model server(s), "
+                    f"coordinator: started in {time.perf_counter() - t0:.1f} s")
+
+
+def check_backend(name: str) -> str:
+    if name not in BACKENDS:
+        raise UserError(f"unknown backend {name!r}; choose one of: {', '.join(BACKENDS)}")
+    return name
+
+
 class LazyRayRuntime:
     """A `Runtime` whose actors are created at the first search (and removed by `close`)."""
 
@@ -84,15 +103,7 @@ class LazyRayRuntime:
     def prepare(self) -> None:
         """Connect and start the actors (done before the first query is timed)."""
         if self.actors is None:
-            from cluster.connection import connect
-
-            import time
-
-            t0 = time.perf_counter()
-            where = connect(self.address)
-            self.actors = RayActors(*self.args)
-            self.description = (f"{where}; {len(self.actors.trees)} tree actors, {len(self.actors.servers)} model "
-                                f"server(s), coordinator: started in {time.perf_counter() - t0:.1f} s")
+            self.actors, self.description = start_actors(self.address, *self.args)
 
     def search(self, job):
         self.prepare()
@@ -109,9 +120,7 @@ class LazyRayRuntime:
 
 def make_runtime(maze: str, model, checkpoint, trees: int, options: RuntimeOptions, threads: int = 1):
     """A graph-search runtime: in this process, or Ray actors (created at the first query)."""
-    if options.backend not in BACKENDS:
-        raise UserError(f"unknown backend {options.backend!r}; choose one of: {', '.join(BACKENDS)}")
-    if options.backend == "inprocess":
+    if check_backend(options.backend) == "inprocess":
         from cmctd.model_server import ModelServer
         from runtime.graph_search import InProcessRuntime
 

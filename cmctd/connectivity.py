@@ -42,13 +42,11 @@ class ConnectivityGraph:
         self.sinks = set(sinks)
         self.graph = nx.DiGraph()
         self.graph.add_nodes_from(range(len(self.points)))
-        self.plans_seen = 0
 
     def add_plan(self, node: int, plan: np.ndarray, only=None) -> list[int]:
         """Connect a plan grown from `node` (its first frame there) to every node it passes within ε of
         (or only to the nodes in `only`); returns the nodes whose edge is new or got shorter."""
         plan = np.asarray(plan, dtype=np.float64)
-        self.plans_seen += 1
         candidates = np.arange(len(self.points)) if only is None else np.asarray(list(only), dtype=np.int64)
         dist = np.linalg.norm(plan[:, None] - self.points[candidates][None], axis=-1)     # [T, C]
         near = dist < self.epsilon

@@ -241,6 +241,13 @@ class MazeGeometry:
         shape = self._lattice[1].shape
         return 0 <= index[0] < shape[0] and 0 <= index[1] < shape[1]
 
+    def steps_from(self, goal_xy, points, tolerance: float = 0.0) -> np.ndarray:
+        """Fewest env steps from each of `points` [N, 2] to within `tolerance` of `goal_xy` ([N]; -1:
+        unreachable or off the maze): one step field, read at the points."""
+        field = self.step_field(goal_xy, tolerance)
+        index = [self._lattice_index(p) for p in np.asarray(points, dtype=np.float64).reshape(-1, 2)]
+        return np.array([field[ix] if self._on_lattice(ix) else -1 for ix in index], dtype=np.int64)
+
     def physical_min_steps(self, start_xy, goal_xy, tolerance: float = 0.0) -> int:
         """Fewest env steps from `start_xy` to within `tolerance` of `goal_xy` at top speed; -1 if none."""
         index = self._lattice_index(start_xy)

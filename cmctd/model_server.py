@@ -34,12 +34,6 @@ class ServerStats:
     busy_seconds: float = 0.0
     max_batch: int = 0
 
-    def as_dict(self) -> dict:
-        return {"batches": self.batches, "calls": self.calls, "samples": self.samples,
-                "mean_batch": round(self.samples / self.batches, 1) if self.batches else 0.0,
-                "max_batch": self.max_batch, "busy_s": round(self.busy_seconds, 3),
-                "samples_per_s": round(self.samples / self.busy_seconds, 1) if self.busy_seconds else 0.0}
-
 
 class ModelServer:
     """A `Sampler` over one `PlannerModel` that merges the calls it is given into shared batches."""

@@ -62,12 +62,6 @@ def load_waypoints(maze: str, path: Path | None = None) -> np.ndarray:
 
 def waypoint_steps(geometry, points, tolerance: float = 0.0) -> np.ndarray:
     """Fewest env steps between every pair of `points` [N, 2] at top speed ([N, N]; -1: unreachable):
-    one step field per point (`MazeGeometry.step_field`), read at the others."""
+    one step field per point (`MazeGeometry.steps_from`), read at the others."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    out = np.full((len(points), len(points)), -1, dtype=np.int64)
-    index = [geometry._lattice_index(p) for p in points]
-    for j, p in enumerate(points):
-        field = geometry.step_field(p, tolerance)
-        for i, ix in enumerate(index):
-            out[i, j] = field[ix] if geometry._on_lattice(ix) else -1
-    return out
+    return np.stack([geometry.steps_from(p, points, tolerance) for p in points], axis=1)

@@ -11,7 +11,7 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.paths import shortcut
 from cmctd.tree import SearchSpec
-from runtime.graph_search import GraphSearchJob, Runtime, SearchOutcome, SearchSettings
+from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
 from runtime.tree_worker import TreeJob
 
 
@@ -43,7 +43,6 @@ class GraphComposer:
         self.spec = spec
         self.settings = settings
         self.shortcut = shortcut
-        self.last: SearchOutcome | None = None
 
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
         raise NotImplementedError
@@ -51,7 +50,6 @@ class GraphComposer:
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         job = self.job(episode, rng)
         result = self.runtime.search(job)
-        self.last = result
         episode.search_plans = result.explored
         episode.origins = job.points
         episode.graph_edges = [(job.points[a], job.points[b]) for a, b, _ in result.edges]

@@ -19,7 +19,7 @@ import numpy as np
 
 from cmctd.connectivity import ConnectivityGraph
 from cmctd.maze import GOAL_TOLERANCE
-from runtime.backend import Backend
+from runtime.backend import Backend, InProcessBackend
 from runtime.tree_worker import TreeJob
 
 #: Plans kept per search for pictures (each decimated to every `EXPLORED_STRIDE`-th frame).
@@ -138,8 +138,6 @@ class InProcessRuntime:
     """The whole search in this process: the baseline, the unit-test back end, the determinism reference."""
 
     def __init__(self, sampler):
-        from runtime.backend import InProcessBackend
-
         self.backend = InProcessBackend(sampler)
         self.run_id = 0
 

@@ -168,11 +168,8 @@ class PreplanComposer(GraphComposer):
         eps = self.settings.epsilon
         spec = replace(self.spec, kind="position", budget=self.settings.iterations * self.spec.children,
                        max_concat=self.max_concat, full_horizon=self.max_concat * self.horizon, tolerance=eps)
-        from_start = g.step_field(start, eps)
-        to_goal = g.step_field(goal, eps)
-        index = [g._lattice_index(p) for p in w]
-        steps_start = np.array([from_start[ix] if g._on_lattice(ix) else -1 for ix in index])
-        steps_goal = np.array([to_goal[ix] if g._on_lattice(ix) else -1 for ix in index])
+        steps_start = g.steps_from(start, np.vstack([w, goal]), eps)      # waypoints, then the goal
+        steps_goal = g.steps_from(goal, w, eps)
         search = f"pc:{g.name}:{start.tolist()}->{goal.tolist()}:{seed}"
         trees, nodes = [], []
 
@@ -182,10 +179,9 @@ class PreplanComposer(GraphComposer):
                                  replace(spec, target=tuple(map(float, target))), tree_seed(seed, k)))
             nodes.append(origin_node)
 
-        goal_ix = g._lattice_index(goal)
-        if g._on_lattice(goal_ix) and 0 <= from_start[goal_ix] <= self.max_concat * self.horizon:
+        if 0 <= steps_start[n] <= self.max_concat * self.horizon:
             add(n, goal)                                    # the goal is within one query tree's reach
-        for a, b in zip(nearest(steps_start, self.neighbours), nearest(steps_goal, self.neighbours)):
+        for a, b in zip(nearest(steps_start[:n], self.neighbours), nearest(steps_goal, self.neighbours)):
             add(n, w[a])
             add(b, goal)
         return GraphSearchJob(search, points, n, n + 1, trees, nodes, self.settings, base=self.base)

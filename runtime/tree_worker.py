@@ -15,7 +15,7 @@ import numpy as np
 
 from cmctd.maze import MazeGeometry
 from cmctd.sampler import Sampler
-from cmctd.tree import SearchResult, SearchSpec, SearchTree
+from cmctd.tree import SearchSpec, SearchTree
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,6 @@ class TreeReport:
     done: bool
     stopped: bool = False
     expansions: int = 0
-    result: SearchResult | None = None
     dead: bool = False
     stats: dict = field(default_factory=dict)
 
@@ -90,14 +89,12 @@ class TreeWorker:
             self._key = key
         sampler = _StoppableSampler(self.sampler, stopped)
         tree = self.tree
-        before = len(tree.nodes)
-        k0 = tree.expansions
+        before, k0 = len(tree.nodes), tree.expansions      # (a stop mid-replay: the run is over anyway)
         try:
             while self.rounds_done < round_:                    # catch up after a restart
                 tree.grow(sampler, self.rng, iterations)
                 self.rounds_done += 1
-            before = len(tree.nodes)
-            k0 = tree.expansions
+            before, k0 = len(tree.nodes), tree.expansions
             tree.grow(sampler, self.rng, iterations, should_stop=stopped)
             self.rounds_done += 1
         except Stopped:
@@ -106,7 +103,7 @@ class TreeWorker:
             self._key = None
         plans = [tree.plan(i) for i in range(before, len(tree.nodes))]
         return TreeReport(index, round_, plans, done=tree.done, stopped=stopped(),
-                          expansions=tree.expansions - k0, result=tree.result() if tree.done else None,
+                          expansions=tree.expansions - k0,
                           stats={"expansions": tree.expansions, "sampler_calls": tree.sampler_calls,
                                  "samples": tree.samples, "nodes": len(tree.nodes)})
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cluster.commands.options import add_maze, positive_int
+from cluster.composers import check_backend
 from cmctd import graph_file
 from cmctd.planners import PlannerSettings, search_spec
 from cmctd.waypoints import load_waypoints
@@ -52,11 +53,9 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from cmctd.errors import UserError
     from cmctd.model import load_model
 
-    if args.backend not in ("ray", "inprocess"):
-        raise UserError(f"unknown backend {args.backend!r}; choose one of: ray, inprocess")
+    check_backend(args.backend)
     torch.set_num_threads(args.threads)
     world = load_world(args.maze)
     model = load_model(world.name, args.checkpoint)
@@ -72,13 +71,12 @@ def run(args: argparse.Namespace) -> int:
 
         backend, where = InProcessBackend(ModelServer(model)), "in-process"
     else:
-        from cluster.composers import RayActors
-        from cluster.connection import connect
+        from cluster.composers import start_actors
         from cmctd.model_server import load_server
         from runtime.ray_backend import RayBackend
 
-        where = connect(args.address)
-        actors = RayActors(partial(load_server, world.name, args.checkpoint), args.trees, args.threads)
+        actors, where = start_actors(args.address, partial(load_server, world.name, args.checkpoint), args.trees,
+                                     args.threads)
         backend = RayBackend(actors.trees)
     t0 = time.perf_counter()
     bar = None
