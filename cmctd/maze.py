@@ -199,58 +199,99 @@ class MazeGeometry:
 
     # ---- physical minimum ------------------------------------------------------------------
     @cached_property
-    def _lattice(self) -> tuple[np.ndarray, np.ndarray]:
-        """The STEP-spaced lattice covering the grid (cell centres lie on it) and its free mask."""
+    def lattice(self) -> tuple[np.ndarray, np.ndarray]:
+        """The STEP-spaced lattice covering the grid (cell centres lie on it), [ny, nx, 2], and its free
+        mask: where the agent's centre may be. One env step at top speed is one 8-connected move on it."""
         lo, hi = self.bounds
         xs = np.arange(np.ceil(lo[0] / STEP), np.floor(hi[0] / STEP) + 1) * STEP
         ys = np.arange(np.ceil(lo[1] / STEP), np.floor(hi[1] / STEP) + 1) * STEP
         pts = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1)  # [ny, nx, 2]
         return pts, self.is_free(pts)
 
-    def _lattice_index(self, xy) -> tuple[int, int]:
-        pts, _ = self._lattice
+    def lattice_index(self, xy) -> tuple[int, int]:
+        """The (row, column) of the lattice point nearest to `xy` (may lie off the lattice)."""
+        pts, _ = self.lattice
         lo = pts[0, 0]
         return int(round((xy[1] - lo[1]) / STEP)), int(round((xy[0] - lo[0]) / STEP))
 
-    def step_field(self, goal_xy, tolerance: float = 0.0, until_xy=None) -> np.ndarray:
+    def step_field(self, goal_xy, tolerance: float = 0.0, until_xy=None, free: np.ndarray | None = None
+                   ) -> np.ndarray:
         """Minimum env steps from every lattice point to within `tolerance` of `goal_xy` (-1: unreachable).
 
         One env step moves at most STEP per axis, so on the STEP lattice a step is one 8-connected move:
         BFS by repeated 3x3 dilation through free lattice points is the shortest collision-free path in
-        steps. With `until_xy` the search stops once that point has its distance.
+        steps. With `until_xy` the search stops once that point has its distance; `free` (a lattice
+        mask) narrows where the path may go.
         """
-        stop = self._lattice_index(until_xy) if until_xy is not None else None
-        pts, free = self._lattice
+        stop = self.lattice_index(until_xy) if until_xy is not None else None
+        pts, walkable = self.lattice
+        if free is not None:
+            walkable = free
         goal_xy = np.asarray(goal_xy, dtype=np.float64)
-        frontier = free & (np.linalg.norm(pts - goal_xy, axis=-1) <= max(tolerance, STEP / 2))
-        dist = np.full(free.shape, -1, dtype=np.int64)
+        frontier = walkable & (np.linalg.norm(pts - goal_xy, axis=-1) <= max(tolerance, STEP / 2))
+        dist = np.full(walkable.shape, -1, dtype=np.int64)
         dist[frontier] = 0
         visited = frontier.copy()
         k = 0
         structure = np.ones((3, 3), dtype=bool)
         while frontier.any():
             k += 1
-            frontier = ndimage.binary_dilation(frontier, structure) & free & ~visited
-            dist[frontier] = k
-            visited |= frontier
+            rows, cols = np.nonzero(frontier)        # dilate only around the wavefront: it is thin
+            box = (slice(max(rows.min() - 1, 0), rows.max() + 2), slice(max(cols.min() - 1, 0), cols.max() + 2))
+            grown = ndimage.binary_dilation(frontier[box], structure) & walkable[box] & ~visited[box]
+            frontier = np.zeros_like(frontier)
+            frontier[box] = grown
+            dist[box][grown] = k
+            visited[box] |= grown
             if stop is not None and self._on_lattice(stop) and dist[stop] >= 0:
                 break
         return dist
 
+    def fastest_path(self, start_xy, goal_xy, free: np.ndarray | None = None) -> np.ndarray | None:
+        """A fewest-steps path `start_xy` -> `goal_xy` at top speed through the lattice mask `free`
+        (default: all free space), [T, 2] with both ends, one env step apart; None if there is none.
+
+        Descends the step field; among equally short moves it keeps the previous direction, so the
+        path runs straight where it can."""
+        start_xy = np.asarray(start_xy, dtype=np.float64)
+        goal_xy = np.asarray(goal_xy, dtype=np.float64)
+        pts, walkable = self.lattice
+        free = walkable if free is None else free
+        here, there = self.lattice_index(start_xy), self.lattice_index(goal_xy)
+        if not (self._on_lattice(here) and self._on_lattice(there)):
+            return None
+        free = free.copy()
+        free[here] = free[there] = True
+        dist = self.step_field(pts[there], until_xy=pts[here], free=free)
+        if dist[here] < 0:
+            return None
+        rows, cols = dist.shape
+        path, heading = [here], (0, 0)
+        while dist[here] > 0:
+            moves = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)
+                     if 0 <= here[0] + di < rows and 0 <= here[1] + dj < cols
+                     and dist[here[0] + di, here[1] + dj] == dist[here] - 1]
+            heading = heading if heading in moves else moves[0]
+            here = (here[0] + heading[0], here[1] + heading[1])
+            path.append(here)
+        out = np.array([start_xy] + [pts[ix] for ix in path] + [goal_xy])
+        keep = np.r_[True, np.abs(np.diff(out, axis=0)).max(axis=1) > 1e-9]   # the ends may be lattice points
+        return out[keep]
+
     def _on_lattice(self, index: tuple[int, int]) -> bool:
-        shape = self._lattice[1].shape
+        shape = self.lattice[1].shape
         return 0 <= index[0] < shape[0] and 0 <= index[1] < shape[1]
 
     def steps_from(self, goal_xy, points, tolerance: float = 0.0) -> np.ndarray:
         """Fewest env steps from each of `points` [N, 2] to within `tolerance` of `goal_xy` ([N]; -1:
         unreachable or off the maze): one step field, read at the points."""
         field = self.step_field(goal_xy, tolerance)
-        index = [self._lattice_index(p) for p in np.asarray(points, dtype=np.float64).reshape(-1, 2)]
+        index = [self.lattice_index(p) for p in np.asarray(points, dtype=np.float64).reshape(-1, 2)]
         return np.array([field[ix] if self._on_lattice(ix) else -1 for ix in index], dtype=np.int64)
 
     def physical_min_steps(self, start_xy, goal_xy, tolerance: float = 0.0) -> int:
         """Fewest env steps from `start_xy` to within `tolerance` of `goal_xy` at top speed; -1 if none."""
-        index = self._lattice_index(start_xy)
+        index = self.lattice_index(start_xy)
         if not self._on_lattice(index):
             return -1
         key = (index, tuple(np.round(np.asarray(goal_xy, dtype=np.float64), 6)), tolerance)

@@ -4,15 +4,20 @@ Shortcutting: the composed plan's route, without its detours, at the agent's top
 
 Diffusion plans trained on noisy stitch data wander (the expert's actions carry N(0, 0.5²) noise), so a
 plan that reaches the goal can take several times the physical minimum. Shortcutting keeps the plan's
-route through the maze (the search's answer) and drops the wandering: from each kept waypoint it jumps to
-the farthest later waypoint whose straight segment stays `clearance` away from every wall, then
-re-times the polyline at the speed limit. This is the classical post-processing of sampled robot
-paths; it never adds a point the plan did not visit, and `--no-shortcut` turns it off.
+route through the maze (the search's answer: which corridors, which way round each wall) and drops the
+wandering: it takes the fewest-steps path that stays inside the plan's corridor (every point within
+`width` of a plan point) and `clearance` away from every wall. Steps are counted as the env moves,
+up to STEP per axis at once, so the path runs diagonally where it can (a straight-line shortcut between
+plan points does not: measured on the Preplan plans of 5 tasks x 2 seeds per maze, 1.16-1.17 x the
+physical minimum for the straight-line version, 1.03-1.05 x for this one). It is the "corridor"
+post-processing of sampled robot paths; a plan that leaves free space (no corridor joins its ends)
+falls back to straight segments between plan points, and `--no-shortcut` turns shortcutting off.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from cmctd.maze import AGENT_RADIUS, STEP, MazeGeometry
 
@@ -34,11 +39,36 @@ def densify(waypoints: np.ndarray, step: float = STEP) -> np.ndarray:
 CLEARANCE = AGENT_RADIUS + 0.05
 
 
-def shortcut(geometry: MazeGeometry, plan: np.ndarray, clearance: float = CLEARANCE) -> np.ndarray:
-    """The shortcut of `plan` [T, 2] (first and last point kept), spaced at the speed limit."""
+#: How far from the plan's own points the shortcut may go: a corridor is 4 wide and a wall 4 thick, so
+#: the corridor the plan travels is covered but the one behind a wall is not.
+WIDTH = 1.5
+
+
+def corridor(geometry: MazeGeometry, plan: np.ndarray, width: float = WIDTH,
+             clearance: float = CLEARANCE) -> np.ndarray:
+    """The lattice mask of points within `width` of a point of `plan` [T, 2] and `clearance` from walls."""
+    pts, _ = geometry.lattice
+    visited = np.zeros(pts.shape[:2], dtype=bool)
+    index = np.array([geometry.lattice_index(p) for p in plan])
+    inside = (index >= 0).all(axis=1) & (index < visited.shape).all(axis=1)
+    visited[index[inside, 0], index[inside, 1]] = True
+    near = ndimage.distance_transform_edt(~visited) * STEP <= width
+    return near & (geometry.wall_clearance(pts) >= clearance)
+
+
+def shortcut(geometry: MazeGeometry, plan: np.ndarray, clearance: float = CLEARANCE,
+             width: float = WIDTH) -> np.ndarray:
+    """The shortcut of `plan` [T, 2] (first and last point kept), one env step at top speed apart."""
     plan = np.asarray(plan, dtype=np.float64)
     if len(plan) < 3:
         return densify(plan)
+    fastest = geometry.fastest_path(plan[0], plan[-1], corridor(geometry, plan, width, clearance))
+    return fastest if fastest is not None else straight_shortcut(geometry, plan, clearance)
+
+
+def straight_shortcut(geometry: MazeGeometry, plan: np.ndarray, clearance: float = CLEARANCE) -> np.ndarray:
+    """From each kept point of `plan`, a straight segment to the farthest later point that keeps
+    `clearance` from walls (a plan through a wall keeps that step), at the speed limit."""
     kept = [0]
     i = 0
     last = len(plan) - 1

@@ -68,5 +68,44 @@ def test_shortcut_drops_detours_but_keeps_the_route(medium):
     assert np.abs(np.diff(short, axis=0)).max() <= 0.2 + 1e-9
     assert len(short) < len(wiggly)
     assert not g.segment_hits_wall(short[:-1], short[1:]).any()
+    assert (g.wall_clearance(short) >= CLEARANCE - 1e-9).all()
     # never cuts through a wall to save steps: the straight line from start to end is blocked
     assert g.segment_hits_wall(route[0], route[-1], margin=CLEARANCE)
+    # and it is as fast as the agent can be on that route: steps = the physical minimum, give or take
+    # the clearance it keeps beyond the agent's radius
+    fewest = g.physical_min_steps(route[0], route[-1])
+    assert fewest <= len(short) - 1 <= fewest + 4
+
+
+# 5 x 5 with a wall block in the middle: two ways from (1, 1) to (1, 3), over the top (2 cells) or round
+# the bottom (6 cells)
+RING = np.array([[1, 1, 1, 1, 1],
+                 [1, 0, 0, 0, 1],
+                 [1, 0, 1, 0, 1],
+                 [1, 0, 0, 0, 1],
+                 [1, 1, 1, 1, 1]])
+
+
+def test_shortcut_keeps_the_way_round_a_wall_the_plan_took():
+    from cmctd.maze import MazeGeometry
+    from cmctd.paths import shortcut
+
+    g = MazeGeometry("ring", RING)
+    long_way = densify(g.ij_to_xy([(1, 1), (2, 1), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3)]))
+    short = shortcut(g, long_way)
+    assert (short[:, 1] > g.ij_to_xy((2, 2))[1]).any()        # it still passes below the middle wall
+    assert len(short) - 1 > 1.5 * g.physical_min_steps(long_way[0], long_way[-1])
+    assert len(short) < len(long_way)
+    top = shortcut(g, densify(g.ij_to_xy([(1, 1), (1, 2), (1, 3)])))
+    assert len(top) - 1 <= g.physical_min_steps(long_way[0], long_way[-1]) + 4
+
+
+def test_shortcut_of_a_plan_through_a_wall_keeps_its_points():
+    from cmctd.maze import MazeGeometry
+    from cmctd.paths import corridor, shortcut, straight_shortcut
+
+    g = MazeGeometry("ring", RING)
+    through = densify(g.ij_to_xy([(1, 1), (3, 3)]))           # straight through the middle block
+    assert g.fastest_path(through[0], through[-1], corridor(g, through)) is None
+    assert np.array_equal(shortcut(g, through), straight_shortcut(g, through))
+    assert np.allclose(shortcut(g, through)[[0, -1]], through[[0, -1]])
