@@ -22,6 +22,8 @@ AGENT_RADIUS = 0.7
 GOAL_TOLERANCE = 1.0
 
 _NEIGHBOURS = ((-1, 0), (0, -1), (1, 0), (0, 1))
+#: Targets whose travel distances a geometry keeps.
+TRAVEL_CACHE = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +37,7 @@ class MazeGeometry:
     radius: float = AGENT_RADIUS
     _bfs_cache: dict = field(default_factory=dict, repr=False)
     _steps_cache: dict = field(default_factory=dict, repr=False)
+    _travel_cache: dict = field(default_factory=dict, repr=False)
 
     # ---- cells and coordinates -------------------------------------------------------------
     @property
@@ -289,6 +292,17 @@ class MazeGeometry:
         index = [self.lattice_index(p) for p in np.asarray(points, dtype=np.float64).reshape(-1, 2)]
         return np.array([field[ix] if self._on_lattice(ix) else -1 for ix in index], dtype=np.int64)
 
+    def travel_distance(self, target_xy, tolerance: float = 0.0) -> "TravelDistance":
+        """How far, through free space, every point is from within `tolerance` of `target_xy` (cached for
+        the last few targets: the trees of one query share their target)."""
+        key = (tuple(np.round(np.asarray(target_xy, dtype=np.float64), 6)), float(tolerance))
+        cache = self._travel_cache
+        if key not in cache:
+            if len(cache) >= TRAVEL_CACHE:
+                cache.pop(next(iter(cache)))
+            cache[key] = TravelDistance.of(self, target_xy, tolerance)
+        return cache[key]
+
     def physical_min_steps(self, start_xy, goal_xy, tolerance: float = 0.0) -> int:
         """Fewest env steps from `start_xy` to within `tolerance` of `goal_xy` at top speed; -1 if none."""
         index = self.lattice_index(start_xy)
@@ -298,3 +312,35 @@ class MazeGeometry:
         if key not in self._steps_cache:
             self._steps_cache[key] = int(self.step_field(goal_xy, tolerance, until_xy=start_xy)[index])
         return self._steps_cache[key]
+
+
+@dataclass(frozen=True, eq=False)
+class TravelDistance:
+    """Distance to a target along free space, readable at any point: the top-speed step field in world
+    units (steps x STEP), where a point the agent's centre cannot occupy (a plan frame hugging a wall)
+    reads its nearest free lattice point plus the gap. Unreachable points read `inf`."""
+
+    origin: np.ndarray          # world xy of lattice point (0, 0)
+    metres: np.ndarray          # [ny, nx] float32: distance of the nearest point with a value
+    gap_to: np.ndarray          # [2, ny, nx]: that point's lattice index
+
+    @classmethod
+    def of(cls, geometry: MazeGeometry, target_xy, tolerance: float = 0.0) -> "TravelDistance":
+        steps = geometry.step_field(target_xy, tolerance)
+        known = steps >= 0
+        if not known.any():
+            raise ValueError(f"no free point near {tuple(np.round(target_xy, 2))}")
+        nearest = ndimage.distance_transform_edt(~known, return_distances=False, return_indices=True)
+        metres = np.where(known, steps * STEP, np.inf)[nearest[0], nearest[1]].astype(np.float32)
+        pts, _ = geometry.lattice
+        return cls(pts[0, 0].copy(), metres, nearest)
+
+    def __call__(self, xy) -> np.ndarray:
+        """Distances of points `xy` [..., 2] (points off the lattice read its edge)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        ny, nx = self.metres.shape
+        i = np.clip(np.rint((xy[..., 1] - self.origin[1]) / STEP).astype(np.int64), 0, ny - 1)
+        j = np.clip(np.rint((xy[..., 0] - self.origin[0]) / STEP).astype(np.int64), 0, nx - 1)
+        ni, nj = self.gap_to[0][i, j], self.gap_to[1][i, j]
+        anchor = self.origin + STEP * np.stack([nj, ni], axis=-1)
+        return self.metres[i, j] + np.linalg.norm(xy - anchor, axis=-1)

@@ -42,15 +42,21 @@ class PlannerSettings:
     budget: int = 500
     max_concat: int = 10
     fixed_guidance: float | None = None
+    guidance_set: tuple[float, ...] | None = None
+    progress: str = "maze"
     fast_replanning: bool = True
     shortcut: bool = True
 
 
 def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:
     """The search spec of a composer's trees on `maze` (the target is set per query)."""
-    return SearchSpec(target=(0.0, 0.0), guidance=(s.fixed_guidance,) if s.fixed_guidance is not None
-                      else guidance_set(maze), samples=s.samples or 50, budget=s.budget,
-                      max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning)
+    if s.fixed_guidance is not None:
+        levels = (s.fixed_guidance,)
+    else:
+        levels = tuple(s.guidance_set) if s.guidance_set else guidance_set(maze)
+    return SearchSpec(target=(0.0, 0.0), guidance=levels, samples=s.samples or 50, budget=s.budget,
+                      max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning,
+                      progress=s.progress)
 
 
 def _online(maze: str, s: PlannerSettings) -> Planner:

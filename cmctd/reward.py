@@ -4,12 +4,14 @@ A plan is physically implausible, reward 0, if before it reaches the target any 
 states moves more than `WARP` per axis (MCTD's "warp" test; the agent itself moves at most 0.2), or — our
 addition — a segment passes through a wall block. Otherwise the reward is (H - t) / H at the first step
 t within `tolerance` of the target, and 0 if it never gets there. Ties (most plans toward a far goal
-never arrive) are broken by the closest approach to the target or at random (`PlanScores.ranking_key`).
+never arrive) are broken by how near the plan ends to the target (where it leaves the agent: the next
+plan starts there) or at random (`PlanScores.ranking_key`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -31,15 +33,18 @@ class PlanScores:
 
     def ranking_key(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Higher is better: reward first; ties (valid plans that do not arrive) are broken by nearness of
-        the closest approach, or at random when `rng` is given (the paper's ties: a search needs the
-        diversity, a greedy rollout the progress)."""
-        tie = -self.closest_distance if rng is None else rng.random(len(self.reward))
+        the plan's end, or at random when `rng` is given (the paper's ties: a search needs the diversity,
+        a greedy rollout the progress)."""
+        tie = -self.final_distance if rng is None else rng.random(len(self.reward))
         return np.where(self.valid, self.reward * 1e3 + tie, -1e9)
 
 
 def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, *,
-                tolerance: float = GOAL_TOLERANCE, warp: float = WARP, horizon: int | None = None) -> PlanScores:
-    """Scores of plans [B, T, 2] (start first) toward targets [B, 2] (or one [2])."""
+                tolerance: float = GOAL_TOLERANCE, warp: float = WARP, horizon: int | None = None,
+                distance: Callable[[np.ndarray], np.ndarray] | None = None) -> PlanScores:
+    """Scores of plans [B, T, 2] (start first) toward targets [B, 2] (or one [2]). Arrival is judged in
+    straight-line distance (as the env judges success); the final and closest distances are measured by
+    `distance` (xy [..., 2] -> distance to the one target) when given, e.g. a `TravelDistance`."""
     plans = np.asarray(plans, dtype=np.float64)
     b, t, _ = plans.shape
     horizon = t - 1 if horizon is None else horizon
@@ -54,7 +59,8 @@ def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, 
     bad = ((jumps | walls) & (step_idx < upto[:, None])).any(axis=1)
     valid = ~bad
     reward = np.where(valid & (arrival >= 0), (horizon - arrival) / horizon, 0.0)
-    return PlanScores(reward, valid, arrival, dist[:, -1], dist.min(axis=1))
+    far = dist if distance is None else distance(plans)
+    return PlanScores(reward, valid, arrival, far[:, -1], far.min(axis=1))
 
 
 def best_of(scores: PlanScores) -> int:

@@ -25,6 +25,8 @@ from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
 from cmctd.sampler import SampleCall, Sampler
 
 UCT_C = math.sqrt(2.0)
+#: How a search measures nearness to its target (`SearchSpec.progress`).
+PROGRESS = ("maze", "straight")
 #: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
 RETRIES = 2
 
@@ -42,9 +44,15 @@ class SearchSpec:
     its plans (valid model plans, each conditioned on the one before) join the tree as a chain of
     nodes, so the search ends with that plan (our addition; the paper only scores rollouts).
     random_ties: an expansion whose candidates all miss the target keeps a random valid one (the
-    paper's reward ties them; this keeps siblings diverse), else the one that came closest.
+    paper's reward ties them; this keeps siblings diverse), else the one that ends nearest;
+    greedy_children: the first this many children of a node take the nearest-ending candidate even
+    with random_ties (our addition: one child makes progress, the other explores; with random ties
+    only, trees on large task 2 grew breadth-first and never reached the goal in 500 expansions).
     progress_reward: the most a rollout that never arrives earns for ending closer to the target than
-    the root (0 is the paper's rule).
+    the root (0 is the paper's rule). progress: how "closer" is measured wherever the search compares
+    plans that do not arrive (rollout progress, their reward, best-of-N for rollouts, the best node):
+    'maze' = distance through free space (our addition: a plan that turns away from the target to go
+    round a wall is progress), 'straight' = straight-line distance (MCTD's).
     """
 
     target: tuple[float, float]
@@ -63,7 +71,9 @@ class SearchSpec:
     min_progress: float = 0.5
     adopt_rollouts: bool = True
     random_ties: bool = True
-    progress_reward: float = 0.1
+    greedy_children: int = 1
+    progress_reward: float = 1.0
+    progress: str = "maze"
     uct_c: float = UCT_C
 
 
@@ -114,6 +124,10 @@ class SearchTree:
         self.geometry = geometry
         self.spec = spec
         self.target = np.asarray(spec.target, dtype=np.float64)
+        if spec.progress not in PROGRESS:
+            raise ValueError(f"unknown progress measure {spec.progress!r}; choose one of: {', '.join(PROGRESS)}")
+        self.distance = (geometry.travel_distance(self.target, spec.tolerance) if spec.progress == "maze"
+                         else lambda xy: np.linalg.norm(np.asarray(xy) - self.target, axis=-1))
         origin = np.asarray(origin, dtype=np.float64).reshape(1, 2)
         root = np.asarray(history, dtype=np.float64).reshape(-1, 2) if history is not None else origin
         self.nodes: list[Node] = [Node(-1, root, 0, reached=self._reaches(root))]
@@ -189,8 +203,9 @@ class SearchTree:
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
         kids = []
         for plans in batches:
-            scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
-            best = int(np.argmax(scores.ranking_key(rng if spec.random_ties else None)))
+            scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
+            greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
+            best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
             self.expansions += 1
             if not scores.valid[best]:
@@ -221,14 +236,14 @@ class SearchTree:
                 rewards[slot] = self._progress_reward(node.segment[-1])
             else:
                 frames = self.plan(index)[-(sampler.frame_stack + 1):]
-                active.append(_Rollout(slot, index, frames, float(np.linalg.norm(frames[-1] - self.target)), used))
+                active.append(_Rollout(slot, index, frames, float(self.distance(frames[-1])), used))
         while active:
             requests = [candidates_request(r.frames, self.target, spec.guidance, spec.sim_samples, spec.kind)
                         for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
             still = []
             for r, plans in zip(active, batches):
-                scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance)
+                scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
                     rewards[r.slot] = self._progress_reward(r.frames[-1])
@@ -266,9 +281,9 @@ class SearchTree:
     def _progress_reward(self, xy: np.ndarray) -> float:
         """For a rollout that never arrives: up to `progress_reward` for having come closer to the target
         than the root (our addition; MCTD gives 0), so the search still prefers progress."""
-        d0 = float(np.linalg.norm(self.nodes[0].segment[-1] - self.target))
-        d = float(np.linalg.norm(xy - self.target))
-        return self.spec.progress_reward * max(0.0, 1.0 - d / d0) if d0 > 0 else 0.0
+        d0 = float(self.distance(self.nodes[0].segment[-1]))
+        d = float(self.distance(xy))
+        return self.spec.progress_reward * max(0.0, 1.0 - d / d0) if 0 < d0 < math.inf else 0.0
 
     def backpropagate(self, index: int, reward: float) -> None:
         """Visits +1 and value = max(value, reward) from `index` up to the root."""
@@ -318,7 +333,7 @@ class SearchTree:
         """The node whose plan ends closest to the target (the goal node when there is one)."""
         if self.goal_node is not None:
             return self.goal_node
-        return min(range(len(self.nodes)), key=lambda i: float(np.linalg.norm(self.nodes[i].segment[-1] - self.target)))
+        return min(range(len(self.nodes)), key=lambda i: float(self.distance(self.nodes[i].segment[-1])))
 
     def result(self) -> SearchResult:
         if self.goal_node is not None:

@@ -104,8 +104,58 @@ def test_budget_and_determinism():
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
     runs = []
     for _ in range(2):
-        tree = SearchTree(g, start, spec(tuple(goal), budget=5))
+        tree = SearchTree(g, start, spec(tuple(goal), budget=3))
         tree.grow(LineSampler(), np.random.default_rng(4))
         runs.append(tree)
-    assert runs[0].expansions == 5 and runs[0].result().reason in ("budget", "reached")
+    assert runs[0].expansions == 3 and runs[0].result().reason == "budget"
     assert all(np.array_equal(a.segment, b.segment) for a, b in zip(runs[0].nodes, runs[1].nodes))
+
+
+class RecordingSampler(LineSampler):
+    """Keeps every batch of candidates it returned."""
+
+    def __init__(self):
+        super().__init__()
+        self.outputs = []
+
+    def sample_many(self, calls):
+        out = super().sample_many(calls)
+        self.outputs.extend(out)
+        return out
+
+
+@pytest.mark.parametrize("greedy", [0, 1, 2])
+def test_greedy_children_take_the_candidate_that_ends_nearest(greedy):
+    from cmctd.reward import score_plans
+
+    g = MazeGeometry("corridor", CORRIDOR)
+    goal = (12.0, 0.0)                  # 12 away, a plan covers 4: no candidate arrives
+    picked_nearest = []
+    for seed in range(6):
+        sampler = RecordingSampler()
+        tree = SearchTree(g, (0.0, 0.0), spec(goal, greedy_children=greedy, fast_replanning=False))
+        kids = tree.expand(0, sampler, np.random.default_rng(seed))
+        assert len(kids) == 2
+        for slot, kid in enumerate(kids):
+            plans = sampler.outputs[slot]
+            scores = score_plans(g, plans, np.array(goal), distance=tree.distance)
+            nearest = int(np.argmin(np.where(scores.valid, scores.final_distance, np.inf)))
+            is_nearest = np.array_equal(tree.nodes[kid].segment, plans[nearest])
+            if slot < greedy:
+                assert is_nearest
+            else:
+                picked_nearest.append(is_nearest)
+    if picked_nearest:
+        assert not all(picked_nearest)          # the other children are drawn at random among valid plans
+
+
+def test_maze_progress_rewards_going_round_the_wall():
+    g = MazeGeometry("u", U_MAZE)
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
+    bend = g.ij_to_xy((1, 3))           # further from the goal in a straight line, nearer along the maze
+    maze = SearchTree(g, start, spec(tuple(goal)))
+    straight = SearchTree(g, start, spec(tuple(goal), progress="straight"))
+    assert maze._progress_reward(bend) > 0.25
+    assert straight._progress_reward(bend) == 0.0
+    with pytest.raises(ValueError, match="progress"):
+        SearchTree(g, start, spec(tuple(goal), progress="sideways"))

@@ -25,6 +25,17 @@ def int_list(text: str) -> list[int]:
     return values
 
 
+def float_list(text: str) -> tuple[float, ...]:
+    """'0,0.5,1' -> (0.0, 0.5, 1.0): non-negative numbers."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of numbers like 0,0.5,1") from None
+    if not all(v >= 0 for v in values):       # also rejects nan
+        raise argparse.ArgumentTypeError(f"{text!r}: levels must be non-negative")
+    return values
+
+
 def positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -66,6 +77,12 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help=f"plans per stitched plan (default {PlannerSettings.max_concat})")
     p.add_argument("--fixed-guidance", type=float, default=None,
                    help="ablation: one guidance scale instead of the maze's guidance set")
+    p.add_argument("--guidance-set", type=float_list, default=None, metavar="LEVELS",
+                   help="guidance levels a node expansion spreads its candidates over, e.g. 0.5,1,2,3,4 "
+                        "(the paper's giant set; default: the maze's set, see cmctd/guidance.py)")
+    p.add_argument("--straight-progress", action="store_true",
+                   help="ablation: judge progress toward the target in straight-line distance (MCTD's) "
+                        "instead of distance along the maze")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
@@ -115,5 +132,7 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
     torch.set_num_threads(args.threads)
     return PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
-                           fixed_guidance=args.fixed_guidance, fast_replanning=not args.no_fast_replanning,
+                           fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
+                           progress="straight" if args.straight_progress else "maze",
+                           fast_replanning=not args.no_fast_replanning,
                            shortcut=not args.no_shortcut)
