@@ -101,12 +101,10 @@ def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[tuple[int, int,
     return [(a, b, d["cost"], d["plan"]) for a, b, d in g.graph.edges(data=True)]
 
 
-def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
-                backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
-                on_start: Callable[[PlanGraph], None] | None = None,
-                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None, run_id: int = 1) -> PlanGraph:
-    """Build (or resume) the plan graph in `path`. Each finished pair is on disk before the next report
-    is handled, so an interruption loses no finished edge."""
+def open_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+               path: Path, checkpoint: str, *, force: bool = False) -> PlanGraph:
+    """The plan graph in `path`: resumed (a half-written tail dropped) or, new or with `force`, created
+    with its pair list and no finished pair yet."""
     waypoints = np.asarray(waypoints, dtype=np.float64)
     record = {**asdict(settings), "horizon": horizon, "samples": spec.samples, "guidance": list(spec.guidance)}
     path = Path(path)
@@ -116,13 +114,25 @@ def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: in
             raise UserError(f"graph file {path} was built with other settings or waypoints; pass --force to "
                             f"rebuild it, or --out another file")
         graph_file.drop_partial_tail(path, graph)
-    else:
-        pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
-        graph = PlanGraph(geometry.name, checkpoint, waypoints, record, pairs)
-        graph_file.create(path, graph)
-    if on_start:
-        on_start(graph)
-    todo = [p for p in graph.pairs if p not in graph.done]
+        return graph
+    pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
+    graph = PlanGraph(geometry.name, checkpoint, waypoints, record, pairs)
+    graph_file.create(path, graph)
+    return graph
+
+
+def pending_pairs(graph: PlanGraph) -> list[tuple[int, int]]:
+    """The pairs of `graph` still without a tree's result."""
+    return [p for p in graph.pairs if p not in graph.done]
+
+
+def grow_pairs(graph: PlanGraph, geometry: MazeGeometry, spec: SearchSpec, horizon: int, settings: BuildSettings,
+               backend: Backend, path: Path, *, on_pair: Callable[[PlanGraph, tuple, list], None] | None = None,
+               run_id: int = 1) -> PlanGraph:
+    """Grow a tree for every pending pair of `graph` on `backend`. Each finished pair is on disk before
+    the next report is handled, so an interruption loses no finished edge."""
+    waypoints = np.asarray(graph.waypoints, dtype=np.float64)
+    todo = pending_pairs(graph)
     tree_spec = edge_spec(spec, settings, horizon)
     jobs = [TreeJob(f"pair:{geometry.name}:{i}-{j}:{settings.seed}", geometry.name, geometry.grid,
                     tuple(map(float, waypoints[i])), replace(tree_spec, target=tuple(map(float, waypoints[j]))),
@@ -135,6 +145,17 @@ def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: in
         if on_pair:
             on_pair(graph, pair, edges)
     return graph
+
+
+def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+                backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
+                on_start: Callable[[PlanGraph], None] | None = None,
+                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None, run_id: int = 1) -> PlanGraph:
+    """Build (or resume) the plan graph in `path`: `open_graph`, then `grow_pairs`."""
+    graph = open_graph(geometry, waypoints, spec, horizon, settings, path, checkpoint, force=force)
+    if on_start:
+        on_start(graph)
+    return grow_pairs(graph, geometry, spec, horizon, settings, backend, Path(path), on_pair=on_pair, run_id=run_id)
 
 
 def nearest(steps_from: np.ndarray, k: int) -> list[int]:

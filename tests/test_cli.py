@@ -121,3 +121,12 @@ def test_graph_composers_in_process_through_the_cli(tmp_path, capsys):
     code, _, err = run_cli(capsys, "plan", "--maze", "medium", "--task", "1", "--composer", "preplan",
                            "--graph", str(graph), *small)
     assert code == 2 and "truncated" in err and len(err.strip().splitlines()) == 1
+
+
+def test_graph_build_starts_one_tree_actor_per_pending_pair():
+    from cluster.commands.build_graph import MAX_TREES, tree_actors
+
+    assert tree_actors(81, None) == 81                  # giant's pruned pairs: one actor each
+    assert tree_actors(2415, None) == MAX_TREES         # every pair: a pool of MAX_TREES actors
+    assert tree_actors(81, 16) == 16 and tree_actors(5, 16) == 5
+    assert tree_actors(0, None) == 0                    # a finished graph starts no actor

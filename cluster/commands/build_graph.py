@@ -16,9 +16,17 @@ from cmctd import graph_file
 from cmctd.planners import PlannerSettings, search_spec
 from cmctd.waypoints import load_waypoints
 from cmctd.worlds import load_world
-from runtime.preplan import BuildSettings, build_graph
+from runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
 
-DEFAULT_TREES = 16
+#: Most tree actors a build starts by default: each is a Python process of about 124 MB (measured), so
+#: 100 is about 12 GB; a longer pair list (`--pairs all`) is worked through by that many actors.
+MAX_TREES = 100
+
+
+def tree_actors(pending: int, requested: int | None) -> int:
+    """Tree actors a build starts: `requested`, else one per pending pair up to MAX_TREES; never more
+    actors than pairs, and none when nothing is left to build."""
+    return min(pending, requested or MAX_TREES)
 
 
 def add_parser(sub) -> None:
@@ -44,8 +52,9 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess'")
     p.add_argument("--address", default=None,
                    help="Ray cluster: 'auto' or HOST:PORT (default: $RAY_ADDRESS, else an embedded local Ray)")
-    p.add_argument("--trees", type=positive_int, default=DEFAULT_TREES,
-                   help=f"tree actors working on pairs at once (default {DEFAULT_TREES})")
+    p.add_argument("--trees", type=positive_int, default=None,
+                   help=f"tree actors (default: one per pair still to build, at most {MAX_TREES}); with fewer "
+                        "actors than pairs each actor takes the next pair when it is free")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per model server (default 1)")
     p.set_defaults(run=run)
 
@@ -64,30 +73,28 @@ def run(args: argparse.Namespace) -> int:
                                    pairs=args.pairs, seed=args.seed)
     spec = search_spec(world.name, PlannerSettings(samples=args.samples))
     path = args.out or graph_file.default_path(world.name)
+    graph = open_graph(world.geometry, waypoints, spec, model.horizon, settings, path, model.content_hash,
+                       force=args.force)
+    trees = tree_actors(len(pending_pairs(graph)), args.trees)
     actors = None
-    if args.backend == "inprocess":
+    if args.backend == "inprocess" or trees == 0:
         from cmctd.model_server import ModelServer
         from runtime.backend import InProcessBackend
 
-        backend, where = InProcessBackend(ModelServer(model)), "in-process"
+        backend, where = InProcessBackend(ModelServer(model)), "in-process" if trees else "nothing left to build"
     else:
         from cluster.composers import start_actors
         from cmctd.model_server import load_server
         from runtime.ray_backend import RayBackend
 
-        actors, where = start_actors(args.address, partial(load_server, world.name, args.checkpoint), args.trees,
+        actors, where = start_actors(args.address, partial(load_server, world.name, args.checkpoint), trees,
                                      args.threads)
         backend = RayBackend(actors.trees)
     t0 = time.perf_counter()
-    bar = None
-    state = {"edges": 0}
-
-    def on_start(graph) -> None:
-        nonlocal bar
-        state["edges"] = len(graph.edges())
-        state["resumed"] = len(graph.done)
-        bar = tqdm(total=len(graph.pairs), initial=len(graph.done), desc=f"{world.name} pairs", unit="pair")
-        bar.set_postfix(edges=state["edges"])
+    resumed = len(graph.done)
+    state = {"edges": len(graph.edges())}
+    bar = tqdm(total=len(graph.pairs), initial=resumed, desc=f"{world.name} pairs", unit="pair")
+    bar.set_postfix(edges=state["edges"])
 
     def on_pair(graph, pair, edges) -> None:
         state["edges"] += len(edges)
@@ -95,24 +102,21 @@ def run(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        graph = build_graph(world.geometry, waypoints, spec, model.horizon, settings, backend, path,
-                            model.content_hash, force=args.force, on_start=on_start, on_pair=on_pair)
+        grow_pairs(graph, world.geometry, spec, model.horizon, settings, backend, path, on_pair=on_pair)
     except KeyboardInterrupt:
         backend.stop(1)
-        if bar is not None:
-            bar.close()
+        bar.close()
         print(f"interrupted: the finished pairs are in {path}; run the same command to resume")
         return 130
     finally:
         if actors is not None:
             actors.close()
-    if bar is not None:
-        bar.close()
+    bar.close()
     seconds = time.perf_counter() - t0
     edges = graph.edges()
     connected = len({a for a, _, _, _ in edges} | {b for _, b, _, _ in edges})
     summary = {"maze": world.name, "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
-               "pairs_built_now": len(graph.pairs) - state.get("resumed", 0), "edges": len(edges),
+               "pairs_built_now": len(graph.pairs) - resumed, "edges": len(edges),
                "waypoints_connected": connected, "waypoints": len(waypoints), "seconds": round(seconds, 1),
                "runtime": where, "settings": graph.settings}
     path.with_suffix(".json").write_text(json.dumps(summary, indent=1))
