@@ -39,8 +39,9 @@ def densify(waypoints: np.ndarray, step: float = STEP) -> np.ndarray:
 CLEARANCE = AGENT_RADIUS + 0.05
 
 
-#: How far from the plan's own points the shortcut may go: a corridor is 4 wide and a wall 4 thick, so
-#: the corridor the plan travels is covered but the one behind a wall is not.
+#: How far from the plan's own points the shortcut may go: across most of the corridor the plan travels
+#: (2.5 wide for the agent's centre at 0.75 clearance), never through a wall (4 thick). 1.5 and 2.5 gave
+#: the same executed steps on the 30 Preplan plans measured in the module docstring.
 WIDTH = 1.5
 
 
