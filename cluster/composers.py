@@ -41,10 +41,11 @@ def check_planner_name(name: str) -> str:
 
 
 class RayActors:
-    """The actors of a Distributed Composer, placed by `cluster.placement`: model-server replicas built
-    from `factory` (a picklable callable returning a `Sampler`), `trees` tree actors, the coordinator."""
+    """The actors of a graph composer, placed by `cluster.placement`: model-server replicas built from
+    `factory` (a picklable callable returning a `Sampler`), `trees` tree actors, and the coordinator
+    unless `coordinator=False` (a graph build drives its trees from the driver)."""
 
-    def __init__(self, factory, trees: int, threads: int = 1):
+    def __init__(self, factory, trees: int, threads: int = 1, coordinator: bool = True):
         import ray
 
         from actors.coordinator import CoordinatorActor
@@ -57,9 +58,10 @@ class RayActors:
         self.servers = [ModelServerActor.options(**opt).remote(factory, threads) for opt in placement.servers]
         self.trees = [TreeActor.options(**placement.tree).remote(self.servers[i % len(self.servers)])
                       for i in range(trees)]
-        self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees)
+        self.coordinator = (CoordinatorActor.options(**placement.coordinator).remote(self.trees)
+                            if coordinator else None)
         ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
-        self.runtime = RayRuntime(self.coordinator, self.servers)
+        self.runtime = RayRuntime(self.coordinator, self.servers) if coordinator else None
 
     def close(self) -> None:
         """Wait for the trees' stopped calls to return (seconds at most), then remove every actor."""
@@ -67,10 +69,12 @@ class RayActors:
 
         ray.wait([t.idle.remote() for t in self.trees], num_returns=len(self.trees), timeout=30)
         for actor in [self.coordinator, *self.trees, *self.servers]:
-            ray.kill(actor)
+            if actor is not None:
+                ray.kill(actor)
 
 
-def start_actors(address: str | None, factory, trees: int, threads: int = 1) -> tuple[RayActors, str]:
+def start_actors(address: str | None, factory, trees: int, threads: int = 1,
+                 coordinator: bool = True) -> tuple[RayActors, str]:
     """Connect (`cluster.connection`), start the actors; returns them and a line saying where and how long."""
     import time
 
@@ -78,9 +82,10 @@ def start_actors(address: str | None, factory, trees: int, threads: int = 1) -> 
 
     t0 = time.perf_counter()
     where = connect(address)
-    actors = RayActors(factory, trees, threads)
-    return actors, (f"{where}; {len(actors.trees)} tree actors, {len(actors.servers)} model server(s), "
-                    f"coordinator: started in {time.perf_counter() - t0:.1f} s")
+    actors = RayActors(factory, trees, threads, coordinator)
+    started = ", coordinator" if coordinator else ""
+    return actors, (f"{where}; {len(actors.trees)} tree actors, {len(actors.servers)} model server(s){started}: "
+                    f"started in {time.perf_counter() - t0:.1f} s")
 
 
 def check_backend(name: str) -> str:

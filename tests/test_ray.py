@@ -28,10 +28,10 @@ def local_ray():
     ray.shutdown()
 
 
-def actors(trees: int, delay: float = 0.0):
+def actors(trees: int, delay: float = 0.0, coordinator: bool = True):
     from cluster.composers import RayActors
 
-    return RayActors(partial(LineSampler, delay), trees)
+    return RayActors(partial(LineSampler, delay), trees, coordinator=coordinator)
 
 
 def test_ray_back_end_finds_the_in_process_plan(local_ray):
@@ -116,7 +116,8 @@ def test_graph_build_on_tree_actors_matches_the_in_process_build(local_ray, tmp_
 
     local = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()),
                         tmp_path / "local.msgpack", "h")
-    a = actors(3)                                  # fewer actors than pairs: each takes the next free pair
+    a = actors(3, coordinator=False)               # fewer actors than pairs: each takes the next free pair
+    assert a.coordinator is None and a.runtime is None   # a build drives its trees from the driver
     try:
         remote = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, RayBackend(a.trees),
                              tmp_path / "ray.msgpack", "h")

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         from runtime.ray_backend import RayBackend
 
         actors, where = start_actors(args.address, partial(load_server, world.name, args.checkpoint), trees,
-                                     args.threads)
+                                     args.threads, coordinator=False)
         backend = RayBackend(actors.trees)
     t0 = time.perf_counter()
     resumed = len(graph.done)
