@@ -211,11 +211,22 @@ class MazeGeometry:
         pts = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1)  # [ny, nx, 2]
         return pts, self.is_free(pts)
 
+    @cached_property
+    def lattice_clearance(self) -> np.ndarray:
+        """`wall_clearance` at every lattice point, [ny, nx], computed once (shortcuts read it per plan)."""
+        return self.wall_clearance(self.lattice[0])
+
+    def lattice_indices(self, xy) -> np.ndarray:
+        """(row, column) of the lattice point nearest to each of `xy` [..., 2], int [..., 2] (may lie off
+        the lattice)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        lo = self.lattice[0][0, 0]
+        return np.rint((xy[..., ::-1] - lo[::-1]) / STEP).astype(np.int64)
+
     def lattice_index(self, xy) -> tuple[int, int]:
-        """The (row, column) of the lattice point nearest to `xy` (may lie off the lattice)."""
-        pts, _ = self.lattice
-        lo = pts[0, 0]
-        return int(round((xy[1] - lo[1]) / STEP)), int(round((xy[0] - lo[0]) / STEP))
+        """The (row, column) of the lattice point nearest to one point `xy` (may lie off the lattice)."""
+        i, j = self.lattice_indices(xy)
+        return int(i), int(j)
 
     def step_field(self, goal_xy, tolerance: float = 0.0, until_xy=None, free: np.ndarray | None = None
                    ) -> np.ndarray:
@@ -289,8 +300,11 @@ class MazeGeometry:
         """Fewest env steps from each of `points` [N, 2] to within `tolerance` of `goal_xy` ([N]; -1:
         unreachable or off the maze): one step field, read at the points."""
         field = self.step_field(goal_xy, tolerance)
-        index = [self.lattice_index(p) for p in np.asarray(points, dtype=np.float64).reshape(-1, 2)]
-        return np.array([field[ix] if self._on_lattice(ix) else -1 for ix in index], dtype=np.int64)
+        index = self.lattice_indices(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        inside = (index >= 0).all(axis=1) & (index < field.shape).all(axis=1)
+        out = np.full(len(index), -1, dtype=np.int64)
+        out[inside] = field[index[inside, 0], index[inside, 1]]
+        return out
 
     def travel_distance(self, target_xy, tolerance: float = 0.0) -> "TravelDistance":
         """How far, through free space, every point is from within `tolerance` of `target_xy` (cached for
@@ -320,7 +334,7 @@ class TravelDistance:
     units (steps x STEP), where a point the agent's centre cannot occupy (a plan frame hugging a wall)
     reads its nearest free lattice point plus the gap. Unreachable points read `inf`."""
 
-    origin: np.ndarray          # world xy of lattice point (0, 0)
+    geometry: MazeGeometry
     metres: np.ndarray          # [ny, nx] float32: distance of the nearest point with a value
     gap_to: np.ndarray          # [2, ny, nx]: that point's lattice index
 
@@ -332,15 +346,12 @@ class TravelDistance:
             raise ValueError(f"no free point near {tuple(np.round(target_xy, 2))}")
         nearest = ndimage.distance_transform_edt(~known, return_distances=False, return_indices=True)
         metres = np.where(known, steps * STEP, np.inf)[nearest[0], nearest[1]].astype(np.float32)
-        pts, _ = geometry.lattice
-        return cls(pts[0, 0].copy(), metres, nearest)
+        return cls(geometry, metres, nearest)
 
     def __call__(self, xy) -> np.ndarray:
         """Distances of points `xy` [..., 2] (points off the lattice read its edge)."""
         xy = np.asarray(xy, dtype=np.float64)
-        ny, nx = self.metres.shape
-        i = np.clip(np.rint((xy[..., 1] - self.origin[1]) / STEP).astype(np.int64), 0, ny - 1)
-        j = np.clip(np.rint((xy[..., 0] - self.origin[0]) / STEP).astype(np.int64), 0, nx - 1)
-        ni, nj = self.gap_to[0][i, j], self.gap_to[1][i, j]
-        anchor = self.origin + STEP * np.stack([nj, ni], axis=-1)
+        ij = np.clip(self.geometry.lattice_indices(xy), 0, np.array(self.metres.shape) - 1)
+        i, j = ij[..., 0], ij[..., 1]
+        anchor = self.geometry.lattice[0][self.gap_to[0][i, j], self.gap_to[1][i, j]]
         return self.metres[i, j] + np.linalg.norm(xy - anchor, axis=-1)

@@ -48,13 +48,13 @@ WIDTH = 1.5
 def corridor(geometry: MazeGeometry, plan: np.ndarray, width: float = WIDTH,
              clearance: float = CLEARANCE) -> np.ndarray:
     """The lattice mask of points within `width` of a point of `plan` [T, 2] and `clearance` from walls."""
-    pts, _ = geometry.lattice
-    visited = np.zeros(pts.shape[:2], dtype=bool)
-    index = np.array([geometry.lattice_index(p) for p in plan])
+    clear = geometry.lattice_clearance
+    visited = np.zeros(clear.shape, dtype=bool)
+    index = geometry.lattice_indices(plan)
     inside = (index >= 0).all(axis=1) & (index < visited.shape).all(axis=1)
     visited[index[inside, 0], index[inside, 1]] = True
     near = ndimage.distance_transform_edt(~visited) * STEP <= width
-    return near & (geometry.wall_clearance(pts) >= clearance)
+    return near & (clear >= clearance)
 
 
 def shortcut(geometry: MazeGeometry, plan: np.ndarray, clearance: float = CLEARANCE,

@@ -3,6 +3,7 @@ import pytest
 
 from cmctd.maze import MazeGeometry
 from cmctd.worlds import MAZES, load_world
+from test_tree import U_MAZE
 
 # Measured on this machine (../shared/notes/measured-facts.md): mean physical minimum over the 5 tasks.
 MEASURED_MEAN_MIN = {"medium": 108.4, "large": 219.0, "giant": 357.4}
@@ -76,13 +77,6 @@ def test_short_segment_fast_path_matches_full_test(giant):
         full = g.segment_hits_wall(np.vstack([a, [[0.0, 0.0]]]), np.vstack([b, [[40.0, 0.0]]]), margin=margin)[:-1]
         assert np.array_equal(fast, full)
         assert 0.05 < fast.mean() < 0.95
-
-
-U_MAZE = np.array([[1, 1, 1, 1, 1],
-                   [1, 0, 0, 0, 1],
-                   [1, 1, 1, 0, 1],
-                   [1, 0, 0, 0, 1],
-                   [1, 1, 1, 1, 1]])
 
 
 def test_travel_distance_goes_round_walls_and_reads_anywhere():
