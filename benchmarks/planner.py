@@ -1,14 +1,15 @@
 """Benchmark of the diffusion planner: plan quality (plain vs best-of-N) and sampling throughput.
 
-    python benchmarks/planner.py --maze medium,large,giant [--plans 500] [--checkpoint FILE]
+    python benchmarks/planner.py --maze medium,large,giant [--plans 500] [--knowledge data|paper|map]
 
 Quality: `--plans` queries per maze, each from a uniformly drawn free point (cell centre + uniform
 +-1.0) toward a random free cell 1-4 BFS cells away (within one 100-step horizon). "plain" is one
 sample at guidance scale 1; "best-of-N" samples N over the maze's guidance set and keeps the best by
-reward. Reported: % valid (no per-axis jump > 1.0 and no wall crossing before arrival), % within the
-speed limit (every step <= 0.3 per axis over the whole plan: 1.5x the agent's 0.2) and % reaching the
-goal (within 1.0). Throughput: plans/s at batch 1, 50 and 256 for full DDIM and jumpy mode, median of
-repeats. Prints JSON lines and a table.
+the planner's reward under `--knowledge` (which also sets the speed limit plans are projected onto:
+the dataset's in the data and map modes, none in the paper mode). Judged by the evaluator with the
+real map: % of plans with a step through a wall block, % with a step faster than the agent (> 0.2
+per axis), and % reaching the goal (within 1.0) with no such step before arriving. Throughput: plans/s
+at batch 1, 50 and 256 for full DDIM and jumpy mode, median of repeats. Prints JSON lines and a table.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 import torch
 
 from cmctd.guidance import guidance_set
+from cmctd.knowledge import load_knowledge, mode_label
 from cmctd.model import load_checkpoint, shipped_checkpoint
 from cmctd.reward import score_plans
 from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
@@ -42,27 +44,36 @@ def queries(world, n: int, rng: np.random.Generator):
     return np.array(starts), np.array(goals)
 
 
-def quality(world, model, n: int, best_n: int, steps: int, rng: np.random.Generator) -> dict:
-    starts, goals = queries(world, n, rng)
+#: The agent's top speed per axis per env step, for the evaluator's "faster than the agent" test.
+AGENT_STEP = 0.2
+
+
+def judged(world, plans: np.ndarray, goals: np.ndarray) -> dict:
+    """The evaluator's view of plans [B, T, 2] toward goals [B, 2], with the real map: wall crossings,
+    steps faster than the agent, and physically feasible arrival."""
     g = world.geometry
-    plain = sample(model, starts, goals, 1.0, "goal", steps=steps, rng=rng)
-    sp = score_plans(g, plain, goals)
+    walls = g.segment_hits_wall(plans[:, :-1], plans[:, 1:])                          # [B, T-1]
+    fast = np.abs(np.diff(plans, axis=1)).max(axis=-1) > AGENT_STEP + 1e-4
+    near = np.linalg.norm(plans - goals[:, None], axis=-1) <= world.goal_tolerance
+    arrival = np.where(near.any(axis=1), near.argmax(axis=1), -1)
+    before = np.arange(plans.shape[1] - 1)[None] < np.where(arrival >= 0, arrival, 0)[:, None]
+    reach = (arrival >= 0) & ~((walls | fast) & before).any(axis=1)
+    return {"wall_pct": 100 * walls.any(axis=1).mean(), "fast_pct": 100 * fast.any(axis=1).mean(),
+            "reach_pct": 100 * reach.mean()}
+
+
+def quality(world, model, knowledge, n: int, best_n: int, steps: int, rng: np.random.Generator) -> dict:
+    starts, goals = queries(world, n, rng)
+    plain = sample(model, starts, goals, 1.0, "goal", steps=steps, rng=rng, limit=knowledge.step_limit)
     best = []
     for s, goal in zip(starts, goals):
-        request = candidates_request(s, goal, guidance_set(world.name), best_n)
+        request = candidates_request(s, goal, guidance_set(world.name), best_n, limit=knowledge.step_limit)
         cands = denoise(model, request, draw_noise(model, best_n, rng), steps)
-        sc = score_plans(g, cands, goal)
+        sc = score_plans(knowledge, cands, goal)
         best.append(cands[int(np.argmax(sc.ranking_key()))])
     best = np.array(best)
-    sb = score_plans(g, best, goals)
-
-    def speed_ok(p):
-        return (np.abs(np.diff(p, axis=1)).max(axis=(1, 2)) <= 0.3)
-
-    return {"plain_valid_pct": 100 * sp.valid.mean(), "plain_speed_pct": 100 * speed_ok(plain).mean(),
-            "plain_reach_pct": 100 * (sp.valid & (sp.arrival >= 0)).mean(),
-            "best_valid_pct": 100 * sb.valid.mean(), "best_speed_pct": 100 * speed_ok(best).mean(),
-            "best_reach_pct": 100 * (sb.valid & (sb.arrival >= 0)).mean()}
+    return {**{f"plain_{k}": v for k, v in judged(world, plain, goals).items()},
+            **{f"best_{k}": v for k, v in judged(world, best, goals).items()}}
 
 
 def throughput(model, world, steps: int, jump: int, batch: int, repeats: int) -> float:
@@ -85,6 +96,7 @@ def main() -> None:
     p.add_argument("--jump", type=int, default=DEFAULT_JUMP)
     p.add_argument("--checkpoint", default=None, help="checkpoint (default: the shipped one per maze)")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--knowledge", default="data", help="data (default), paper or map (privileged)")
     p.add_argument("--skip-throughput", action="store_true")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -92,8 +104,9 @@ def main() -> None:
     for maze in args.maze.split(","):
         world = load_world(maze)
         model = load_checkpoint(args.checkpoint or shipped_checkpoint(maze), maze)
-        row = {"maze": maze, **quality(world, model, args.plans, args.best_n, args.steps,
-                                       np.random.default_rng(1))}
+        knowledge = load_knowledge(world, args.knowledge)
+        row = {"maze": maze, "knowledge": knowledge.mode,
+               **quality(world, model, knowledge, args.plans, args.best_n, args.steps, np.random.default_rng(1))}
         if not args.skip_throughput:
             for b in (1, 50, 256):
                 reps = 20 if b == 1 else 5
@@ -101,7 +114,8 @@ def main() -> None:
                 row[f"jumpy_b{b}"] = throughput(model, world, args.steps, args.jump, b, reps)
         print(json.dumps(row), flush=True)
         rows.append(row)
-    keys = [k for k in rows[0] if k != "maze"]
+    keys = [k for k in rows[0] if k not in ("maze", "knowledge")]
+    print(f"knowledge {mode_label(args.knowledge)}")
     print("maze    " + " ".join(f"{k:>15}" for k in keys))
     for r in rows:
         print(f"{r['maze']:<7} " + " ".join(f"{r[k]:>15.1f}" for k in keys))

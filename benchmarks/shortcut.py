@@ -1,12 +1,13 @@
 """Benchmark of the execution shortcut: the same raw plans, shortcut two ways, executed in MuJoCo.
 
-    python benchmarks/shortcut.py [--maze medium,large,giant] [--seeds 2] [--out runs/bench/shortcut.json]
+    python benchmarks/shortcut.py [--maze medium,large,giant] [--seeds 2] [--knowledge data|map]
 
 For each maze, task 1-5 and seed, the Preplan Composer (in-process, shipped graph) plans without a
 shortcut; its raw stitched plan is then shortcut by straight segments between plan points
 (`paths.straight_shortcut`, the earlier rule) and by the corridor rule (`paths.shortcut`), and each is
-executed from the same start. Reports mean executed steps / physical minimum, success, and the median
-seconds per corridor shortcut.
+executed from the same start. Both shortcuts run through the free space of `--knowledge` (the
+dataset's estimate by default; `map` is the privileged ablation). Reports mean executed steps / physical
+minimum, success, and the median seconds per corridor shortcut.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from cluster.composers import RuntimeOptions, make_composer
 from cmctd.evaluation import run_query
 from cmctd.execution import Episode
 from cmctd.paths import shortcut, straight_shortcut
-from cmctd.planners import PlannerSettings
+from cmctd.knowledge import mode_label
+from cmctd.planners import PlannerSettings, knowledge_of
 from cmctd.worlds import load_world, task_query
 
 
@@ -40,13 +42,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maze", default="medium,large,giant")
     ap.add_argument("--seeds", type=int, default=2, help="seeds per task (default 2)")
+    ap.add_argument("--knowledge", default="data", help="data (default) or map (privileged)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench/shortcut.json"))
     args = ap.parse_args()
     rows = []
     for maze in args.maze.split(","):
         world = load_world(maze)
-        geometry = world.geometry
-        composer = make_composer("preplan", maze, PlannerSettings(shortcut=False), RuntimeOptions(backend="inprocess"))
+        settings = PlannerSettings(shortcut=False, knowledge=args.knowledge)
+        free = knowledge_of(maze, settings).free
+        composer = make_composer("preplan", maze, settings, RuntimeOptions(backend="inprocess"))
         ratios = {"straight": [], "corridor": []}
         success = {"straight": 0, "corridor": 0}
         seconds = []
@@ -56,15 +60,15 @@ def main() -> None:
                 result, episode = run_query(world, query, composer, seed)
                 raw = episode.plans[0]
                 t0 = time.perf_counter()
-                corridor_plan = shortcut(geometry, raw)
+                corridor_plan = shortcut(free, raw)
                 seconds.append(time.perf_counter() - t0)
-                for name, plan in (("straight", straight_shortcut(geometry, raw)), ("corridor", corridor_plan)):
+                for name, plan in (("straight", straight_shortcut(free, raw)), ("corridor", corridor_plan)):
                     steps, ok = execute(world, query, seed, plan)
                     success[name] += ok
                     if ok:
                         ratios[name].append(steps / result.physical_min)
         runs = 5 * args.seeds
-        row = {"maze": maze, "runs": runs,
+        row = {"maze": maze, "knowledge": mode_label(args.knowledge), "runs": runs,
                **{f"{k}_ratio": round(float(np.mean(v)), 3) for k, v in ratios.items()},
                **{f"{k}_success": success[k] / runs for k in success},
                "corridor_seconds_median": round(statistics.median(seconds), 3)}

@@ -7,10 +7,10 @@ import signal
 import sys
 import threading
 
-from cluster.commands import build_graph, dataset, evaluate, plan, train, waypoints
+from cluster.commands import build_graph, dataset, evaluate, knowledge, plan, train, waypoints
 from cmctd.errors import UserError
 
-COMMANDS = (plan, build_graph, dataset, train, evaluate, waypoints)
+COMMANDS = (plan, build_graph, dataset, knowledge, train, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -12,7 +12,7 @@ from functools import partial
 from pathlib import Path
 
 from cmctd.errors import UserError
-from cmctd.planners import PLANNERS, Planner, PlannerSettings, make_planner, search_spec
+from cmctd.planners import PLANNERS, Planner, PlannerSettings, knowledge_of, make_planner, search_spec
 from cmctd.waypoints import load_waypoints
 from runtime.distributed import DistributedComposer
 from runtime.graph_search import SearchSettings
@@ -136,8 +136,10 @@ def make_runtime(maze: str, model, checkpoint, trees: int, options: RuntimeOptio
 def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
                   threads: int = 1) -> Planner:
     """Planner `name` for `maze`; the graph composers on the back end `options` names."""
-    if check_planner_name(name) not in ("distributed", "preplan"):
-        return make_planner(name, maze, settings)
+    check_planner_name(name)
+    knowledge = knowledge_of(maze, settings)      # a bad knowledge file fails here, before any actor starts
+    if name not in ("distributed", "preplan"):
+        return make_planner(name, maze, settings, knowledge)
     from cmctd.model import load_model
 
     model = load_model(maze, settings.checkpoint)    # a bad checkpoint fails here, before any actor starts
@@ -145,15 +147,28 @@ def make_composer(name: str, maze: str, settings: PlannerSettings, options: Runt
     if name == "distributed":
         waypoints = load_waypoints(maze)
         runtime = make_runtime(maze, model, settings.checkpoint, len(waypoints) + 1, options, threads)
-        return DistributedComposer(runtime, waypoints, spec, options.dc, shortcut=settings.shortcut)
+        return DistributedComposer(runtime, waypoints, spec, knowledge, options.dc, shortcut=settings.shortcut)
     from cmctd import graph_file
     from runtime.preplan import PreplanComposer
 
-    path = graph_file.find(maze, options.graph)
+    path = graph_file.find(maze, options.graph, knowledge.mode)
     graph = graph_file.read(path, maze, model.content_hash)
+    check_graph_knowledge(graph, knowledge, path)
     if not graph.complete:
         raise UserError(f"graph file {path} holds {len(graph.done)} of {len(graph.pairs)} pairs (an interrupted "
                         f"build); finish it with `cmctd-cluster build-graph --maze {maze} --out {path}`")
-    runtime = make_runtime(maze, model, settings.checkpoint, 2 * options.neighbours + 1, options, threads)
-    return PreplanComposer(runtime, graph, spec, model.horizon, options.query, neighbours=options.neighbours,
+    # the paper's query links the start and the goal to every waypoint; ours to the nearest few
+    neighbours = len(graph.waypoints) if knowledge.mode == "paper" else options.neighbours
+    runtime = make_runtime(maze, model, settings.checkpoint, 2 * neighbours + 1, options, threads)
+    return PreplanComposer(runtime, graph, spec, model.horizon, knowledge, options.query, neighbours=neighbours,
                            shortcut=settings.shortcut)
+
+
+def check_graph_knowledge(graph, knowledge, path) -> None:
+    """A plan graph is used only with the knowledge it was built with (its edges were judged by it)."""
+    built = graph.settings.get("knowledge", "map")
+    if built != knowledge.mode or graph.settings.get("knowledge_key", knowledge.key) != knowledge.key:
+        raise UserError(f"graph file {path} was built with {built} knowledge "
+                        f"({graph.settings.get('knowledge_key', 'no key')}), not this {knowledge.mode} knowledge "
+                        f"({knowledge.key}); rebuild it with `cmctd-cluster build-graph --maze {knowledge.maze} "
+                        f"--knowledge {knowledge.mode}`")

@@ -1,7 +1,9 @@
 """Evaluation harness: queries x seeds, executed in MuJoCo, summarised as the paper reports them.
 
 Per run: success (the env's own flag), executed steps, steps / physical minimum (successful runs),
-and planning time (wall time of `solve` minus the time spent stepping the env).
+and planning time (wall time of `solve` minus the time spent stepping the env), and the knowledge mode
+the planner ran with (`cmctd.knowledge`; 'oracle' for the scripted oracle, which reads the env map).
+The evaluator alone reads the env's map (the physical minimum).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class RunResult:
     start_xy: list[float]
     goal_xy: list[float]
     stats: dict = field(default_factory=dict)
+    knowledge: str = "data"
 
     @property
     def steps_ratio(self) -> float | None:
@@ -57,6 +60,7 @@ class Summary:
     mean_steps_ratio: float | None
     median_planning_time: float
     mean_planning_time: float
+    knowledge: str = "data"
 
     @classmethod
     def of(cls, results: list[RunResult]) -> "Summary":
@@ -66,7 +70,7 @@ class Summary:
                    100.0 * float(np.mean([r.success for r in results])),
                    float(np.mean([r.steps for r in results])),
                    float(np.mean(ratios)) if ratios else None,
-                   float(np.median(times)), float(np.mean(times)))
+                   float(np.median(times)), float(np.mean(times)), results[0].knowledge)
 
 
 def run_query(world: World, query: Query, planner: Planner, seed: int, *,
@@ -83,8 +87,13 @@ def run_query(world: World, query: Query, planner: Planner, seed: int, *,
     physical = world.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, world.goal_tolerance)
     result = RunResult(world.name, planner.name, query.label, seed, episode.success, episode.steps,
                        physical, total - episode.exec_time, episode.exec_time,
-                       episode.start_xy.tolist(), episode.goal_xy.tolist(), stats)
+                       episode.start_xy.tolist(), episode.goal_xy.tolist(), stats, knowledge_mode(planner))
     return result, episode
+
+
+def knowledge_mode(planner: Planner) -> str:
+    """The knowledge mode a planner runs with, as results record it."""
+    return "oracle" if planner.knowledge is None else planner.knowledge.mode
 
 
 def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: Iterable[int], *,

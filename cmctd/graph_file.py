@@ -24,26 +24,32 @@ VERSION = 1
 SHIPPED_DIR = Path(__file__).parent / "graphs"
 
 
-def default_path(maze: str) -> Path:
+def _name(maze: str, knowledge: str) -> str:
+    """`giant.msgpack` for the default (data) knowledge, `giant-map.msgpack` for another mode."""
+    return f"{maze}.msgpack" if knowledge == "data" else f"{maze}-{knowledge}.msgpack"
+
+
+def default_path(maze: str, knowledge: str = "data") -> Path:
     """Where `build-graph` writes by default, and the first place a query looks."""
     from cmctd.dataset import cache_dir
 
-    return cache_dir() / "graphs" / f"{maze}.msgpack"
+    return cache_dir() / "graphs" / _name(maze, knowledge)
 
 
-def shipped_path(maze: str) -> Path:
-    return SHIPPED_DIR / f"{maze}.msgpack"
+def shipped_path(maze: str, knowledge: str = "data") -> Path:
+    return SHIPPED_DIR / _name(maze, knowledge)
 
 
-def find(maze: str, path: Path | None = None) -> Path:
+def find(maze: str, path: Path | None = None, knowledge: str = "data") -> Path:
     """The graph file a query uses: `path`, else the user's built one, else the shipped one."""
     if path is not None:
         return Path(path)
-    for candidate in (default_path(maze), shipped_path(maze)):
+    for candidate in (default_path(maze, knowledge), shipped_path(maze, knowledge)):
         if candidate.is_file():
             return candidate
-    raise UserError(f"no plan graph for {maze}; build it with `cmctd-cluster build-graph --maze {maze}` "
-                    f"(or name one with --graph FILE)")
+    flag = "" if knowledge == "data" else f" --knowledge {knowledge}"
+    raise UserError(f"no plan graph for {maze} ({knowledge} knowledge); build it with `cmctd-cluster build-graph "
+                    f"--maze {maze}{flag}` (or name one with --graph FILE)")
 
 
 @dataclass

@@ -44,6 +44,10 @@ class Normalizer:
     def _std(self) -> torch.Tensor:
         return torch.as_tensor(np.asarray(self.step_std), dtype=torch.float32)
 
+    def increment_bound(self, limits: torch.Tensor) -> torch.Tensor:
+        """Per-axis world step bounds [B] -> the bounds on normalised increments [B, 1, 2]."""
+        return limits.view(-1, 1, 1) / self._std().view(1, 1, 2)
+
     def encode(self, frames: torch.Tensor) -> torch.Tensor:
         """World frames [B, 1 + T, 2] (the frame before the first included) -> normalised increments [B, T, 2]."""
         return (frames[:, 1:] - frames[:, :-1]) / self._std()

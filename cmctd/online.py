@@ -1,7 +1,8 @@
 """The Online Composer planner: one search tree from the start toward the goal, then execute its plan.
 
 On failure the plan of the node that came closest is executed, so the env still gets an honest try.
-The plan is shortcut (`cmctd.paths.shortcut`) before execution unless `shortcut=False`.
+The plan is shortcut through the known free space (`Knowledge.shortcut`) before execution unless
+`shortcut=False`. What the planner knows of the world is its `knowledge`, never the episode's world.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from cmctd.execution import Episode
-from cmctd.paths import shortcut
+from cmctd.knowledge import Knowledge
 from cmctd.sampler import Sampler
 from cmctd.tree import SearchSpec, SearchTree
 
@@ -21,20 +22,21 @@ class OnlineComposer:
 
     name = "online"
 
-    def __init__(self, sampler: Sampler, spec: SearchSpec, *, shortcut: bool = True):
+    def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: Knowledge, *, shortcut: bool = True):
         self.sampler = sampler
         self.spec = spec
+        self.knowledge = knowledge
         self.shortcut = shortcut
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         spec = replace(self.spec, target=tuple(map(float, episode.goal_xy)))
-        tree = SearchTree(episode.world.geometry, episode.start_xy, spec)
+        tree = SearchTree(self.knowledge, episode.start_xy, spec)
         tree.grow(self.sampler, rng)
         result = tree.result()
         episode.search_plans = tree.plans()
         plan = result.plan if result.success else tree.plan(tree.best_node())
         if self.shortcut:
-            plan = shortcut(episode.world.geometry, plan)
+            plan = self.knowledge.shortcut(plan)
         episode.follow(plan)
         return {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
                 "sampler_calls": result.sampler_calls, "samples": result.samples,

@@ -1,6 +1,7 @@
 """The oracle planner: the BFS cell path, through cell centres, spaced at the speed limit.
 
-It uses no learning, so 100 % success with it proves the worlds, the controller and the harness.
+It uses no learning and reads the env's map (privileged: a check of the worlds, the controller and the
+harness, not a planner under the data-only rule): 100 % success with it proves them.
 """
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.execution import Episode
-from cmctd.maze import MazeGeometry
+from cmctd.maze import STEP, MazeGeometry
 from cmctd.paths import densify
 
 
@@ -17,13 +18,14 @@ def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
     start_xy = np.asarray(start_xy, dtype=np.float64)
     goal_xy = np.asarray(goal_xy, dtype=np.float64)
     cells = geometry.cell_path(geometry.xy_to_ij(start_xy), geometry.xy_to_ij(goal_xy))
-    return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]))
+    return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]), STEP)
 
 
 class OraclePlanner:
     """Open loop: one oracle plan, executed once."""
 
     name = "oracle"
+    knowledge = None
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         plan = oracle_plan(episode.world.geometry, episode.start_xy, episode.goal_xy)

@@ -2,7 +2,8 @@
 
 A planner is any object with a `name` and `solve(episode, rng) -> dict` that drives the episode
 (open loop: plan, then `episode.follow` once; closed loop: plan and follow repeatedly) and returns its
-own statistics. Factories take the maze and the shared settings (`PlannerSettings`).
+own statistics. Factories take the maze, the shared settings (`PlannerSettings`) and what the planner
+knows of the world (`cmctd.knowledge`: by default estimated from the dataset).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from cmctd.errors import UserError
 from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
+from cmctd.knowledge import DEFAULT_MODE, Knowledge, load_knowledge
 from cmctd.model import load_model
 from cmctd.online import OnlineComposer
 from cmctd.oracle import OraclePlanner
@@ -27,6 +29,7 @@ from cmctd.tree import SearchSpec
 
 class Planner(Protocol):
     name: str
+    knowledge: Knowledge | None     # None: the scripted oracle (it reads the env map)
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict: ...
 
@@ -43,9 +46,11 @@ class PlannerSettings:
     max_concat: int = 10
     fixed_guidance: float | None = None
     guidance_set: tuple[float, ...] | None = None
-    progress: str = "maze"
+    progress: str = "free"
     fast_replanning: bool = True
     shortcut: bool = True
+    knowledge: str = DEFAULT_MODE
+    knowledge_file: Path | None = None
 
 
 def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:
@@ -59,17 +64,24 @@ def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:
                       progress=s.progress)
 
 
-def _online(maze: str, s: PlannerSettings) -> Planner:
-    return OnlineComposer(ModelServer(load_model(maze, s.checkpoint)), search_spec(maze, s), shortcut=s.shortcut)
+def knowledge_of(maze: str, s: PlannerSettings) -> Knowledge:
+    """The knowledge `s` names for `maze` (its mode and, for `data`, its file)."""
+    from cmctd.worlds import load_world
+
+    return load_knowledge(load_world(maze), s.knowledge, s.knowledge_file)
 
 
-def _replan(maze: str, s: PlannerSettings) -> Planner:
-    return ReplanPlanner(load_model(maze, s.checkpoint), samples=s.samples or 1, steps=s.ddim_steps,
+def _online(maze: str, s: PlannerSettings, k: Knowledge) -> Planner:
+    return OnlineComposer(ModelServer(load_model(maze, s.checkpoint)), search_spec(maze, s), k, shortcut=s.shortcut)
+
+
+def _replan(maze: str, s: PlannerSettings, k: Knowledge) -> Planner:
+    return ReplanPlanner(load_model(maze, s.checkpoint), k, samples=s.samples or 1, steps=s.ddim_steps,
                          execute=s.execute, shortcut=s.shortcut)
 
 
-PLANNERS: dict[str, Callable[[str, PlannerSettings], Planner]] = {
-    "oracle": lambda maze, s: OraclePlanner(),
+PLANNERS: dict[str, Callable[[str, PlannerSettings, Knowledge], Planner]] = {
+    "oracle": lambda maze, s, k: OraclePlanner(),
     "replan": _replan,
     "online": _online,
 }
@@ -81,6 +93,8 @@ def check_planner(name: str) -> str:
     return name
 
 
-def make_planner(name: str, maze: str, settings: PlannerSettings = PlannerSettings()) -> Planner:
-    """Build planner `name` for `maze`."""
-    return PLANNERS[check_planner(name)](maze, settings)
+def make_planner(name: str, maze: str, settings: PlannerSettings = PlannerSettings(),
+                 knowledge: Knowledge | None = None) -> Planner:
+    """Build planner `name` for `maze`, knowing `knowledge` (default: what `settings` names)."""
+    factory = PLANNERS[check_planner(name)]
+    return factory(maze, settings, knowledge if knowledge is not None else knowledge_of(maze, settings))

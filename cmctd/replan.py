@@ -12,8 +12,8 @@ import numpy as np
 
 from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
+from cmctd.knowledge import Knowledge
 from cmctd.model import PlannerModel
-from cmctd.paths import shortcut
 from cmctd.reward import best_of, score_plans
 from cmctd.request import DEFAULT_STEPS, candidates_request
 from cmctd.sampling import denoise, draw_noise
@@ -26,8 +26,9 @@ class ReplanPlanner:
 
     name = "replan"
 
-    def __init__(self, model: PlannerModel, *, samples: int = 1, steps: int = DEFAULT_STEPS,
+    def __init__(self, model: PlannerModel, knowledge: Knowledge, *, samples: int = 1, steps: int = DEFAULT_STEPS,
                  execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True):
+        self.knowledge = knowledge
         self.shortcut = shortcut
         self.model = model
         self.samples = samples
@@ -40,15 +41,16 @@ class ReplanPlanner:
         return (self.scales[len(self.scales) // 2],) if self.samples == 1 else tuple(self.scales)
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
-        geometry = episode.world.geometry
+        knowledge = self.knowledge
         rounds = 0
         while not episode.done:
             history = np.array(episode.path[-(self.model.config.frame_stack + 1):])
-            request = candidates_request(history, episode.goal_xy, self._scales(), self.samples)
+            request = candidates_request(history, episode.goal_xy, self._scales(), self.samples,
+                                         limit=knowledge.step_limit)
             plans = denoise(self.model, request, draw_noise(self.model, self.samples, rng), self.steps)
-            best = plans[best_of(score_plans(geometry, plans, episode.goal_xy))]
+            best = plans[best_of(score_plans(knowledge, plans, episode.goal_xy))]
             if self.shortcut:
-                best = shortcut(geometry, best)
+                best = knowledge.shortcut(best)
             rounds += 1
             result = episode.follow(best, max_steps=self.execute)
             if result.steps == 0:  # cannot happen unless the episode is over; guard against a stall

@@ -34,7 +34,9 @@ def kind_codes(kind, batch: int) -> np.ndarray:
 @dataclass(frozen=True)
 class SampleRequest:
     """One batch of rows to sample. Shapes: starts, targets [B, 2]; scales [B]; history [B, k, 2] world
-    frames ending at the start (or None); `has_history` [B] says which rows' history is real."""
+    frames ending at the start (or None); `has_history` [B] says which rows' history is real; `limits`
+    [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
+    planner's knowledge sets it from the dataset, `cmctd.knowledge`)."""
 
     starts: np.ndarray
     targets: np.ndarray
@@ -42,13 +44,16 @@ class SampleRequest:
     kinds: tuple[int, ...]
     history: np.ndarray | None = None
     has_history: np.ndarray | None = None
+    limits: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.starts)
 
 
-def make_request(starts, targets, scales, kind="goal", history=None, has_history=None) -> SampleRequest:
-    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind)."""
+def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
+                 limit: float | None = None) -> SampleRequest:
+    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind); `limit`
+    is the per-axis step bound of every row (None: no projection)."""
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
     b = len(starts)
     targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2)).copy()
@@ -59,16 +64,19 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
         if history.ndim != 3 or history.shape[0] != b or history.shape[2] != 2:
             raise ValueError(f"history must be [B, k, 2] with B = {b}, got {history.shape}")
         has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
-    return SampleRequest(starts, targets, scales, kinds, history, has_history)
+    limits = np.full(b, np.inf if limit is None else float(limit))
+    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits)
 
 
-def candidates_request(history, target, guidance, n: int, kind="goal") -> SampleRequest:
+def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None) -> SampleRequest:
     """`n` candidates from one state toward one target, their scales spread over `guidance`.
-    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past)."""
+    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past); `limit` the
+    per-axis step bound (None: none)."""
     history = np.asarray(history, dtype=np.float64).reshape(-1, 2)
     scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
     return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
-                        history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1))
+                        history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
+                        limit=limit)
 
 
 
@@ -89,4 +97,9 @@ def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest
             has.append(r.has_history)
     return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
                          np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
-                         np.concatenate(hist), np.concatenate(has))
+                         np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]))
+
+
+def row_limits(request: SampleRequest) -> np.ndarray:
+    """The per-row step bounds of `request` ([B]; inf where none)."""
+    return np.full(len(request), np.inf) if request.limits is None else np.asarray(request.limits, dtype=np.float64)

@@ -1,8 +1,9 @@
 """Plan reward (paper §C.4.1, after MCTD) and best-of-N selection.
 
 A plan is physically implausible, reward 0, if before it reaches the target any step between consecutive
-states moves more than `WARP` per axis (MCTD's "warp" test; the agent itself moves at most 0.2), or — our
-addition — a segment passes through a wall block. Otherwise the reward is (H - t) / H at the first step
+states moves more than the knowledge's warp threshold per axis (MCTD's "warp" test: 1.0 in the paper
+mode; 1.25 x the dataset's speed limit otherwise), or — our addition, in the data and map modes — a step
+leaves the free space the planner knows (`cmctd.knowledge`). Otherwise the reward is (H - t) / H at the first step
 t within `tolerance` of the target, and 0 if it never gets there. Ties (most plans toward a far goal
 never arrive) are broken by how near the plan ends to the target (where it leaves the agent: the next
 plan starts there) or at random (`PlanScores.ranking_key`).
@@ -15,10 +16,8 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
-
-#: Per-axis jump between consecutive plan states above which a plan is implausible.
-WARP = 1.0
+from cmctd.knowledge import Knowledge
+from cmctd.maze import GOAL_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -39,8 +38,8 @@ class PlanScores:
         return np.where(self.valid, self.reward * 1e3 + tie, -1e9)
 
 
-def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, *,
-                tolerance: float = GOAL_TOLERANCE, warp: float = WARP, horizon: int | None = None,
+def score_plans(knowledge: Knowledge, plans: np.ndarray, targets: np.ndarray, *,
+                tolerance: float = GOAL_TOLERANCE, horizon: int | None = None,
                 distance: Callable[[np.ndarray], np.ndarray] | None = None) -> PlanScores:
     """Scores of plans [B, T, 2] (start first) toward targets [B, 2] (or one [2]). Arrival is judged in
     straight-line distance (as the env judges success); the final and closest distances are measured by
@@ -53,8 +52,8 @@ def score_plans(geometry: MazeGeometry, plans: np.ndarray, targets: np.ndarray, 
     reached = dist <= tolerance
     arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
     upto = np.where(arrival >= 0, arrival, t - 1)                              # judge steps before arrival
-    jumps = np.abs(np.diff(plans, axis=1)).max(axis=-1) > warp                 # [B, T-1]
-    walls = geometry.segment_hits_wall(plans[:, :-1], plans[:, 1:])            # [B, T-1]
+    jumps = np.abs(np.diff(plans, axis=1)).max(axis=-1) > knowledge.warp       # [B, T-1]
+    walls = knowledge.blocked(plans[:, :-1], plans[:, 1:])                     # [B, T-1]
     step_idx = np.arange(t - 1)[None]
     bad = ((jumps | walls) & (step_idx < upto[:, None])).any(axis=1)
     valid = ~bad

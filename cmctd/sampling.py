@@ -14,7 +14,7 @@ import torch
 
 from cmctd.guidance import ascent_direction
 from cmctd.model import PlannerModel
-from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, SampleRequest, make_request
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, SampleRequest, make_request, row_limits
 from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
 
 __all__ = ["DEFAULT_JUMP", "DEFAULT_STEPS", "denoise", "draw_noise", "history_frames", "sample"]
@@ -63,6 +63,10 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     kinds = torch.as_tensor(request.kinds, dtype=torch.long)
     push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL / len(schedule.levels)).view(-1, 1, 1)
     guided = bool((push != 0).any())
+    # the speed limit the planner's knowledge took from the data: every predicted clean plan's per-step
+    # increments are projected onto it (guidance would otherwise push plans faster than the agent moves)
+    limits = torch.as_tensor(row_limits(request), dtype=torch.float32)
+    bound = norm.increment_bound(limits) if bool(torch.isfinite(limits).any()) else None
 
     # frames near the start cannot move far (speed limit), so the push grows along the plan: in
     # increments this is an even push of every step toward the target
@@ -78,17 +82,22 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
             frames = norm.plan_frames(x0.reshape(b, c.horizon, 2), starts)
             frames = frames + push * ramp * ascent_direction(frames, targets, kinds)
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
+        if bound is not None:
+            inc = x0.reshape(b, c.horizon, 2)
+            x0 = torch.maximum(torch.minimum(inc, bound), -bound).reshape(b, c.plan_tokens, -1)
         x = schedule.step(x, x0, i, _ABAR)
     plan = norm.plan_frames(x.reshape(b, c.horizon, 2), starts)
     return np.concatenate([request.starts[:, None], plan.double().cpu().numpy()], axis=1)
 
 
 def sample(model: PlannerModel, starts, targets, scales, kind="goal", *, steps: int = DEFAULT_STEPS,
-           jump: int = 1, rng: np.random.Generator, history=None, has_history=None) -> np.ndarray:
+           jump: int = 1, rng: np.random.Generator, history=None, has_history=None,
+           limit: float | None = None) -> np.ndarray:
     """Guided plans [B, H + 1, 2] in world coordinates, deterministic in `rng`.
 
     starts, targets [B, 2]; scales [B] (or one number); kind 'goal' or 'position' (or one per row);
-    history [B, k, 2] world frames ending at each start (the parent's tail) to stitch onto, or None.
+    history [B, k, 2] world frames ending at each start (the parent's tail) to stitch onto, or None;
+    limit: the per-axis step bound plans are projected onto (None: none).
     """
-    request = make_request(starts, targets, scales, kind, history, has_history)
+    request = make_request(starts, targets, scales, kind, history, has_history, limit)
     return denoise(model, request, draw_noise(model, len(request), rng), steps, jump)

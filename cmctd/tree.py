@@ -19,14 +19,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cmctd.maze import GOAL_TOLERANCE, MazeGeometry
+from cmctd.knowledge import Knowledge
+from cmctd.maze import GOAL_TOLERANCE
 from cmctd.reward import score_plans
 from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
 from cmctd.sampler import SampleCall, Sampler
 
 UCT_C = math.sqrt(2.0)
 #: How a search measures nearness to its target (`SearchSpec.progress`).
-PROGRESS = ("maze", "straight")
+PROGRESS = ("free", "straight")
 #: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
 RETRIES = 2
 
@@ -51,8 +52,9 @@ class SearchSpec:
     progress_reward: the most a rollout that never arrives earns for ending closer to the target than
     the root (0 is the paper's rule). progress: how "closer" is measured wherever the search compares
     plans that do not arrive (rollout progress, their reward, best-of-N for rollouts, the best node):
-    'maze' = distance through free space (our addition: a plan that turns away from the target to go
-    round a wall is progress), 'straight' = straight-line distance (MCTD's).
+    'free' = distance through the free space the planner knows (`Knowledge.distance`; our addition: a
+    plan that turns away from the target to go round a wall is progress; in the paper mode, which knows
+    no free space, the straight line), 'straight' = straight-line distance (MCTD's).
     """
 
     target: tuple[float, float]
@@ -73,7 +75,7 @@ class SearchSpec:
     random_ties: bool = True
     greedy_children: int = 1
     progress_reward: float = 1.0
-    progress: str = "maze"
+    progress: str = "free"
     uct_c: float = UCT_C
 
 
@@ -118,15 +120,16 @@ class SearchResult:
 
 
 class SearchTree:
-    """A tree rooted at `origin` (optionally with a history of frames that led there)."""
+    """A tree rooted at `origin` (optionally with a history of frames that led there); what it knows of
+    the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`."""
 
-    def __init__(self, geometry: MazeGeometry, origin, spec: SearchSpec, *, history=None):
-        self.geometry = geometry
+    def __init__(self, knowledge: Knowledge, origin, spec: SearchSpec, *, history=None):
+        self.knowledge = knowledge
         self.spec = spec
         self.target = np.asarray(spec.target, dtype=np.float64)
         if spec.progress not in PROGRESS:
             raise ValueError(f"unknown progress measure {spec.progress!r}; choose one of: {', '.join(PROGRESS)}")
-        self.distance = (geometry.travel_distance(self.target, spec.tolerance) if spec.progress == "maze"
+        self.distance = (knowledge.distance(self.target, spec.tolerance) if spec.progress == "free"
                          else lambda xy: np.linalg.norm(np.asarray(xy) - self.target, axis=-1))
         origin = np.asarray(origin, dtype=np.float64).reshape(1, 2)
         root = np.asarray(history, dtype=np.float64).reshape(-1, 2) if history is not None else origin
@@ -199,11 +202,12 @@ class SearchTree:
         slots = min(spec.children - len(parent.children), spec.children + RETRIES - parent.attempts,
                     max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
-        request = candidates_request(history, self.target, spec.guidance, spec.samples, spec.kind)
+        request = candidates_request(history, self.target, spec.guidance, spec.samples, spec.kind,
+                                     self.knowledge.step_limit)
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
         kids = []
         for plans in batches:
-            scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
+            scores = score_plans(self.knowledge, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
             greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
             best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
@@ -238,12 +242,12 @@ class SearchTree:
                 frames = self.plan(index)[-(sampler.frame_stack + 1):]
                 active.append(_Rollout(slot, index, frames, float(self.distance(frames[-1])), used))
         while active:
-            requests = [candidates_request(r.frames, self.target, spec.guidance, spec.sim_samples, spec.kind)
-                        for r in active]
+            requests = [candidates_request(r.frames, self.target, spec.guidance, spec.sim_samples, spec.kind,
+                                           self.knowledge.step_limit) for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
             still = []
             for r, plans in zip(active, batches):
-                scores = score_plans(self.geometry, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
+                scores = score_plans(self.knowledge, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
                     rewards[r.slot] = self._progress_reward(r.frames[-1])

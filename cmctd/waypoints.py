@@ -58,10 +58,3 @@ def load_waypoints(maze: str, path: Path | None = None) -> np.ndarray:
     if recorded != maze:
         raise UserError(f"waypoints file {path} is for maze {recorded!r}, not {maze!r}")
     return points
-
-
-def waypoint_steps(geometry, points, tolerance: float = 0.0) -> np.ndarray:
-    """Fewest env steps between every pair of `points` [N, 2] at top speed ([N, N]; -1: unreachable):
-    one step field per point (`MazeGeometry.steps_from`), read at the others."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    return np.stack([geometry.steps_from(p, points, tolerance) for p in points], axis=1)

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from cmctd.execution import Episode
-from cmctd.paths import shortcut
+from cmctd.knowledge import Knowledge
 from cmctd.tree import SearchSpec
 from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
 from runtime.tree_worker import TreeJob
@@ -20,13 +20,13 @@ def tree_seed(seed: int, *key: int) -> int:
     return int(np.random.SeedSequence([seed, *key]).generate_state(1)[0])
 
 
-def distributed_job(search: str, geometry, origins, goal, spec: SearchSpec, seed: int,
+def distributed_job(search: str, knowledge: Knowledge, origins, goal, spec: SearchSpec, seed: int,
                     settings: SearchSettings = SearchSettings()) -> GraphSearchJob:
     """origins [N, 2], row 0 the start; graph nodes: the origins, then the goal (node N)."""
     origins = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
     goal = tuple(map(float, goal))
     spec = replace(spec, target=goal, kind="goal")
-    trees = [TreeJob(search, geometry.name, geometry.grid, tuple(map(float, o)), spec, tree_seed(seed, i))
+    trees = [TreeJob(search, knowledge, tuple(map(float, o)), spec, tree_seed(seed, i))
              for i, o in enumerate(origins)]
     points = np.concatenate([origins, np.asarray(goal).reshape(1, 2)])
     return GraphSearchJob(search, points, 0, len(origins), trees, list(range(len(origins))), settings)
@@ -34,12 +34,14 @@ def distributed_job(search: str, geometry, origins, goal, spec: SearchSpec, seed
 
 class GraphComposer:
     """What the graph composers share as planners: run a job on the runtime, draw the graph, execute
-    the (shortcut) stitched plan. Subclasses build the job."""
+    the (shortcut) stitched plan. Subclasses build the job. What they know of the world is `knowledge`."""
 
     name = "graph"
 
-    def __init__(self, runtime: Runtime, spec: SearchSpec, settings: SearchSettings, *, shortcut: bool = True):
+    def __init__(self, runtime: Runtime, spec: SearchSpec, settings: SearchSettings, knowledge: Knowledge, *,
+                 shortcut: bool = True):
         self.runtime = runtime
+        self.knowledge = knowledge
         self.spec = spec
         self.settings = settings
         self.shortcut = shortcut
@@ -55,7 +57,7 @@ class GraphComposer:
         episode.graph_edges = [(job.points[a], job.points[b]) for a, b, _ in result.edges]
         plan = result.plan
         if self.shortcut and len(plan) > 1:
-            plan = shortcut(episode.world.geometry, plan)
+            plan = self.knowledge.shortcut(plan)
         episode.follow(plan)
         return {"search_success": result.success, "reason": result.reason, "trees": result.trees,
                 "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
@@ -88,15 +90,15 @@ class DistributedComposer(GraphComposer):
 
     name = "distributed"
 
-    def __init__(self, runtime: Runtime, waypoints, spec: SearchSpec, settings: SearchSettings = SearchSettings(),
-                 *, shortcut: bool = True):
-        super().__init__(runtime, spec, settings, shortcut=shortcut)
+    def __init__(self, runtime: Runtime, waypoints, spec: SearchSpec, knowledge: Knowledge,
+                 settings: SearchSettings = SearchSettings(), *, shortcut: bool = True):
+        super().__init__(runtime, spec, settings, knowledge, shortcut=shortcut)
         self.waypoints = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
 
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
         seed = int(rng.integers(2**63 - 1))
-        g = episode.world.geometry
+        k = self.knowledge
         spec = replace(self.spec, budget=self.settings.iterations * self.spec.children)
         origins = np.concatenate([np.asarray(episode.start_xy, dtype=np.float64).reshape(1, 2), self.waypoints])
-        return distributed_job(f"dc:{g.name}:{episode.start_xy.tolist()}->{episode.goal_xy.tolist()}:{seed}",
-                               g, origins, episode.goal_xy, spec, seed, self.settings)
+        return distributed_job(f"dc:{k.maze}:{k.mode}:{episode.start_xy.tolist()}->{episode.goal_xy.tolist()}:{seed}",
+                               k, origins, episode.goal_xy, spec, seed, self.settings)

@@ -5,12 +5,14 @@ toward waypoint j (paper eq. 6); every plan it grows that passes another waypoin
 edge too, and (PointMaze being reversible) the reversed edge. Pairs: the paper tries all of them; we
 grow one order of each pair (edges are reversible), only pairs whose maze distance at top speed fits
 the per-edge concatenation limit (an edge tree cannot reach beyond it), and of those only pairs with no
-other waypoint on their way (that pair's route is the two shorter edges). The graph goes to a
+other waypoint on their way (that pair's route is the two shorter edges); distances are what the
+planner knows (`cmctd.knowledge`: through the free space estimated from the dataset by default; the
+paper mode, which knows none, grows every pair, as the paper does). The graph goes to a
 msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stopped.
 
 A query adds the start and the goal as nodes and grows a few trees on the runtime: start -> goal,
 start -> the waypoints nearest the start, and the waypoints nearest the goal -> goal (the paper grows
-one per waypoint; we restrict to the nearest by maze distance). Then the shared graph search
+one per waypoint, as the paper mode does; we restrict to the nearest by known distance). Then the shared graph search
 (`runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
 """
 
@@ -27,9 +29,9 @@ from cmctd.connectivity import ConnectivityGraph
 from cmctd.errors import UserError
 from cmctd.execution import Episode
 from cmctd.graph_file import PlanGraph
-from cmctd.maze import GOAL_TOLERANCE, STEP, MazeGeometry
+from cmctd.knowledge import Knowledge
+from cmctd.maze import GOAL_TOLERANCE
 from cmctd.tree import SearchSpec
-from cmctd.waypoints import waypoint_steps
 from runtime.backend import Backend
 from runtime.distributed import GraphComposer, tree_seed
 from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
@@ -67,18 +69,18 @@ DETOUR = 1.1
 PAIR_RULES = ("neighbours", "reach", "all")
 
 
-def waypoint_pairs(geometry: MazeGeometry, waypoints, reach_steps: int, rule: str = "neighbours",
+def waypoint_pairs(knowledge: Knowledge, waypoints, reach_steps: int, rule: str = "neighbours",
                    epsilon: float = GOAL_TOLERANCE) -> list[tuple[int, int]]:
     """Unordered pairs (i < j) to grow edge trees for (edges are reversible, so one order suffices).
-    'all': every pair (the paper, up to order). 'reach': pairs whose top-speed maze distance d(i, j)
+    'all': every pair (the paper, up to order). 'reach': pairs whose known top-speed distance d(i, j)
     (to within ε) fits one edge (`reach_steps`). 'neighbours': of those, the pairs with no waypoint k on
-    their way, d(i, k) + d(k, j) <= DETOUR * (d(i, j) + ε / 0.2): the graph still has a path i -> k -> j."""
+    their way, d(i, k) + d(k, j) <= DETOUR * (d(i, j) + ε / speed): the graph still has a path i -> k -> j."""
     if rule not in PAIR_RULES:
         raise UserError(f"unknown pair rule {rule!r}; choose one of: {', '.join(PAIR_RULES)}")
     n = len(waypoints)
     if rule == "all":
         return [(i, j) for i in range(n) for j in range(i + 1, n)]
-    d = waypoint_steps(geometry, waypoints, epsilon)
+    d = knowledge.steps_between(waypoints, epsilon)
     d = np.where(d >= 0, d, np.iinfo(np.int32).max).astype(np.int64)
     pairs = []
     for i in range(n):
@@ -87,7 +89,7 @@ def waypoint_pairs(geometry: MazeGeometry, waypoints, reach_steps: int, rule: st
                 continue
             others = [k for k in range(n) if k not in (i, j)]
             # distances run to within ε of their end, so a two-hop route saves ε once: add it back
-            if rule == "neighbours" and any(d[i, k] + d[k, j] <= DETOUR * (d[i, j] + epsilon / STEP) for k in others):
+            if rule == "neighbours" and any(d[i, k] + d[k, j] <= DETOUR * (d[i, j] + epsilon / knowledge.speed) for k in others):
                 continue
             pairs.append((i, j))
     return pairs
@@ -101,22 +103,23 @@ def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[tuple[int, int,
     return [(a, b, d["cost"], d["plan"]) for a, b, d in g.graph.edges(data=True)]
 
 
-def open_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def open_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
                path: Path, checkpoint: str, *, force: bool = False) -> PlanGraph:
     """The plan graph in `path`: resumed (a half-written tail dropped) or, new or with `force`, created
-    with its pair list and no finished pair yet."""
+    with its pair list and no finished pair yet. The header records the knowledge it was built with."""
     waypoints = np.asarray(waypoints, dtype=np.float64)
-    record = {**asdict(settings), "horizon": horizon, "samples": spec.samples, "guidance": list(spec.guidance)}
+    record = {**asdict(settings), "horizon": horizon, "samples": spec.samples, "guidance": list(spec.guidance),
+              "knowledge": knowledge.mode, "knowledge_key": knowledge.key}
     path = Path(path)
     if path.exists() and not force:
-        graph = graph_file.read(path, geometry.name, checkpoint, allow_partial=True)
+        graph = graph_file.read(path, knowledge.maze, checkpoint, allow_partial=True)
         if graph.settings != record or not np.allclose(graph.waypoints, waypoints):
             raise UserError(f"graph file {path} was built with other settings or waypoints; pass --force to "
                             f"rebuild it, or --out another file")
         graph_file.drop_partial_tail(path, graph)
         return graph
-    pairs = waypoint_pairs(geometry, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
-    graph = PlanGraph(geometry.name, checkpoint, waypoints, record, pairs)
+    pairs = waypoint_pairs(knowledge, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
+    graph = PlanGraph(knowledge.maze, checkpoint, waypoints, record, pairs)
     graph_file.create(path, graph)
     return graph
 
@@ -126,7 +129,7 @@ def pending_pairs(graph: PlanGraph) -> list[tuple[int, int]]:
     return [p for p in graph.pairs if p not in graph.done]
 
 
-def grow_pairs(graph: PlanGraph, geometry: MazeGeometry, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon: int, settings: BuildSettings,
                backend: Backend, path: Path, *, on_pair: Callable[[PlanGraph, tuple, list], None] | None = None,
                run_id: int = 1) -> PlanGraph:
     """Grow a tree for every pending pair of `graph` on `backend`. Each finished pair is on disk before
@@ -134,7 +137,7 @@ def grow_pairs(graph: PlanGraph, geometry: MazeGeometry, spec: SearchSpec, horiz
     waypoints = np.asarray(graph.waypoints, dtype=np.float64)
     todo = pending_pairs(graph)
     tree_spec = edge_spec(spec, settings, horizon)
-    jobs = [TreeJob(f"pair:{geometry.name}:{i}-{j}:{settings.seed}", geometry.name, geometry.grid,
+    jobs = [TreeJob(f"pair:{knowledge.maze}:{knowledge.mode}:{i}-{j}:{settings.seed}", knowledge,
                     tuple(map(float, waypoints[i])), replace(tree_spec, target=tuple(map(float, waypoints[j]))),
                     tree_seed(settings.seed, i, j)) for i, j in todo]
     for report in backend.run_jobs(jobs, settings.iterations, run_id):
@@ -147,15 +150,15 @@ def grow_pairs(graph: PlanGraph, geometry: MazeGeometry, spec: SearchSpec, horiz
     return graph
 
 
-def build_graph(geometry: MazeGeometry, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def build_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
                 backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
                 on_start: Callable[[PlanGraph], None] | None = None,
                 on_pair: Callable[[PlanGraph, tuple, list], None] | None = None, run_id: int = 1) -> PlanGraph:
     """Build (or resume) the plan graph in `path`: `open_graph`, then `grow_pairs`."""
-    graph = open_graph(geometry, waypoints, spec, horizon, settings, path, checkpoint, force=force)
+    graph = open_graph(knowledge, waypoints, spec, horizon, settings, path, checkpoint, force=force)
     if on_start:
         on_start(graph)
-    return grow_pairs(graph, geometry, spec, horizon, settings, backend, Path(path), on_pair=on_pair, run_id=run_id)
+    return grow_pairs(graph, knowledge, spec, horizon, settings, backend, Path(path), on_pair=on_pair, run_id=run_id)
 
 
 def nearest(steps_from: np.ndarray, k: int) -> list[int]:
@@ -169,10 +172,10 @@ class PreplanComposer(GraphComposer):
 
     name = "preplan"
 
-    def __init__(self, runtime: Runtime, graph: PlanGraph, spec: SearchSpec, horizon: int,
+    def __init__(self, runtime: Runtime, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: Knowledge,
                  settings: SearchSettings = SearchSettings(iterations=20, per_call=1), *, neighbours: int = 4,
                  max_concat: int = 2, shortcut: bool = True):
-        super().__init__(runtime, spec, settings, shortcut=shortcut)
+        super().__init__(runtime, spec, settings, knowledge, shortcut=shortcut)
         self.graph = graph
         self.base = graph.edges()
         self.horizon = horizon
@@ -181,7 +184,7 @@ class PreplanComposer(GraphComposer):
 
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
         seed = int(rng.integers(2**63 - 1))
-        g = episode.world.geometry
+        k = self.knowledge
         w = self.graph.waypoints
         n = len(w)
         start, goal = np.asarray(episode.start_xy, float), np.asarray(episode.goal_xy, float)
@@ -189,15 +192,15 @@ class PreplanComposer(GraphComposer):
         eps = self.settings.epsilon
         spec = replace(self.spec, kind="position", budget=self.settings.iterations * self.spec.children,
                        max_concat=self.max_concat, full_horizon=self.max_concat * self.horizon, tolerance=eps)
-        steps_start = g.steps_from(start, np.vstack([w, goal]), eps)      # waypoints, then the goal
-        steps_goal = g.steps_from(goal, w, eps)
-        search = f"pc:{g.name}:{start.tolist()}->{goal.tolist()}:{seed}"
+        steps_start = k.steps_from(start, np.vstack([w, goal]), eps)      # waypoints, then the goal
+        steps_goal = k.steps_from(goal, w, eps)
+        search = f"pc:{k.maze}:{k.mode}:{start.tolist()}->{goal.tolist()}:{seed}"
         trees, nodes = [], []
 
         def add(origin_node: int, target) -> None:
-            k = len(trees)
-            trees.append(TreeJob(search, g.name, g.grid, tuple(map(float, points[origin_node])),
-                                 replace(spec, target=tuple(map(float, target))), tree_seed(seed, k)))
+            index = len(trees)
+            trees.append(TreeJob(search, k, tuple(map(float, points[origin_node])),
+                                 replace(spec, target=tuple(map(float, target))), tree_seed(seed, index)))
             nodes.append(origin_node)
 
         if 0 <= steps_start[n] <= self.max_concat * self.horizon:

@@ -13,19 +13,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cmctd.maze import MazeGeometry
+from cmctd.knowledge import Knowledge
 from cmctd.sampler import Sampler
 from cmctd.tree import SearchSpec, SearchTree
 
 
 @dataclass(frozen=True)
 class TreeJob:
-    """What a tree searches: the maze (name and layout), its origin, the spec, the seed of its rng.
-    `search` names the query the tree belongs to (a new search rebuilds the tree)."""
+    """What a tree searches: what its planner knows of the world, its origin, the spec, the seed of its
+    rng. `search` names the query the tree belongs to (a new search rebuilds the tree)."""
 
     search: str
-    maze: str
-    grid: np.ndarray
+    knowledge: Knowledge
     origin: tuple[float, float]
     spec: SearchSpec
     seed: int
@@ -67,7 +66,7 @@ class TreeWorker:
     def __init__(self, sampler: Sampler):
         self.sampler = sampler
         self.stopped_run = -1
-        self._geometries: dict[str, MazeGeometry] = {}
+        self._knowledge: dict[str, Knowledge] = {}    # by key: keeps its cached distance fields
         self._key: tuple | None = None
         self.tree: SearchTree | None = None
         self.rng: np.random.Generator | None = None
@@ -108,9 +107,7 @@ class TreeWorker:
                                  "samples": tree.samples, "nodes": len(tree.nodes)})
 
     def _build(self, job: TreeJob) -> None:
-        geometry = self._geometries.get(job.maze)
-        if geometry is None or not np.array_equal(geometry.grid, job.grid):
-            geometry = self._geometries[job.maze] = MazeGeometry(job.maze, np.asarray(job.grid))
-        self.tree = SearchTree(geometry, job.origin, job.spec)
+        knowledge = self._knowledge.setdefault(job.knowledge.key, job.knowledge)
+        self.tree = SearchTree(knowledge, job.origin, job.spec)
         self.rng = np.random.default_rng(job.seed)
         self.rounds_done = 0

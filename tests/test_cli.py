@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cluster.cli import main
+from cmctd.knowledge_file import shipped_path
 from cmctd.worlds import MAZES
 
 
@@ -51,6 +52,12 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["plan", "--maze", "medium", "--address", "nonsense"], "is not HOST:PORT"),
     (["plan", "--maze", "medium", "--composer", "magic"], "unknown planner"),
     (["build-graph", "--maze", "medium", "--backend", "x"], "unknown backend"),
+    (["plan", "--maze", "medium", "--composer", "online", "--knowledge", "oracle"], "unknown knowledge mode"),
+    (["build-graph", "--maze", "medium", "--knowledge", "x"], "unknown knowledge mode"),
+    (["plan", "--maze", "medium", "--composer", "online", "--knowledge-file", "/nonexistent/k.npz"], "does not exist"),
+    (["eval", "--maze", "large", "--planner", "online", "--knowledge-file", str(shipped_path("medium"))],
+     "is for maze 'medium', not 'large'"),
+    (["knowledge", "--maze", "medium", "--dataset", "/nonexistent/d.npz"], "no dataset"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "eval" else []))
@@ -86,6 +93,23 @@ def test_corrupt_and_wrong_maze_dataset_files(tmp_path, capsys):
     np.savez(tmp_path / "s-val.npz", **stripped)
     code, _, err = run_cli(capsys, "dataset", "--maze", "medium", "--stats", "--out", str(tmp_path / "s.npz"))
     assert code == 2 and "does not fit the medium maze" in err
+
+
+def test_knowledge_command_refuses_a_tiny_dataset_and_keeps_the_old_file(tmp_path, capsys):
+    data = tmp_path / "d.npz"
+    code, _, _ = run_cli(capsys, "dataset", "--maze", "medium", "--out", str(data), "--episodes", "10",
+                         "--val-episodes", "1")
+    assert code == 0
+    out = tmp_path / "k.npz"
+    out.write_bytes(b"an earlier file")
+    code, _, err = run_cli(capsys, "knowledge", "--maze", "medium", "--dataset", str(data), "--out", str(out))
+    assert code == 2 and "at least 100 episodes" in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == b"an earlier file"
+    damaged = tmp_path / "damaged.npz"
+    damaged.write_bytes(shipped_path("medium").read_bytes()[:-40])
+    code, _, err = run_cli(capsys, "plan", "--maze", "medium", "--composer", "online", "--knowledge-file",
+                           str(damaged), "--out", str(tmp_path / "p"))
+    assert code == 2 and err.startswith("error:") and "damaged" in err
 
 
 def test_help_lists_commands(capsys):

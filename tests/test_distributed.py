@@ -6,6 +6,7 @@ import numpy as np
 from line_sampler import LineSampler
 
 from cmctd.connectivity import ConnectivityGraph
+from cmctd.knowledge import from_geometry
 from cmctd.maze import MazeGeometry
 from cmctd.request import candidates_request
 from cmctd.sampler import SampleCall
@@ -25,6 +26,7 @@ S_MAZE = np.array([[1, 1, 1, 1, 1, 1, 1],
                    [1, 0, 0, 0, 0, 0, 1],
                    [1, 1, 1, 1, 1, 1, 1]])
 GEOMETRY = MazeGeometry("s", S_MAZE)
+KNOWLEDGE = from_geometry(GEOMETRY)
 
 
 def s_job(seed=0, iterations=60, **kw):
@@ -33,7 +35,7 @@ def s_job(seed=0, iterations=60, **kw):
     origins = np.stack([start] + [g.ij_to_xy(c) for c in [(1, 5), (3, 5), (3, 1), (5, 5)]])
     spec = SearchSpec(target=tuple(goal), guidance=(0.0, 1.0, 4.0), samples=12, budget=2 * iterations, max_concat=6)
     settings = SearchSettings(iterations=iterations, per_call=2, **kw)
-    return distributed_job(f"s-{seed}", GEOMETRY, origins, goal, spec, seed, settings)
+    return distributed_job(f"s-{seed}", KNOWLEDGE, origins, goal, spec, seed, settings)
 
 
 def test_graph_connects_plans_that_pass_an_origin_and_synthesises_the_shortest_stitch():

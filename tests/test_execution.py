@@ -8,7 +8,7 @@ from cmctd.worlds import cell_query, task_query
 
 
 def test_densify_respects_speed_limit():
-    pts = densify(np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]]))
+    pts = densify(np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]]), 0.2)
     assert np.allclose(pts[0], [0, 0]) and np.allclose(pts[-1], [4, 3])
     assert np.abs(np.diff(pts, axis=0)).max() <= 0.2 + 1e-9
     assert len(pts) == 1 + 20 + 15
@@ -17,7 +17,7 @@ def test_densify_respects_speed_limit():
 def test_plan_at_speed_limit_is_tracked_exactly(medium):
     q = cell_query(medium, (1, 1), (2, 2))
     ep = Episode(medium, q)
-    plan = densify(np.array([q.start_xy, medium.geometry.ij_to_xy((1, 2))]))
+    plan = densify(np.array([q.start_xy, medium.geometry.ij_to_xy((1, 2))]), 0.2)
     r = ep.follow(plan)
     assert r.steps == len(plan) - 1
     assert np.allclose(np.array(ep.path), plan, atol=1e-6)
@@ -56,14 +56,15 @@ def test_oracle_reaches_goal_and_episode_limit_holds(medium):
 
 
 def test_shortcut_drops_detours_but_keeps_the_route(medium):
-    from cmctd.paths import CLEARANCE, shortcut
+    from cmctd.maze import SAFE_CLEARANCE as CLEARANCE
+    from cmctd.paths import shortcut
 
     g = medium.geometry
-    route = densify(g.ij_to_xy([(1, 1), (2, 1), (2, 2), (3, 2), (3, 3)]))  # around the wall at (2, 3)... a bend
+    route = densify(g.ij_to_xy([(1, 1), (2, 1), (2, 2), (3, 2), (3, 3)]), 0.2)  # around the wall at (2, 3)... a bend
     rng = np.random.default_rng(0)
     wiggly = route + rng.normal(0, 0.3, route.shape)
     wiggly[0], wiggly[-1] = route[0], route[-1]
-    short = shortcut(g, wiggly)
+    short = shortcut(g.free_space, wiggly)
     assert np.allclose(short[0], wiggly[0]) and np.allclose(short[-1], wiggly[-1])
     assert np.abs(np.diff(short, axis=0)).max() <= 0.2 + 1e-9
     assert len(short) < len(wiggly)
@@ -91,12 +92,12 @@ def test_shortcut_keeps_the_way_round_a_wall_the_plan_took():
     from cmctd.paths import shortcut
 
     g = MazeGeometry("ring", RING)
-    long_way = densify(g.ij_to_xy([(1, 1), (2, 1), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3)]))
-    short = shortcut(g, long_way)
+    long_way = densify(g.ij_to_xy([(1, 1), (2, 1), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3)]), 0.2)
+    short = shortcut(g.free_space, long_way)
     assert (short[:, 1] > g.ij_to_xy((2, 2))[1]).any()        # it still passes below the middle wall
     assert len(short) - 1 > 1.5 * g.physical_min_steps(long_way[0], long_way[-1])
     assert len(short) < len(long_way)
-    top = shortcut(g, densify(g.ij_to_xy([(1, 1), (1, 2), (1, 3)])))
+    top = shortcut(g.free_space, densify(g.ij_to_xy([(1, 1), (1, 2), (1, 3)]), 0.2))
     assert len(top) - 1 <= g.physical_min_steps(long_way[0], long_way[-1]) + 4
 
 
@@ -105,7 +106,7 @@ def test_shortcut_of_a_plan_through_a_wall_keeps_its_points():
     from cmctd.paths import corridor, shortcut, straight_shortcut
 
     g = MazeGeometry("ring", RING)
-    through = densify(g.ij_to_xy([(1, 1), (3, 3)]))           # straight through the middle block
-    assert g.fastest_path(through[0], through[-1], corridor(g, through)) is None
-    assert np.array_equal(shortcut(g, through), straight_shortcut(g, through))
-    assert np.allclose(shortcut(g, through)[[0, -1]], through[[0, -1]])
+    through = densify(g.ij_to_xy([(1, 1), (3, 3)]), 0.2)           # straight through the middle block
+    assert g.free_space.fastest_path(through[0], through[-1], corridor(g.free_space, through)) is None
+    assert np.array_equal(shortcut(g.free_space, through), straight_shortcut(g.free_space, through))
+    assert np.allclose(shortcut(g.free_space, through)[[0, -1]], through[[0, -1]])

@@ -82,7 +82,7 @@ def test_short_segment_fast_path_matches_full_test(giant):
 def test_travel_distance_goes_round_walls_and_reads_anywhere():
     g = MazeGeometry("u", U_MAZE)
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
-    far = g.travel_distance(goal)
+    far = g.free_space.travel_distance(goal)
     assert far(start) == pytest.approx(0.2 * g.physical_min_steps(start, goal))
     assert far(start) > 2 * np.linalg.norm(start - goal)                     # round the wall, not through
     bend = g.ij_to_xy((1, 3))
@@ -91,16 +91,16 @@ def test_travel_distance_goes_round_walls_and_reads_anywhere():
     assert not g.is_free(hugging)
     assert far(start) < far(hugging) < far(start) + 2.0
     assert far(np.stack([start, bend])).shape == (2,)
-    assert g.travel_distance(goal) is far                                    # cached per target
+    assert g.free_space.travel_distance(goal) is far                                    # cached per target
 
 
 def test_fastest_path_is_the_physical_minimum_at_top_speed():
     g = MazeGeometry("u", U_MAZE)
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
-    path = g.fastest_path(start, goal)
+    path = g.free_space.fastest_path(start, goal)
     assert np.allclose(path[0], start) and np.allclose(path[-1], goal)
     assert len(path) - 1 == g.physical_min_steps(start, goal)
     assert np.abs(np.diff(path, axis=0)).max() <= 0.2 + 1e-9
     assert g.is_free(path).all()
-    blocked = np.zeros_like(g.lattice[1])
-    assert g.fastest_path(start, goal, free=blocked) is None
+    blocked = np.zeros_like(g.free_space.mask)
+    assert g.free_space.fastest_path(start, goal, free=blocked) is None

@@ -77,7 +77,9 @@ def test_reward_zero_through_wall_and_time_discounted():
     wall = g.ij_to_xy((2, 2)) + t * (g.ij_to_xy((2, 4)) - g.ij_to_xy((2, 2)))  # through the block (2, 3)
     jumpy = clean.copy()
     jumpy[5] += [0.0, 1.5]
-    s = score_plans(g, np.stack([clean, wall, jumpy]), np.stack([b, g.ij_to_xy((2, 4)), b]))
+    from cmctd.knowledge import from_geometry
+
+    s = score_plans(from_geometry(g), np.stack([clean, wall, jumpy]), np.stack([b, g.ij_to_xy((2, 4)), b]))
     assert s.valid.tolist() == [True, False, False]
     assert s.reward[1] == 0.0 and s.reward[2] == 0.0
     first = int(np.argmax(np.linalg.norm(clean - b, axis=-1) <= 1.0))

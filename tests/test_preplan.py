@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from line_sampler import LineSampler
-from test_distributed import GEOMETRY
+from test_distributed import GEOMETRY, KNOWLEDGE
 
 from cmctd import graph_file
 from cmctd.errors import UserError
@@ -29,19 +29,19 @@ HORIZON = LineSampler.horizon
 
 
 def build(path, **kw):
-    return build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()), path,
+    return build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()), path,
                        "ckpt-hash", **kw)
 
 
 def test_pruned_pairs_are_the_neighbours_along_the_maze():
     reach = SETTINGS.max_concat * HORIZON
-    pairs = waypoint_pairs(GEOMETRY, WAYPOINTS, reach)
+    pairs = waypoint_pairs(KNOWLEDGE, WAYPOINTS, reach)
     # the S corridor visits the waypoints in order 0 1 2 3 4 5 6 7 8: exactly its consecutive pairs remain
     assert pairs == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (7, 8)]
-    assert waypoint_pairs(GEOMETRY, WAYPOINTS, 3 * reach) == pairs     # longer reach: still no shortcuts
-    within = waypoint_pairs(GEOMETRY, WAYPOINTS, 3 * reach, "reach")
+    assert waypoint_pairs(KNOWLEDGE, WAYPOINTS, 3 * reach) == pairs     # longer reach: still no shortcuts
+    within = waypoint_pairs(KNOWLEDGE, WAYPOINTS, 3 * reach, "reach")
     assert set(pairs) < set(within) and (0, 2) in within and (0, 5) not in within   # (0, 5): behind a wall
-    assert len(waypoint_pairs(GEOMETRY, WAYPOINTS, 0, "all")) == 36
+    assert len(waypoint_pairs(KNOWLEDGE, WAYPOINTS, 0, "all")) == 36
 
 
 def test_build_writes_every_pair_and_the_edges_join_the_maze(tmp_path):
@@ -85,7 +85,7 @@ def test_killed_driver_loses_no_finished_pair(tmp_path):
         import test_preplan as t
         from runtime.backend import InProcessBackend
         from runtime.preplan import build_graph
-        build_graph(t.GEOMETRY, t.WAYPOINTS, t.SPEC, t.HORIZON, t.SETTINGS, InProcessBackend(LineSampler(0.05)),
+        build_graph(t.KNOWLEDGE, t.WAYPOINTS, t.SPEC, t.HORIZON, t.SETTINGS, InProcessBackend(LineSampler(0.05)),
                     {str(path)!r}, "ckpt-hash")
     """)
     proc = subprocess.Popen([sys.executable, "-c", script], cwd=os.getcwd())
@@ -139,12 +139,10 @@ def test_query_on_the_built_graph_reaches_the_goal(tmp_path):
     from runtime.preplan import PreplanComposer
 
     graph = build(tmp_path / "g.msgpack")
-    composer = PreplanComposer(InProcessRuntime(LineSampler()), graph, SPEC, HORIZON,
+    composer = PreplanComposer(InProcessRuntime(LineSampler()), graph, SPEC, HORIZON, KNOWLEDGE,
                                SearchSettings(iterations=20, per_call=1), neighbours=2)
 
-    class FakeEpisode:   # the composer reads only the geometry, start and goal to build its job
-        class world:
-            geometry = GEOMETRY
+    class FakeEpisode:   # the composer reads only the start and goal to build its job (never the world)
         start_xy = GEOMETRY.ij_to_xy((1, 1)) + np.array([0.5, 0.3])
         goal_xy = GEOMETRY.ij_to_xy((5, 5)) + np.array([-0.4, 0.2])
 

@@ -112,14 +112,14 @@ def test_graph_build_on_tree_actors_matches_the_in_process_build(local_ray, tmp_
 
     from runtime.preplan import build_graph
     from runtime.ray_backend import RayBackend
-    from test_distributed import GEOMETRY
+    from test_distributed import KNOWLEDGE
 
-    local = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()),
+    local = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()),
                         tmp_path / "local.msgpack", "h")
     a = actors(3, coordinator=False)               # fewer actors than pairs: each takes the next free pair
     assert a.coordinator is None and a.runtime is None   # a build drives its trees from the driver
     try:
-        remote = build_graph(GEOMETRY, WAYPOINTS, SPEC, HORIZON, SETTINGS, RayBackend(a.trees),
+        remote = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, RayBackend(a.trees),
                              tmp_path / "ray.msgpack", "h")
     finally:
         a.close()

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from cmctd.knowledge import from_geometry
 from cmctd.maze import MazeGeometry
 from cmctd.tree import Node, SearchSpec, SearchTree
 from line_sampler import LineSampler
@@ -26,7 +27,7 @@ def spec(target, **kw):
 
 def test_uct_selection_and_max_backup_on_hand_built_tree():
     g = MazeGeometry("corridor", CORRIDOR)
-    tree = SearchTree(g, (0.0, 0.0), spec((12.0, 0.0), children=2))
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), children=2))
     seg = np.zeros((2, 2))
     tree.nodes += [Node(0, seg, 1, visits=10, value=0.5), Node(0, seg, 1, visits=2, value=0.3)]
     tree.nodes[0].children = [1, 2]
@@ -47,7 +48,7 @@ def test_uct_selection_and_max_backup_on_hand_built_tree():
 
 def test_unvisited_child_first_and_full_nodes_skipped():
     g = MazeGeometry("corridor", CORRIDOR)
-    tree = SearchTree(g, (0.0, 0.0), spec((12.0, 0.0), children=1))
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), children=1))
     seg = np.zeros((2, 2))
     tree.nodes.append(Node(0, seg, 1, visits=5, value=0.9))
     tree.nodes[0].children = [1]
@@ -58,7 +59,7 @@ def test_unvisited_child_first_and_full_nodes_skipped():
 def test_stitching_conditions_children_on_parent_end():
     g = MazeGeometry("corridor", CORRIDOR)
     sampler = LineSampler()
-    tree = SearchTree(g, (0.0, 0.0), spec((12.0, 0.0), fast_replanning=False, budget=3))
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), fast_replanning=False, budget=3))
     tree.grow(sampler, np.random.default_rng(0))
     assert tree.expansions == 3
     for index, node in enumerate(tree.nodes[1:], start=1):
@@ -75,10 +76,10 @@ def test_two_hop_task_needs_two_plans_and_stops_at_goal():
     g = MazeGeometry("corridor", CORRIDOR)
     sampler = LineSampler()
     goal = (7.0, 0.0)   # 7 away: one 20-step plan covers 4
-    one = SearchTree(g, (0.0, 0.0), spec(goal, max_concat=1, budget=20))
+    one = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, max_concat=1, budget=20))
     one.grow(sampler, np.random.default_rng(1))
     assert not one.result().success
-    tree = SearchTree(g, (0.0, 0.0), spec(goal, budget=50))
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, budget=50))
     tree.grow(sampler, np.random.default_rng(1))
     r = tree.result()
     assert r.success and r.reason == "reached"
@@ -91,7 +92,7 @@ def test_two_hop_task_needs_two_plans_and_stops_at_goal():
 def test_search_finds_way_around_a_wall():
     g = MazeGeometry("u", U_MAZE)
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))    # straight line crosses the wall row 2
-    tree = SearchTree(g, start, spec(tuple(goal), budget=200, max_concat=10))
+    tree = SearchTree(from_geometry(g), start, spec(tuple(goal), budget=200, max_concat=10))
     tree.grow(LineSampler(), np.random.default_rng(0))
     r = tree.result()
     assert r.success
@@ -104,7 +105,7 @@ def test_budget_and_determinism():
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
     runs = []
     for _ in range(2):
-        tree = SearchTree(g, start, spec(tuple(goal), budget=3))
+        tree = SearchTree(from_geometry(g), start, spec(tuple(goal), budget=3))
         tree.grow(LineSampler(), np.random.default_rng(4))
         runs.append(tree)
     assert runs[0].expansions == 3 and runs[0].result().reason == "budget"
@@ -133,12 +134,12 @@ def test_greedy_children_take_the_candidate_that_ends_nearest(greedy):
     picked_nearest = []
     for seed in range(6):
         sampler = RecordingSampler()
-        tree = SearchTree(g, (0.0, 0.0), spec(goal, greedy_children=greedy, fast_replanning=False))
+        tree = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, greedy_children=greedy, fast_replanning=False))
         kids = tree.expand(0, sampler, np.random.default_rng(seed))
         assert len(kids) == 2
         for slot, kid in enumerate(kids):
             plans = sampler.outputs[slot]
-            scores = score_plans(g, plans, np.array(goal), distance=tree.distance)
+            scores = score_plans(from_geometry(g), plans, np.array(goal), distance=tree.distance)
             nearest = int(np.argmin(np.where(scores.valid, scores.final_distance, np.inf)))
             is_nearest = np.array_equal(tree.nodes[kid].segment, plans[nearest])
             if slot < greedy:
@@ -153,9 +154,9 @@ def test_maze_progress_rewards_going_round_the_wall():
     g = MazeGeometry("u", U_MAZE)
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
     bend = g.ij_to_xy((1, 3))           # further from the goal in a straight line, nearer along the maze
-    maze = SearchTree(g, start, spec(tuple(goal)))
-    straight = SearchTree(g, start, spec(tuple(goal), progress="straight"))
+    maze = SearchTree(from_geometry(g), start, spec(tuple(goal)))
+    straight = SearchTree(from_geometry(g), start, spec(tuple(goal), progress="straight"))
     assert maze._progress_reward(bend) > 0.25
     assert straight._progress_reward(bend) == 0.0
     with pytest.raises(ValueError, match="progress"):
-        SearchTree(g, start, spec(tuple(goal), progress="sideways"))
+        SearchTree(from_geometry(g), start, spec(tuple(goal), progress="sideways"))

@@ -10,10 +10,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_maze, positive_int
+from cluster.commands.options import add_knowledge, add_maze, positive_int
 from cluster.composers import check_backend
 from cmctd import graph_file
-from cmctd.planners import PlannerSettings, search_spec
+from cmctd.knowledge import check_mode
+from cmctd.planners import PlannerSettings, knowledge_of, search_spec
 from cmctd.waypoints import load_waypoints
 from cmctd.worlds import load_world
 from runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
@@ -36,12 +37,15 @@ def add_parser(sub) -> None:
                                    "model server, and write the edges to a msgpack graph file pair by pair. "
                                    "Run it again to resume an interrupted build.")
     add_maze(p)
+    add_knowledge(p)
     p.add_argument("--out", type=Path, default=None,
-                   help="graph file (default: $CMCTD_HOME/graphs/MAZE.msgpack)")
+                   help="graph file (default: $CMCTD_HOME/graphs/MAZE.msgpack; MAZE-MODE.msgpack for the "
+                        "paper and map knowledge)")
     p.add_argument("--force", action="store_true", help="start over instead of resuming")
-    p.add_argument("--pairs", default="neighbours",
+    p.add_argument("--pairs", default=None,
                    help="which waypoint pairs get a tree: 'neighbours' (default: within one edge's reach and "
-                        "no other waypoint on the way), 'reach' (within reach), 'all' (every pair, as the paper)")
+                        "no other waypoint on the way, in known distances), 'reach' (within reach), 'all' (every "
+                        "pair, as the paper; the default with --knowledge paper, which knows no distances)")
     p.add_argument("--edge-iterations", type=positive_int, default=None,
                    help="search cap per edge tree (default: the paper's 20, giant 10)")
     p.add_argument("--edge-concat", type=positive_int, default=None,
@@ -67,13 +71,17 @@ def run(args: argparse.Namespace) -> int:
     check_backend(args.backend)
     torch.set_num_threads(args.threads)
     world = load_world(args.maze)
+    planner = PlannerSettings(samples=args.samples, knowledge=check_mode(args.knowledge),
+                              knowledge_file=args.knowledge_file)
+    knowledge = knowledge_of(world.name, planner)
     model = load_model(world.name, args.checkpoint)
     waypoints = load_waypoints(world.name)
+    pairs = args.pairs or ("all" if knowledge.mode == "paper" else "neighbours")
     settings = BuildSettings.paper(world.name, iterations=args.edge_iterations, max_concat=args.edge_concat,
-                                   pairs=args.pairs, seed=args.seed)
-    spec = search_spec(world.name, PlannerSettings(samples=args.samples))
-    path = args.out or graph_file.default_path(world.name)
-    graph = open_graph(world.geometry, waypoints, spec, model.horizon, settings, path, model.content_hash,
+                                   pairs=pairs, seed=args.seed)
+    spec = search_spec(world.name, planner)
+    path = args.out or graph_file.default_path(world.name, knowledge.mode)
+    graph = open_graph(knowledge, waypoints, spec, model.horizon, settings, path, model.content_hash,
                        force=args.force)
     trees = tree_actors(len(pending_pairs(graph)), args.trees)
     actors = None
@@ -102,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        grow_pairs(graph, world.geometry, spec, model.horizon, settings, backend, path, on_pair=on_pair)
+        grow_pairs(graph, knowledge, spec, model.horizon, settings, backend, path, on_pair=on_pair)
     except KeyboardInterrupt:
         backend.stop(1)
         bar.close()
@@ -115,11 +123,11 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - t0
     edges = graph.edges()
     connected = len({a for a, _, _, _ in edges} | {b for _, b, _, _ in edges})
-    summary = {"maze": world.name, "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
+    summary = {"maze": world.name, "knowledge": knowledge.describe(), "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
                "pairs_built_now": len(graph.pairs) - resumed, "edges": len(edges),
                "waypoints_connected": connected, "waypoints": len(waypoints), "seconds": round(seconds, 1),
                "runtime": where, "settings": graph.settings}
     path.with_suffix(".json").write_text(json.dumps(summary, indent=1))
-    print(f"{world.name}: {len(graph.pairs)} pairs, {len(edges)} edges, {connected}/{len(waypoints)} waypoints "
+    print(f"{world.name} [{knowledge.label}]: {len(graph.pairs)} pairs, {len(edges)} edges, {connected}/{len(waypoints)} waypoints "
           f"connected, {seconds:.1f} s ({where}); wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0

@@ -15,6 +15,7 @@ from cluster.commands.queries import queries_from_args
 from cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
 from cmctd.evaluation import RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
+from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
 from cmctd.worlds import MAZES, check_maze, load_world
 
@@ -40,13 +41,15 @@ def add_parser(sub) -> None:
 
 
 def format_table(summaries: list[Summary]) -> str:
-    head = f"{'maze':<7} {'planner':<10} {'runs':>4} {'success%':>8} {'steps':>7} {'steps/min':>9} {'plan s (median)':>15}"
+    head = (f"{'maze':<7} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
+            f"{'steps/min':>9} {'plan s (median)':>15}")
     rows = [head, "-" * len(head)]
     for s in summaries:
         ratio = f"{s.mean_steps_ratio:.3f}" if s.mean_steps_ratio is not None else "-"
-        rows.append(f"{s.maze:<7} {s.planner:<10} {s.runs:>4} {s.success_pct:>8.1f} {s.mean_steps:>7.1f} "
-                    f"{ratio:>9} {s.median_planning_time:>15.3f}")
-    return "\n".join(rows)
+        rows.append(f"{s.maze:<7} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
+                    f"{s.mean_steps:>7.1f} {ratio:>9} {s.median_planning_time:>15.3f}")
+    notes = sorted({mode_label(s.knowledge) for s in summaries})
+    return "\n".join(rows + ["knowledge " + n for n in notes])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
             if not args.no_png:
                 save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", episode,
                              f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
-                             f"{'success' if result.success else 'failure'}, {result.steps} steps")
+                             f"{'success' if result.success else 'failure'}, {result.steps} steps\n"
+                             f"knowledge {mode_label(result.knowledge)}")
             bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
             bar.update(1)
 

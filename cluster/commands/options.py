@@ -8,6 +8,7 @@ from pathlib import Path
 
 from cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
+from cmctd.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
 from cmctd.planners import PlannerSettings
 from runtime.graph_search import SearchSettings
 from cmctd.worlds import MAZES
@@ -63,8 +64,19 @@ def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
     parser.add_argument("--goal-cell", metavar="I,J", help="custom goal cell (row,column)")
 
 
+def add_knowledge(p: argparse.ArgumentParser) -> None:
+    """--knowledge MODE and --knowledge-file: what the planners know of the world (`cmctd.knowledge`)."""
+    p.add_argument("--knowledge", default=DEFAULT_MODE, metavar="{" + ",".join(MODES) + "}",
+                   help="what the planners know of the world: 'data' (default: free space and speed estimated "
+                        "from the dataset), 'paper' (the paper's agent: warp-only reward, straight-line "
+                        f"progress, raw plans executed), 'map' (ablation, {PRIVILEGED})")
+    p.add_argument("--knowledge-file", type=Path, default=None,
+                   help="data knowledge file (default: the one `cmctd-cluster knowledge` wrote, else the shipped one)")
+
+
 def add_planner_options(p: argparse.ArgumentParser) -> None:
     """The settings of the learned planners (`PlannerSettings`), shared by eval and plan."""
+    add_knowledge(p)
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="model checkpoint (default: the one shipped for each maze)")
     p.add_argument("--samples", type=positive_int, default=None,
@@ -82,7 +94,7 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "(the paper's giant set; default: the maze's set, see cmctd/guidance.py)")
     p.add_argument("--straight-progress", action="store_true",
                    help="ablation: judge progress toward the target in straight-line distance (MCTD's) "
-                        "instead of distance along the maze")
+                        "instead of distance through the known free space")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
@@ -130,9 +142,10 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
     import torch
 
     torch.set_num_threads(args.threads)
-    return PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
+    return PlannerSettings(knowledge=check_mode(args.knowledge), knowledge_file=args.knowledge_file,
+                           checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
-                           progress="straight" if args.straight_progress else "maze",
+                           progress="straight" if args.straight_progress else "free",
                            fast_replanning=not args.no_fast_replanning,
                            shortcut=not args.no_shortcut)

@@ -11,6 +11,7 @@ from cluster.commands.options import (add_maze, add_planner_options, add_query, 
 from cluster.commands.queries import queries_from_args
 from cluster.composers import COMPOSER_NAMES, make_composer
 from cmctd.evaluation import run_query
+from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
 from cmctd.worlds import load_world
 
@@ -50,12 +51,16 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     name = f"{world.name}-{planner.name}-{query.label}-s{args.seed}"
-    record = {**result.to_json(), **extra, "plan": [p.tolist() for p in episode.plans],
+    knowledge = planner.knowledge.describe() if planner.knowledge is not None else {"mode": "oracle",
+                                                                                    "label": mode_label("oracle")}
+    record = {**result.to_json(), **extra, "knowledge_detail": knowledge, "plan": [p.tolist() for p in episode.plans],
               "executed": [list(map(float, xy)) for xy in episode.path]}
     (out / f"{name}.json").write_text(json.dumps(record))
-    save_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, {result.steps} steps")
+    save_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, "
+                 f"{result.steps} steps\nknowledge {knowledge['label']}")
     ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
-    print(f"{world.name} {query.label} {planner.name}: {'SUCCESS' if result.success else 'FAILURE'}; "
+    print(f"{world.name} {query.label} {planner.name} [knowledge {knowledge['label']}]: "
+          f"{'SUCCESS' if result.success else 'FAILURE'}; "
           f"executed {result.steps} steps (physical minimum {result.physical_min}, {ratio}); "
           f"planning {result.planning_time:.2f} s")
     if result.stats:

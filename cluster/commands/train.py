@@ -55,7 +55,10 @@ def run(args: argparse.Namespace) -> int:
         ds.check_positions(world, d, p)
         data[split] = ds.episodes_of(d)
     out = args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt"
-    lo, hi = world.geometry.bounds
+    # the extent of the network's learned grid: the dataset's positions with a margin (not the env map)
+    positions = data["train"].reshape(-1, 2)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers,
                            extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,

@@ -1,0 +1,76 @@
+"""`cmctd-cluster knowledge`: estimate a maze's free space and speed limit from its dataset alone."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cluster.commands.options import add_maze
+from cmctd import dataset as ds
+from cmctd import knowledge_file, occupancy
+from cmctd.errors import UserError
+from cmctd.worlds import check_maze
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("knowledge", help="estimate free space and speed from a maze's dataset (data knowledge)",
+                       description="Estimate what the planners know of a maze from its offline dataset alone: "
+                                   "the per-step speed limit and the free space (visited positions on a "
+                                   "lattice one top-speed step apart, closed with a small radius). Writes the "
+                                   "knowledge file the planners read in the default `data` mode (npz, "
+                                   "content-hashed). The env's map is only used, with --compare, to report how "
+                                   "the estimate differs from it.")
+    add_maze(p)
+    p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="knowledge file (default: $CMCTD_HOME/knowledge/MAZE-knowledge.npz)")
+    p.add_argument("--compare", action="store_true",
+                   help="also report the estimate against the env map (evaluator's view; the file does not "
+                        "depend on it)")
+    p.set_defaults(run=run)
+
+
+def fingerprint(observations: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(observations, dtype=np.float32).tobytes()).hexdigest()[:16]
+
+
+def run(args: argparse.Namespace) -> int:
+    maze = check_maze(args.maze)
+    path = args.dataset or ds.default_dataset_path(maze)
+    if not Path(path).is_file():
+        raise UserError(f"no dataset {path}; generate it with `cmctd-cluster dataset --maze {maze}`")
+    data = ds.load_dataset(path, maze)
+    est = occupancy.estimate(ds.episodes_of(data))
+    out = args.out or knowledge_file.default_path(maze)
+    settings = {"speed_quantile": occupancy.SPEED_QUANTILE, "close_radius": occupancy.CLOSE_RADIUS,
+                "min_connected": occupancy.MIN_CONNECTED}
+    name = Path(path).name.removesuffix(".npz")
+    key = knowledge_file.write(out, maze, name, fingerprint(data["observations"]), est, settings)
+    summary = {"maze": maze, "file": str(out), "key": key, "dataset": name, "episodes": est.episodes,
+               "speed": round(est.speed, 6), "visited_points": est.visited_points, "free_points": est.free_points,
+               "bytes": out.stat().st_size}
+    if args.compare:
+        summary["against_map"] = compare_with_map(maze, est.free)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+def compare_with_map(maze: str, free) -> dict:
+    """The evaluator's check of an estimate: its free points against the env map's free lattice."""
+    from cmctd.worlds import load_world
+
+    truth = load_world(maze).geometry
+    pts = free.points.reshape(-1, 2)
+    est = free.mask.reshape(-1)
+    clearance = truth.wall_clearance(pts)
+    real = clearance >= truth.radius
+    return {"map_free_points": int(truth.free_space.mask.sum()),
+            "estimated_free_in_map_free": int((est & real).sum()),
+            "estimated_free_off_map_free": int((est & ~real).sum()),
+            "estimated_free_in_walls": int((est & (clearance <= 0)).sum()),
+            "min_wall_clearance_of_estimate": round(float(clearance[est].min()), 3),
+            "map_free_missed": int((~est & real).sum())}
