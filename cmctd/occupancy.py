@@ -10,10 +10,11 @@ either side of a wall) can never join the two sides. Trajectory successors stay 
 positions are at most one lattice step apart), so the graph of dataset states and this mask agree.
 A plan frame counts as plausible within PLAN_TOLERANCE of a visited point (`FreeSpace.near`): the data
 only approach walls as near as the expert's noise took them, and a plan's centre line may cut a corner
-a little closer (measured on large task 2, seeds 0-1, Online Composer tree: tolerance 0 reached the goal
-in 1 of 2 searches within 500 expansions, 0.6 in 2 of 2 with 140 / 92; the exact map test, which lets
-the centre line touch a wall, 64 / 28). 0.6 stays far below half the 5.4 a wall leaves between the two
-sides' free space, so no wall becomes passable.
+a little closer (measured with one Online Composer tree, seeds 0 / 1, expansions to reach the goal,
+budget 500: large task 2: tolerance 0 500 (failed) / 146, 0.6 62 / 26, 1.0 48 / 8, the exact map test,
+which lets the centre line touch a wall, 44 / 28; giant task 3: 0.6 210 / 500 (failed), 1.0 302 / 60,
+map 351 / 207). 0.6 stays far below half the 5.4 a wall leaves between the two sides' free space, so no
+wall becomes passable.
 The estimate never sees the env's map: `tests/test_knowledge.py` compares it with the map.
 """
 

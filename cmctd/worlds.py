@@ -114,6 +114,28 @@ def cell_query(world: World, start_ij, goal_ij) -> Query:
     return _query(world, tuple(map(int, start_ij)), tuple(map(int, goal_ij)), None)
 
 
+#: Random query pairs are at least this many BFS cells apart (no trivial queries).
+RANDOM_PAIR_MIN_CELLS = 4
+
+
+def random_queries(world: World, n: int, seed: int = 0) -> list[Query]:
+    """`n` distinct random pairs of free cells at least RANDOM_PAIR_MIN_CELLS BFS cells apart, drawn
+    with `seed` (the evaluator's queries beyond OGBench's five tasks)."""
+    g = world.geometry
+    free = [tuple(map(int, c)) for c in g.free_cells]
+    tasks = {(t.start_ij, t.goal_ij) for t in world.tasks}
+    rng = np.random.default_rng(seed)
+    out: list[Query] = []
+    seen = set()
+    while len(out) < n:
+        s, t = (free[k] for k in rng.choice(len(free), 2, replace=False))
+        if (s, t) in seen or (s, t) in tasks or g.bfs(t)[s] < RANDOM_PAIR_MIN_CELLS:
+            continue
+        seen.add((s, t))
+        out.append(_query(world, s, t, None))
+    return out
+
+
 def _query(world: World, start_ij, goal_ij, task_id) -> Query:
     g = world.geometry
     return Query(world.name, start_ij, goal_ij, tuple(map(float, g.ij_to_xy(start_ij))),

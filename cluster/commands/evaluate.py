@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     runtime = runtime_from_args(args)
     worlds = {m: load_world(m) for m in mazes}
-    queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell) for m in mazes}
+    queries = {m: queries_from_args(worlds[m], args.tasks, args.start_cell, args.goal_cell, args.random_pairs,
+                                    args.pairs_seed) for m in mazes}
     # build every planner (loading its model) before any work starts, so bad input fails fast
     planners = {(m, name): make_composer(name, m, settings, runtime, args.threads)
                 for m in mazes for name in planner_names}

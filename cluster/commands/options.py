@@ -62,6 +62,10 @@ def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
         parser.add_argument("--task", type=int, default=None, help="evaluation task 1-5")
     parser.add_argument("--start-cell", metavar="I,J", help="custom start cell (row,column)")
     parser.add_argument("--goal-cell", metavar="I,J", help="custom goal cell (row,column)")
+    if many:
+        parser.add_argument("--random-pairs", type=positive_int, default=0, metavar="N",
+                            help="N random free-cell pairs at least 4 cells apart instead of the tasks")
+        parser.add_argument("--pairs-seed", type=int, default=0, help="seed of --random-pairs (default 0)")
 
 
 def add_knowledge(p: argparse.ArgumentParser) -> None:
