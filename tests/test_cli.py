@@ -154,3 +154,28 @@ def test_graph_build_starts_one_tree_actor_per_pending_pair():
     assert tree_actors(2415, None) == MAX_TREES         # every pair: a pool of MAX_TREES actors
     assert tree_actors(81, 16) == 16 and tree_actors(5, 16) == 5
     assert tree_actors(0, None) == 0                    # a finished graph starts no actor
+
+
+def test_random_pairs_are_distinct_free_far_apart_and_seeded(medium):
+    from cmctd.worlds import RANDOM_PAIR_MIN_CELLS, random_queries
+
+    pairs = random_queries(medium, 12, seed=3)
+    keys = [(q.start_ij, q.goal_ij) for q in pairs]
+    assert len(set(keys)) == 12 and keys == [(q.start_ij, q.goal_ij) for q in random_queries(medium, 12, seed=3)]
+    assert keys != [(q.start_ij, q.goal_ij) for q in random_queries(medium, 12, seed=4)]
+    g = medium.geometry
+    for q in pairs:
+        assert g.is_free_cell(q.start_ij) and g.is_free_cell(q.goal_ij) and q.task_id is None
+        assert g.bfs(q.goal_ij)[q.start_ij] >= RANDOM_PAIR_MIN_CELLS
+
+
+def test_random_pairs_through_eval(tmp_path, capsys):
+    out = tmp_path / "ev"
+    code, _, _ = run_cli(capsys, "eval", "--maze", "medium", "--planner", "oracle", "--random-pairs", "4",
+                         "--seeds", "0", "--out", str(out), "--no-png")
+    assert code == 0
+    runs = json.loads((out / "results.json").read_text())["runs"]
+    assert len(runs) == 4 and all(r["success"] and r["knowledge"] == "oracle" for r in runs)
+    code, _, err = run_cli(capsys, "eval", "--maze", "medium", "--random-pairs", "3", "--tasks", "1",
+                           "--out", str(out))
+    assert code == 2 and "not both" in err
