@@ -1,6 +1,7 @@
 """Benchmark of the model-server actor: batched sampling throughput through Ray vs in-process.
 
     python benchmarks/model_server.py [--maze medium] [--trees 1,4,16] [--seconds 8] [--repeats 3]
+                                      [--knowledge data|paper|map]
 
 For each concurrency T, T client actors play tree actors: each keeps `--in-flight` (default 2) whole
 sampling calls outstanding at the model-server actor (a tree expansion's call: 50 candidates over the
@@ -8,7 +9,8 @@ guidance set, 10 DDIM steps), so the server merges up to 2T calls per forward pa
 over the window (first call sent to last returned), and the server's batch sizes. The in-process
 baseline runs `ModelServer.sample_many` on batches of the same composition (the server's mean number
 of calls per batch) in this process, with the same one torch thread. Ray and in-process runs alternate,
-`--repeats` times each; the table reports medians and their ratio. Writes JSON to --out.
+`--repeats` times each; the table reports medians and their ratio. `--knowledge` sets the speed limit
+the calls' plans are projected onto (data and map: 0.2; paper: none). Writes JSON to --out.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 import ray
 
 from cmctd.guidance import guidance_set
+from cmctd.knowledge import load_knowledge
 from cmctd.request import DEFAULT_STEPS, candidates_request
 from cmctd.sampler import SampleCall
 from cmctd.worlds import load_world
@@ -31,12 +34,14 @@ from cmctd.worlds import load_world
 SAMPLES = 50
 
 
-def expansion_call(world, seed: int) -> SampleCall:
+def expansion_call(world, seed: int, limit: float | None) -> SampleCall:
+    """A tree expansion's call between random free cells (the benchmark's workload, drawn from the map)."""
     rng = np.random.default_rng(seed)
     free = world.geometry.free_cells
     start = world.geometry.ij_to_xy(free[rng.integers(len(free))])
     goal = world.geometry.ij_to_xy(free[rng.integers(len(free))])
-    return SampleCall(candidates_request([start], goal, guidance_set(world.name), SAMPLES), seed, DEFAULT_STEPS)
+    request = candidates_request([start], goal, guidance_set(world.name), SAMPLES, limit=limit)
+    return SampleCall(request, seed, DEFAULT_STEPS)
 
 
 @ray.remote(num_cpus=0)
@@ -89,6 +94,7 @@ def main() -> None:
     p.add_argument("--in-flight", type=int, default=2)
     p.add_argument("--seconds", type=float, default=15.0)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--knowledge", default="data", help="data (default), paper or map (privileged)")
     p.add_argument("--out", type=Path, default=Path("runs/bench/model_server.json"))
     args = p.parse_args()
 
@@ -99,7 +105,8 @@ def main() -> None:
 
     torch.set_num_threads(1)
     world = load_world(args.maze)
-    calls = [expansion_call(world, s) for s in range(64)]
+    limit = load_knowledge(world, args.knowledge).step_limit
+    calls = [expansion_call(world, s, limit) for s in range(64)]
     local = load_server(args.maze)
     ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=200 * 2**20,
              log_to_driver=False, logging_level="ERROR")
@@ -128,7 +135,7 @@ def main() -> None:
             ray.kill(c)
     ray.shutdown()
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"maze": args.maze, "seconds": args.seconds, "repeats": args.repeats,
+    args.out.write_text(json.dumps({"maze": args.maze, "knowledge": args.knowledge, "seconds": args.seconds, "repeats": args.repeats,
                                     "rows": rows}, indent=1))
     print(f"\n{'trees':>5} {'batch rows':>10} {'Ray samples/s':>13} {'in-process':>10} {'ratio':>6}")
     for r in rows:
