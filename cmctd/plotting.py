@@ -29,12 +29,23 @@ def draw_maze(ax, geometry: MazeGeometry) -> None:
 
 
 def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, plans=(),
-                     executed=None, background_plans=(), origins=None, graph_edges=(), title: str = "") -> None:
+                     executed=None, background_plans=(), origins=None, graph_edges=(), title: str = "",
+                     free=None) -> None:
     """Maze, grey `background_plans` (e.g. a search tree), blue `plans`, red executed path; for graph
-    composers also the tree origins / waypoints (purple dots) and the graph's edges (thin dark grey)."""
+    composers also the tree origins / waypoints (purple dots) and the graph's edges (thin dark grey);
+    `free` (a `FreeSpace`: what the planner knew) tints the free space it estimated, so its gaps show."""
     rows, cols = geometry.shape
     fig, ax = plt.subplots(figsize=(cols * 0.45 + 1, rows * 0.45 + 0.8), dpi=110)
     draw_maze(ax, geometry)
+    if free is not None:
+        half = free.step / 2
+        lo = free.origin - half
+        hi = free.origin + free.step * np.array(free.shape[::-1]) - half
+        tint = np.zeros(free.shape + (4,))
+        tint[free.mask] = (0.55, 0.75, 0.95, 0.35)
+        ax.imshow(tint, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), zorder=0.5, interpolation="nearest")
+        ax.add_patch(plt.Rectangle((lo[0], lo[1]), 0, 0, color=tint[free.mask][0] if free.mask.any() else "w",
+                                   label="known free space"))
     for p in background_plans:
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], color="#bbbbbb", lw=0.6, zorder=1)
@@ -61,8 +72,9 @@ def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, p
     plt.close(fig)
 
 
-def save_episode(path: Path, episode, title: str) -> None:
-    """The picture of a finished `cmctd.execution.Episode`: plans, execution, what the search explored."""
+def save_episode(path: Path, episode, title: str, free=None) -> None:
+    """The picture of a finished `cmctd.execution.Episode`: plans, execution, what the search explored,
+    and (`free`) the free space the planner knew."""
     save_episode_png(path, episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
                      plans=episode.plans, executed=episode.path, background_plans=episode.search_plans,
-                     origins=episode.origins, graph_edges=episode.graph_edges, title=title)
+                     origins=episode.origins, graph_edges=episode.graph_edges, title=title, free=free)

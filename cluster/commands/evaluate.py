@@ -63,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
     # build every planner (loading its model) before any work starts, so bad input fails fast
     planners = {(m, name): make_composer(name, m, settings, runtime, args.threads)
                 for m in mazes for name in planner_names}
+    free_spaces = {(m, p.name): (p.knowledge.free if p.knowledge is not None else None)
+                   for (m, _), p in planners.items()}
     total = sum(len(queries[m]) for m in mazes) * len(planner_names) * len(args.seeds)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -77,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
                 save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", episode,
                              f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
                              f"{'success' if result.success else 'failure'}, {result.steps} steps\n"
-                             f"knowledge {mode_label(result.knowledge)}")
+                             f"knowledge {mode_label(result.knowledge)}",
+                             free=free_spaces[result.maze, result.planner])
             bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
             bar.update(1)
 

@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
               "executed": [list(map(float, xy)) for xy in episode.path]}
     (out / f"{name}.json").write_text(json.dumps(record))
     save_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, "
-                 f"{result.steps} steps\nknowledge {knowledge['label']}")
+                 f"{result.steps} steps\nknowledge {knowledge['label']}",
+                 free=planner.knowledge.free if planner.knowledge is not None else None)
     ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
     print(f"{world.name} {query.label} {planner.name} [knowledge {knowledge['label']}]: "
           f"{'SUCCESS' if result.success else 'FAILURE'}; "
