@@ -3,7 +3,7 @@
 Offline, one Online Composer tree per waypoint pair (i, j) grows from waypoint i with position guidance
 toward waypoint j (paper eq. 6); every plan it grows that passes another waypoint within ε adds that
 edge too, and (PointMaze being reversible) the reversed edge. Pairs: the paper tries all of them; we
-grow one order of each pair (edges are reversible), only pairs whose maze distance at top speed fits
+grow one order of each pair (edges are reversible), only pairs whose distance at top speed fits
 the per-edge concatenation limit (an edge tree cannot reach beyond it), and of those only pairs with no
 other waypoint on their way (that pair's route is the two shorter edges); distances are what the
 planner knows (`cmctd.knowledge`: through the free space estimated from the dataset by default; the
@@ -12,8 +12,8 @@ msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stop
 
 A query adds the start and the goal as nodes and grows a few trees on the runtime: start -> goal,
 start -> the waypoints nearest the start, and the waypoints nearest the goal -> goal (the paper grows
-one per waypoint, as the paper mode does; we restrict to the nearest by known distance). Then the shared graph search
-(`runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
+one per waypoint, as the paper mode does; we restrict to the nearest by known distance). Then the
+shared graph search (`runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
 """
 
 from __future__ import annotations
