@@ -23,6 +23,7 @@ import torch
 
 from cmctd.guidance import guidance_set
 from cmctd.knowledge import load_knowledge, mode_label
+from cmctd.maze import STEP
 from cmctd.model import load_checkpoint, shipped_checkpoint
 from cmctd.reward import score_plans
 from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
@@ -44,16 +45,12 @@ def queries(world, n: int, rng: np.random.Generator):
     return np.array(starts), np.array(goals)
 
 
-#: The agent's top speed per axis per env step, for the evaluator's "faster than the agent" test.
-AGENT_STEP = 0.2
-
-
 def judged(world, plans: np.ndarray, goals: np.ndarray) -> dict:
     """The evaluator's view of plans [B, T, 2] toward goals [B, 2], with the real map: wall crossings,
     steps faster than the agent, and physically feasible arrival."""
     g = world.geometry
     walls = g.segment_hits_wall(plans[:, :-1], plans[:, 1:])                          # [B, T-1]
-    fast = np.abs(np.diff(plans, axis=1)).max(axis=-1) > AGENT_STEP + 1e-4
+    fast = np.abs(np.diff(plans, axis=1)).max(axis=-1) > STEP + 1e-4
     near = np.linalg.norm(plans - goals[:, None], axis=-1) <= world.goal_tolerance
     arrival = np.where(near.any(axis=1), near.argmax(axis=1), -1)
     before = np.arange(plans.shape[1] - 1)[None] < np.where(arrival >= 0, arrival, 0)[:, None]

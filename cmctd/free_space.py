@@ -164,11 +164,6 @@ class FreeSpace:
         field_ = self.step_field(goal_xy, tolerance)
         return self.read(field_, np.asarray(points, dtype=np.float64).reshape(-1, 2), outside=-1).astype(np.int64)
 
-    def steps_between(self, points, tolerance: float = 0.0) -> np.ndarray:
-        """Fewest env steps between every pair of `points` [N, 2] ([N, N], row = from; -1: unreachable)."""
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        return np.stack([self.steps_from(p, points, tolerance) for p in points], axis=1)
-
     def min_steps(self, start_xy, goal_xy, tolerance: float = 0.0) -> int:
         """Fewest env steps from `start_xy` to within `tolerance` of `goal_xy` at top speed; -1 if none."""
         index = self.index(start_xy)

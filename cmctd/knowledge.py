@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from cmctd.errors import UserError
 from cmctd.free_space import FreeSpace
+
+if TYPE_CHECKING:
+    from cmctd.maze import MazeGeometry
 
 MODES = ("data", "paper", "map")
 DEFAULT_MODE = "data"
@@ -61,7 +64,7 @@ class Knowledge:
     mode: str
     speed: float
     free: FreeSpace | None = None
-    walls: object | None = None
+    walls: MazeGeometry | None = None
     key: str = ""
     source: str = ""
 
@@ -144,7 +147,7 @@ def from_map(world) -> Knowledge:
     return from_geometry(world.geometry, f"env map of {world.env_id}")
 
 
-def from_geometry(geometry, source: str = "") -> Knowledge:
+def from_geometry(geometry: MazeGeometry, source: str = "") -> Knowledge:
     """`map` knowledge of a `MazeGeometry` (the env's map, or a hand-made maze in tests)."""
     free = geometry.free_space
     return Knowledge(geometry.name, "map", free.step, free, geometry,
