@@ -13,8 +13,8 @@ only approach walls as near as the expert's noise took them, and a plan's centre
 a little closer (measured with one Online Composer tree, seeds 0 / 1, expansions to reach the goal,
 budget 500: large task 2: tolerance 0 500 (failed) / 146, 0.6 62 / 26, 1.0 48 / 8, the exact map test,
 which lets the centre line touch a wall, 44 / 28; giant task 3: 0.6 210 / 500 (failed), 1.0 302 / 60,
-map 351 / 207; Online Composer on giant tasks 1, 3, 4 x seeds 0-9: 15 / 30 at 0.6, 25 / 30 at 1.0, a
-candidate default not yet adopted). 0.6 stays far below half the 5.4 a wall leaves between the two sides' free space, so no
+map 351 / 207; Online Composer on giant tasks 1, 3, 4 x seeds 0-9: 15 / 30 at 0.6, 25 / 30 at 1.0,
+hence 1.0). 1.0 stays far below half the 5.4 a wall leaves between the two sides' free space, so no
 wall becomes passable.
 The estimate never sees the env's map: `tests/test_knowledge.py` compares it with the map.
 """
@@ -34,7 +34,7 @@ SPEED_QUANTILE = 0.999
 #: Radius of the closing (world units): fills pinholes between visited lattice points.
 CLOSE_RADIUS = 0.4
 #: How far (world units) beyond a visited point a plan's frame still counts as plausible.
-PLAN_TOLERANCE = 0.6
+PLAN_TOLERANCE = 1.0
 #: Lattice points of free margin around the visited positions' bounding box.
 PAD = 3
 #: The smallest dataset the estimate accepts.

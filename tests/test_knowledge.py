@@ -23,6 +23,8 @@ U_MAZE = np.array([[1, 1, 1, 1, 1],
                    [1, 0, 0, 0, 1],
                    [1, 1, 1, 1, 1]])
 U = MazeGeometry("u", U_MAZE)
+#: the same grid with walls and free cells swapped: its wall clearance is a point's depth inside a wall
+U_WALLS = MazeGeometry("u-walls", 1 - U_MAZE)
 
 
 def random_walks(g: MazeGeometry, episodes: int, steps: int, seed: int = 0) -> np.ndarray:
@@ -82,8 +84,11 @@ def test_a_wall_the_data_never_crosses_is_never_crossed_by_an_accepted_plan(u_es
                                            budget=200, max_concat=10))
     tree.grow(LineSampler(), np.random.default_rng(0))
     assert tree.result().success
-    for node in tree.nodes[1:]:                       # every plan the tree accepted, judged by the real map
-        assert not U.segment_hits_wall(node.segment[:-1], node.segment[1:]).any()
+    # every plan the tree accepted, judged by the real map: it may cut into a wall block by the
+    # plausibility tolerance (plus one lattice step), never as far as the block's middle, so never across
+    depth = np.concatenate([U_WALLS.wall_clearance(node.segment) for node in tree.nodes[1:]])
+    assert depth.max() <= occupancy.PLAN_TOLERANCE + u_estimate.free.step + 1e-9
+    assert occupancy.PLAN_TOLERANCE + u_estimate.free.step < U.unit / 2
     # and the shortcut the planner executes stays in the known free space
     short = k.shortcut(tree.result().plan)
     assert not U.segment_hits_wall(short[:-1], short[1:]).any()
