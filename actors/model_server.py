@@ -1,7 +1,7 @@
 """The model-server actor: one denoiser shared by every tree, batching their calls.
 
 An async actor around a `Sampler` (a `cmctd.model_server.ModelServer` in production) and the
-`runtime.batching.RequestBatcher` queue: each `sample` call is one whole sampling request, and calls that
+`cmctd.runtime.batching.RequestBatcher` queue: each `sample` call is one whole sampling request, and calls that
 arrive together share one forward pass. Built from a picklable factory, so a restarted server rebuilds
 the same model and the trees' retried calls complete.
 """
@@ -13,7 +13,7 @@ from typing import Callable
 
 import ray
 
-from runtime.batching import MAX_ROWS, RequestBatcher
+from cmctd.runtime.batching import MAX_ROWS, RequestBatcher
 
 
 @ray.remote

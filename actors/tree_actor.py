@@ -1,4 +1,4 @@
-"""A tree actor: one search tree (a `runtime.tree_worker.TreeWorker`) in its own process.
+"""A tree actor: one search tree (a `cmctd.runtime.tree_worker.TreeWorker`) in its own process.
 
 `grow` calls run one at a time in order; `stop` and `pid` run in a separate concurrency group, so a
 stop reaches a tree that is busy growing. The worker samples through the model-server actor.
@@ -10,8 +10,8 @@ import os
 
 import ray
 
-from runtime.ray_backend import RemoteSampler
-from runtime.tree_worker import TreeJob, TreeReport, TreeWorker
+from cmctd.runtime.ray_trees import RemoteSampler
+from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 
 
 @ray.remote(concurrency_groups={"control": 1})

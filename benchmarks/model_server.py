@@ -100,7 +100,7 @@ def main() -> None:
 
     import torch
 
-    from actors.model_server import ModelServerActor
+    from cmctd.actors.model_server import ModelServerActor
     from cmctd.model_server import load_server
 
     torch.set_num_threads(1)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cluster.composers import RuntimeOptions, make_composer
+from cmctd.cluster.composers import RuntimeOptions, make_composer
 from cmctd.evaluation import run_query
 from cmctd.execution import Episode
 from cmctd.paths import shortcut, straight_shortcut

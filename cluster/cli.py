@@ -1,4 +1,4 @@
-"""`cmctd-cluster`: builds the sub-commands and dispatches; each command lives in `cluster.commands`."""
+"""`cmctd-cluster`: builds the sub-commands and dispatches; each command lives in `cmctd.cluster.commands`."""
 
 from __future__ import annotations
 
@@ -7,19 +7,24 @@ import signal
 import sys
 import threading
 
-from cluster.commands import build_graph, dataset, evaluate, knowledge, plan, train, waypoints
+from cmctd.cluster.commands import build_graph, dataset, evaluate, knowledge, plan, train, waypoints
+from cmctd.cluster.commands.options import OneLineParser
+from cmctd.cluster.ray_log import log_path, ray_messages
 from cmctd.errors import UserError
 
 COMMANDS = (plan, build_graph, dataset, knowledge, train, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="cmctd-cluster",
         description="Compositional Monte Carlo Tree Diffusion on OGBench PointMaze.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)
+    for p in sub.choices.values():
+        p.add_argument("--verbose", action="store_true",
+                       help="show Ray's own messages (default: into a log file named at the end)")
     return parser
 
 
@@ -30,9 +35,20 @@ def _terminate(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:                 # --help (0) or one `error:` line (2)
+        return int(e.code or 0)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
+    with ray_messages(log_path(args.command), args.verbose) as log:
+        code = _run(args)
+    if log is not None and log.exists() and code in (0, 1):
+        print(f"Ray's own messages are in {log} (--verbose shows them)")
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.run(args) or 0)
     except UserError as e:

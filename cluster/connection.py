@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
 from pathlib import Path
 
 from cmctd.errors import UserError
 
 PROBE_SECONDS = 2.0
 TOKEN_FILE = Path.home() / ".ray" / "auth_token"
+_started_here = False     # whether `connect` called `ray.init` (and `disconnect` may end it)
 
 
 def parse_address(address: str) -> tuple[str, int]:
@@ -48,8 +50,10 @@ def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
             os.environ.setdefault("RAY_AUTH_MODE", "token")
     import ray
 
+    global _started_here
     if ray.is_initialized():
         return "Ray (already connected)"
+    _started_here = True
     quiet = dict(log_to_driver=False, logging_level="ERROR")
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
@@ -63,3 +67,13 @@ def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
     res = ray.cluster_resources()
     return (f"Ray cluster at {address} ({len(ray.nodes())} nodes, {int(res.get('CPU', 0))} CPUs, "
             f"{int(res.get('GPU', 0))} GPUs)")
+
+
+def disconnect() -> None:
+    """End the Ray connection (and an embedded Ray) that `connect` made; one made elsewhere stays."""
+    global _started_here
+    if _started_here and "ray" in sys.modules:
+        import ray
+
+        ray.shutdown()
+    _started_here = False

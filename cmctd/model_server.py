@@ -34,6 +34,12 @@ class ServerStats:
     busy_seconds: float = 0.0
     max_batch: int = 0
 
+    def to_dict(self) -> dict:
+        return {"forward_passes": self.batches, "calls": self.calls, "samples": self.samples,
+                "mean_batch": round(self.samples / self.batches, 1) if self.batches else 0.0,
+                "max_batch": self.max_batch, "busy_s": round(self.busy_seconds, 3),
+                "samples_per_busy_s": round(self.samples / self.busy_seconds, 1) if self.busy_seconds else 0.0}
+
 
 class ModelServer:
     """A `Sampler` over one `PlannerModel` that merges the calls it is given into shared batches."""
@@ -48,15 +54,13 @@ class ModelServer:
         self.stats = ServerStats()
 
     def sample_many(self, calls: list[SampleCall]) -> list[np.ndarray]:
+        """Plans for every call: one forward pass per batch of `schedule_batches`."""
         out: list[np.ndarray | None] = [None] * len(calls)
-        groups: dict[tuple[int, int], list[int]] = {}
-        for i, call in enumerate(calls):
-            groups.setdefault((call.steps, call.jump), []).append(i)
-        for (steps, jump), members in groups.items():
-            for chunk in _chunks(members, [len(calls[i].request) for i in members], self.max_batch):
-                plans = self._forward([calls[i] for i in chunk], steps, jump)
-                for i, p in zip(chunk, plans):
-                    out[i] = p
+        for batch in schedule_batches(calls, self.max_batch):
+            first = calls[batch[0]]
+            plans = self._forward([calls[i] for i in batch], first.steps, first.jump)
+            for i, p in zip(batch, plans):
+                out[i] = p
         return out  # type: ignore[return-value]
 
     def _forward(self, calls: list[SampleCall], steps: int, jump: int) -> list[np.ndarray]:
@@ -77,18 +81,25 @@ class ModelServer:
         return np.split(plans, np.cumsum([len(c.request) for c in calls])[:-1])
 
 
-def _chunks(members: list[int], sizes: list[int], cap: int) -> list[list[int]]:
-    """Consecutive groups of calls of at most `cap` rows (a call larger than `cap` is its own group)."""
-    groups, current, rows = [], [], 0
-    for m, n in zip(members, sizes):
-        if current and rows + n > cap:
-            groups.append(current)
-            current, rows = [], 0
-        current.append(m)
-        rows += n
-    if current:
-        groups.append(current)
-    return groups
+def schedule_batches(calls: list[SampleCall], cap: int = MAX_BATCH) -> list[list[int]]:
+    """How calls share forward passes: indices of calls with the same DDIM schedule (steps, jump), in
+    order of first arrival, in consecutive groups of at most `cap` rows (a larger call is alone). The one
+    batching rule: the in-process server and the model-server actor's queue both use it."""
+    by_schedule: dict[tuple[int, int], list[int]] = {}
+    for i, call in enumerate(calls):
+        by_schedule.setdefault((call.steps, call.jump), []).append(i)
+    batches = []
+    for members in by_schedule.values():
+        current, rows = [], 0
+        for i in members:
+            n = len(calls[i].request)
+            if current and rows + n > cap:
+                batches.append(current)
+                current, rows = [], 0
+            current.append(i)
+            rows += n
+        batches.append(current)
+    return batches
 
 
 def load_server(maze: str, checkpoint=None) -> ModelServer:

@@ -13,11 +13,12 @@ import numpy as np
 
 from cmctd.execution import Episode
 from cmctd.knowledge import Knowledge
+from cmctd.planner import Planner
 from cmctd.sampler import Sampler
 from cmctd.tree import SearchSpec, SearchTree
 
 
-class OnlineComposer:
+class OnlineComposer(Planner):
     """`spec` carries everything but the target, which each episode supplies."""
 
     name = "online"

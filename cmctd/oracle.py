@@ -11,6 +11,7 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.maze import STEP, MazeGeometry
 from cmctd.paths import densify
+from cmctd.planner import Planner
 
 
 def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
@@ -21,7 +22,7 @@ def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
     return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]), STEP)
 
 
-class OraclePlanner:
+class OraclePlanner(Planner):
     """Open loop: one oracle plan, executed once."""
 
     name = "oracle"

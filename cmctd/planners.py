@@ -1,16 +1,15 @@
 """Planner registry: the names `cmctd-cluster eval --planner` accepts.
 
-A planner is any object with a `name` and `solve(episode, rng) -> dict` that drives the episode
-(open loop: plan, then `episode.follow` once; closed loop: plan and follow repeatedly) and returns its
-own statistics. Factories take the maze, the shared settings (`PlannerSettings`) and what the planner
-knows of the world (`cmctd.knowledge`: by default estimated from the dataset).
+A planner is a `cmctd.planner.Planner`. Factories take the maze, the shared settings
+(`PlannerSettings`) and what the planner knows of the world (`cmctd.knowledge`: by default estimated
+from the dataset).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 
@@ -20,18 +19,12 @@ from cmctd.guidance import guidance_set
 from cmctd.knowledge import DEFAULT_MODE, Knowledge, load_knowledge
 from cmctd.model import load_model
 from cmctd.online import OnlineComposer
+from cmctd.planner import Planner
 from cmctd.oracle import OraclePlanner
 from cmctd.replan import EXECUTE_STEPS, ReplanPlanner
 from cmctd.model_server import ModelServer
 from cmctd.request import DEFAULT_STEPS
 from cmctd.tree import SearchSpec
-
-
-class Planner(Protocol):
-    name: str
-    knowledge: Knowledge | None     # None: the scripted oracle (it reads the env map)
-
-    def solve(self, episode: Episode, rng: np.random.Generator) -> dict: ...
 
 
 @dataclass(frozen=True)

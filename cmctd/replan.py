@@ -14,6 +14,7 @@ from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
 from cmctd.knowledge import Knowledge
 from cmctd.model import PlannerModel
+from cmctd.planner import Planner
 from cmctd.reward import best_of, score_plans
 from cmctd.request import DEFAULT_STEPS, candidates_request
 from cmctd.sampling import denoise, draw_noise
@@ -21,7 +22,7 @@ from cmctd.sampling import denoise, draw_noise
 EXECUTE_STEPS = 50
 
 
-class ReplanPlanner:
+class ReplanPlanner(Planner):
     """Closed loop: best-of-`samples` plans over the guidance set, `execute` steps each round."""
 
     name = "replan"

@@ -1,13 +1,13 @@
-"""The execution seam: how a composer's trees are grown, behind one small interface.
+"""The execution seam: where a composer's searches run, behind one interface.
 
-A `Backend` grows a list of `TreeJob`s round by round (K iterations per tree per round) and yields
-their `TreeReport`s in canonical order, round by round and tree by tree, whatever order the work
-finished in. Composer logic written against it (`runtime.distributed`, the Preplan graph build) therefore
-makes the same decisions on every back end, so the same seed gives the same plan. `stop(run_id)` ends
-the trees' work in flight. `run_jobs` is the other pattern, for jobs that need no coordination while
-they run (the Preplan graph build's waypoint pairs): each job runs to the end of its search in one call,
-and reports come back as jobs finish. `InProcessBackend` runs the trees one after another in this
-process; the Ray back end (`runtime.ray_backend`) runs each tree in an actor.
+A `Backend` runs a graph search (`search`: the Distributed Composer's query, a Preplan query) or a
+batch of independent tree jobs (`run_jobs`: the Preplan graph build's waypoint pairs), owns whatever
+it runs them on (`prepare` starts it before the first query is timed, `close` removes it), says where
+that is (`description`) and reports its model servers' statistics (`stats`). `LocalBackend` runs
+everything in this process; the Ray back end (`cmctd.cluster.ray_backend.RayBackend`) runs every tree in a
+Ray actor, the searches in a coordinator actor and the denoising in a model-server actor. Both run the
+same `cmctd.runtime.graph_search.run_search` over a tree pool (`cmctd.runtime.trees`), so the same seed gives the
+same plan on either.
 """
 
 from __future__ import annotations
@@ -15,44 +15,52 @@ from __future__ import annotations
 from typing import Iterator, Protocol
 
 from cmctd.sampler import Sampler
-from runtime.tree_worker import TreeJob, TreeReport, TreeWorker
+from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome, run_search
+from cmctd.runtime.tree_worker import TreeJob, TreeReport
+from cmctd.runtime.trees import LocalTrees
 
 
 class Backend(Protocol):
-    def reports(self, jobs: list[TreeJob], rounds: int, iterations: int, run_id: int) -> Iterator[TreeReport]: ...
+    description: str
 
-    def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]: ...
+    def prepare(self) -> None: ...
 
-    def stop(self, run_id: int) -> None: ...
+    def search(self, job: GraphSearchJob) -> SearchOutcome: ...
+
+    def run_jobs(self, jobs: list[TreeJob], iterations: int) -> Iterator[TreeReport]: ...
+
+    def stats(self) -> list[dict]: ...
+
+    def close(self) -> None: ...
 
 
-class InProcessBackend:
-    """Every tree in this process, sharing one sampler (a `ModelServer` batches each tree's calls)."""
+class LocalBackend:
+    """Every tree in this process, sharing one sampler (a `ModelServer` batches each tree's calls): the
+    baseline, the unit-test back end and the determinism reference."""
+
+    description = "in-process"
 
     def __init__(self, sampler: Sampler):
         self.sampler = sampler
-        self.workers: list[TreeWorker] = []
+        self.trees = LocalTrees(sampler)
+        self.run_id = 0
 
-    def reports(self, jobs: list[TreeJob], rounds: int, iterations: int, run_id: int) -> Iterator[TreeReport]:
-        while len(self.workers) < len(jobs):
-            self.workers.append(TreeWorker(self.sampler))
-        done = [False] * len(jobs)
-        for r in range(rounds):
-            for i, job in enumerate(jobs):
-                if done[i]:
-                    continue
-                report = self.workers[i].grow(i, job, r, iterations, run_id)
-                done[i] = report.done
-                yield report
-            if all(done):
-                return
+    def prepare(self) -> None:
+        """Nothing to start."""
 
-    def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]:
-        if not self.workers:
-            self.workers.append(TreeWorker(self.sampler))
-        for i, job in enumerate(jobs):
-            yield self.workers[0].grow(i, job, 0, iterations, run_id)
+    def search(self, job: GraphSearchJob) -> SearchOutcome:
+        self.run_id += 1
+        return run_search(job, self.trees, self.run_id)
 
-    def stop(self, run_id: int) -> None:
-        for worker in self.workers:
-            worker.stop(run_id)
+    def run_jobs(self, jobs: list[TreeJob], iterations: int) -> Iterator[TreeReport]:
+        self.run_id += 1
+        return self.trees.run_jobs(jobs, iterations, self.run_id)
+
+    def stats(self) -> list[dict]:
+        """The model server's counters (none for another sampler, e.g. a test's)."""
+        from cmctd.model_server import ModelServer      # torch: only where statistics are asked for
+
+        return [self.sampler.stats.to_dict()] if isinstance(self.sampler, ModelServer) else []
+
+    def close(self) -> None:
+        self.trees.stop(self.run_id)

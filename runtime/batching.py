@@ -1,10 +1,15 @@
-"""Merging concurrent sampling calls into shared batches (the model server's queue, plain asyncio).
+"""The model-server actor's queue: concurrent sampling calls of all trees, merged into forward passes.
 
-Calls that arrive while a batch is being denoised wait in the queue; when the batch is done, everything
-queued (up to `max_rows` rows) goes into the next `sample_many` at once. An idle server starts at once:
+Calls that arrive while a forward pass runs wait in the queue; when it is done, the next pass takes
+the oldest waiting call and every other waiting call with its DDIM schedule, up to `max_rows` rows
+(`cmctd.model_server.schedule_batches`, the same rule as the in-process server), so one batch here is
+exactly one forward pass of a `ModelServer` with the same cap. An idle server starts at once:
 measured here, waiting a few ms to gather the calls a tree sends together drained the pipeline (the
 tree had nothing left in flight) and cost more than the larger batch gained. The denoising runs in one
-worker thread, so the event loop keeps accepting calls meanwhile. Records queue waits for the stats.
+worker thread, so the event loop keeps accepting calls meanwhile.
+
+Statistics: `calls`, `samples` (rows denoised: one row is one candidate plan, the unit the search's
+`samples` counts too), `forward_passes`, rows per pass, queue wait per call and busy seconds.
 """
 
 from __future__ import annotations
@@ -15,9 +20,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from cmctd.model_server import MAX_BATCH, schedule_batches
 from cmctd.sampler import SampleCall, Sampler
 
-MAX_ROWS = 512
+MAX_ROWS = MAX_BATCH
 
 
 class RequestBatcher:
@@ -32,7 +38,6 @@ class RequestBatcher:
     def reset_stats(self) -> None:
         self.calls = 0
         self.rows = 0
-        self.batches = 0
         self.wait_seconds = 0.0
         self.busy_seconds = 0.0
         self.batch_rows: list[int] = []
@@ -45,15 +50,19 @@ class RequestBatcher:
             asyncio.ensure_future(self._drain())
         return await future
 
+    def _next_batch(self) -> list[tuple[SampleCall, asyncio.Future, float]]:
+        """The oldest waiting call's forward pass, taken out of the queue."""
+        chosen = schedule_batches([c for c, _, _ in self._pending], self.max_rows)[0]
+        taken = set(chosen)
+        batch = [self._pending[i] for i in chosen]
+        self._pending = [item for i, item in enumerate(self._pending) if i not in taken]
+        return batch
+
     async def _drain(self) -> None:
         loop = asyncio.get_running_loop()
         try:
             while self._pending:
-                batch, rows = [], 0
-                while self._pending and (not batch or rows + len(self._pending[0][0].request) <= self.max_rows):
-                    item = self._pending.pop(0)
-                    batch.append(item)
-                    rows += len(item[0].request)
+                batch = self._next_batch()
                 t0 = time.perf_counter()
                 self.wait_seconds += sum(t0 - t for _, _, t in batch)
                 try:
@@ -65,9 +74,9 @@ class RequestBatcher:
                             f.set_exception(e)
                     continue
                 self.busy_seconds += time.perf_counter() - t0
+                rows = sum(len(c.request) for c, _, _ in batch)
                 self.calls += len(batch)
                 self.rows += rows
-                self.batches += 1
                 self.batch_rows.append(rows)
                 for (_, f, _), p in zip(batch, plans):
                     if not f.done():
@@ -77,7 +86,7 @@ class RequestBatcher:
 
     def stats(self) -> dict:
         b = np.asarray(self.batch_rows or [0])
-        return {"calls": self.calls, "samples": self.rows, "batches": self.batches,
+        return {"calls": self.calls, "samples": self.rows, "forward_passes": len(self.batch_rows),
                 "mean_batch": round(float(b.mean()), 1), "median_batch": float(np.median(b)),
                 "max_batch": int(b.max()),
                 "mean_wait_ms": round(1e3 * self.wait_seconds / self.calls, 2) if self.calls else 0.0,

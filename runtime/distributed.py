@@ -1,6 +1,6 @@
 """The Distributed Composer (paper §3.2, appendix D): trees from the start and the maze's waypoints,
 each guided toward the task goal, connected when a plan passes another tree's origin; the search loop
-is `runtime.graph_search.run_search` on whichever back end the runtime has."""
+is `cmctd.runtime.graph_search.run_search` on whichever back end the composer is given."""
 
 from __future__ import annotations
 
@@ -11,8 +11,10 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.knowledge import Knowledge
 from cmctd.tree import SearchSpec
-from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
-from runtime.tree_worker import TreeJob
+from cmctd.planner import Planner
+from cmctd.runtime.backend import Backend
+from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
+from cmctd.runtime.tree_worker import TreeJob
 
 
 def tree_seed(seed: int, *key: int) -> int:
@@ -32,15 +34,15 @@ def distributed_job(search: str, knowledge: Knowledge, origins, goal, spec: Sear
     return GraphSearchJob(search, points, 0, len(origins), trees, list(range(len(origins))), settings)
 
 
-class GraphComposer:
-    """What the graph composers share as planners: run a job on the runtime, draw the graph, execute
+class GraphComposer(Planner):
+    """What the graph composers share as planners: run a job on the back end, draw the graph, execute
     the (shortcut) stitched plan. Subclasses build the job. What they know of the world is `knowledge`."""
 
     name = "graph"
 
-    def __init__(self, runtime: Runtime, spec: SearchSpec, settings: SearchSettings, knowledge: Knowledge, *,
+    def __init__(self, backend: Backend, spec: SearchSpec, settings: SearchSettings, knowledge: Knowledge, *,
                  shortcut: bool = True):
-        self.runtime = runtime
+        self.backend = backend
         self.knowledge = knowledge
         self.spec = spec
         self.settings = settings
@@ -51,7 +53,7 @@ class GraphComposer:
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
         job = self.job(episode, rng)
-        result = self.runtime.search(job)
+        result = self.backend.search(job)
         episode.search_plans = result.explored
         episode.origins = job.points
         episode.graph_edges = [(job.points[a], job.points[b]) for a, b, _ in result.edges]
@@ -66,23 +68,15 @@ class GraphComposer:
                 "search_seconds": round(result.seconds, 3)}
 
     def runtime_summary(self) -> dict:
-        """Where the search ran, and the model servers' batching statistics where it has servers."""
-        out = {"runtime": getattr(self.runtime, "description", "in-process")}
-        stats = getattr(self.runtime, "server_stats", None)
-        if stats:
-            out["model_servers"] = stats()
-        return out
+        """Where the search ran, and the model servers' batching statistics."""
+        return {"runtime": self.backend.description, "model_servers": self.backend.stats()}
 
     def prepare(self) -> None:
-        """Start the runtime's workers (Ray actors) before the first query is timed."""
-        prepare = getattr(self.runtime, "prepare", None)
-        if prepare:
-            prepare()
+        """Start the back end (Ray actors) before the first query is timed."""
+        self.backend.prepare()
 
     def close(self) -> None:
-        close = getattr(self.runtime, "close", None)
-        if close:
-            close()
+        self.backend.close()
 
 
 class DistributedComposer(GraphComposer):
@@ -90,9 +84,9 @@ class DistributedComposer(GraphComposer):
 
     name = "distributed"
 
-    def __init__(self, runtime: Runtime, waypoints, spec: SearchSpec, knowledge: Knowledge,
+    def __init__(self, backend: Backend, waypoints, spec: SearchSpec, knowledge: Knowledge,
                  settings: SearchSettings = SearchSettings(), *, shortcut: bool = True):
-        super().__init__(runtime, spec, settings, knowledge, shortcut=shortcut)
+        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut)
         self.waypoints = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
 
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:

@@ -3,24 +3,24 @@
 Trees grow from nodes of a plan graph (`cmctd.connectivity`). After every tree report the loop adds the
 report's plans to the graph, and when an edge changed it runs shortest-path synthesis from the source
 to the target node; as soon as the stitched plan fits the full-plan horizon L it stops every tree,
-in-flight work included. Reports arrive in canonical order (`runtime.backend`), so the in-process and
-the Ray back end find the same plan. The Distributed Composer starts from an empty graph with one tree
+in-flight work included. Reports arrive in canonical order (`cmctd.runtime.trees.canonical_reports`), so the
+in-process and the Ray back end find the same plan. The Distributed Composer starts from an empty graph with one tree
 per origin; a Preplan query starts from the prebuilt graph with a few trees linking the start and the
-goal to it. `run_search` is what the coordinator actor runs.
+goal to it. `run_search` is what `cmctd.runtime.backend.LocalBackend` and the coordinator actor run.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 
 from cmctd.connectivity import ConnectivityGraph
 from cmctd.maze import GOAL_TOLERANCE
-from runtime.backend import Backend, InProcessBackend
-from runtime.tree_worker import TreeJob
+from cmctd.runtime.tree_worker import TreeJob
+from cmctd.runtime.trees import Trees, canonical_reports
 
 #: Plans kept per search for pictures (each decimated to every `EXPLORED_STRIDE`-th frame).
 EXPLORED_MAX = 3000
@@ -82,9 +82,9 @@ class SearchOutcome:
     explored: list[np.ndarray] = field(default_factory=list)
 
 
-def run_search(job: GraphSearchJob, backend: Backend, run_id: int,
+def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
                should_stop: Callable[[], bool] = lambda: False) -> SearchOutcome:
-    """Grow the job's trees on `backend` until a stitched plan fits L, the trees are spent, or a stop."""
+    """Grow the job's trees in the pool `trees` until a stitched plan fits L, the trees are spent, or a stop."""
     t0 = time.perf_counter()
     s = job.settings
     graph = ConnectivityGraph(job.points, s.epsilon, s.reversible, sinks={job.target})
@@ -98,7 +98,7 @@ def run_search(job: GraphSearchJob, backend: Backend, run_id: int,
     reason = "no path" if found is None else "too long"
     if found is not None and found.steps <= s.full_horizon:
         reason = "fits"
-    reports = backend.reports(job.trees, s.rounds, s.per_call, run_id) if reason != "fits" else ()
+    reports = canonical_reports(trees, job.trees, s.rounds, s.per_call, run_id) if reason != "fits" else ()
     for report in reports:
         rounds = max(rounds, report.round + 1)
         if report.dead:
@@ -119,28 +119,10 @@ def run_search(job: GraphSearchJob, backend: Backend, run_id: int,
         if should_stop():
             reason = "stopped"
             break
-    backend.stop(run_id)
+    trees.stop(run_id)
     best = found if found is not None else graph.closest_reachable(job.source, job.target)
     total = lambda key: int(sum(st.get(key, 0) for st in stats.values()))  # noqa: E731
     return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps,
                          graph.edge_list(), rounds, len(job.trees), len(dead),
                          total("expansions"), total("samples"), total("sampler_calls"),
                          time.perf_counter() - t0, explored)
-
-
-class Runtime(Protocol):
-    """Where a graph search runs: `InProcessRuntime` or the Ray coordinator (`runtime.ray_backend`)."""
-
-    def search(self, job: GraphSearchJob) -> SearchOutcome: ...
-
-
-class InProcessRuntime:
-    """The whole search in this process: the baseline, the unit-test back end, the determinism reference."""
-
-    def __init__(self, sampler):
-        self.backend = InProcessBackend(sampler)
-        self.run_id = 0
-
-    def search(self, job: GraphSearchJob) -> SearchOutcome:
-        self.run_id += 1
-        return run_search(job, self.backend, self.run_id)

@@ -10,10 +10,10 @@ planner knows (`cmctd.knowledge`: through the free space estimated from the data
 paper mode, which knows none, grows every pair, as the paper does). The graph goes to a
 msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stopped.
 
-A query adds the start and the goal as nodes and grows a few trees on the runtime: start -> goal,
+A query adds the start and the goal as nodes and grows a few trees on the back end: start -> goal,
 start -> the waypoints nearest the start, and the waypoints nearest the goal -> goal (the paper grows
 one per waypoint, as the paper mode does; we restrict to the nearest by known distance). Then the
-shared graph search (`runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
+shared graph search (`cmctd.runtime.graph_search`) synthesises the shortest stitched plan and stops as soon as it fits L.
 """
 
 from __future__ import annotations
@@ -32,10 +32,10 @@ from cmctd.graph_file import PlanGraph
 from cmctd.knowledge import Knowledge
 from cmctd.maze import GOAL_TOLERANCE
 from cmctd.tree import SearchSpec
-from runtime.backend import Backend
-from runtime.distributed import GraphComposer, tree_seed
-from runtime.graph_search import GraphSearchJob, Runtime, SearchSettings
-from runtime.tree_worker import TreeJob
+from cmctd.runtime.backend import Backend
+from cmctd.runtime.distributed import GraphComposer, tree_seed
+from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
+from cmctd.runtime.tree_worker import TreeJob
 
 #: The paper's per-edge limits (appendix C): (iterations, concatenations).
 PAPER_EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
@@ -130,8 +130,8 @@ def pending_pairs(graph: PlanGraph) -> list[tuple[int, int]]:
 
 
 def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon: int, settings: BuildSettings,
-               backend: Backend, path: Path, *, on_pair: Callable[[PlanGraph, tuple, list], None] | None = None,
-               run_id: int = 1) -> PlanGraph:
+               backend: Backend, path: Path, *,
+               on_pair: Callable[[PlanGraph, tuple, list], None] | None = None) -> PlanGraph:
     """Grow a tree for every pending pair of `graph` on `backend`. Each finished pair is on disk before
     the next report is handled, so an interruption loses no finished edge."""
     waypoints = np.asarray(graph.waypoints, dtype=np.float64)
@@ -140,7 +140,7 @@ def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon
     jobs = [TreeJob(f"pair:{knowledge.maze}:{knowledge.mode}:{i}-{j}:{settings.seed}", knowledge,
                     tuple(map(float, waypoints[i])), replace(tree_spec, target=tuple(map(float, waypoints[j]))),
                     tree_seed(settings.seed, i, j)) for i, j in todo]
-    for report in backend.run_jobs(jobs, settings.iterations, run_id):
+    for report in backend.run_jobs(jobs, settings.iterations):
         pair = todo[report.tree]
         edges = pair_edges(waypoints, pair[0], report.plans, settings.epsilon)
         graph_file.append_pair(path, pair, edges, {**report.stats, "dead": report.dead})
@@ -153,12 +153,12 @@ def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon
 def build_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
                 backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
                 on_start: Callable[[PlanGraph], None] | None = None,
-                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None, run_id: int = 1) -> PlanGraph:
+                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None) -> PlanGraph:
     """Build (or resume) the plan graph in `path`: `open_graph`, then `grow_pairs`."""
     graph = open_graph(knowledge, waypoints, spec, horizon, settings, path, checkpoint, force=force)
     if on_start:
         on_start(graph)
-    return grow_pairs(graph, knowledge, spec, horizon, settings, backend, Path(path), on_pair=on_pair, run_id=run_id)
+    return grow_pairs(graph, knowledge, spec, horizon, settings, backend, Path(path), on_pair=on_pair)
 
 
 def nearest(steps_from: np.ndarray, k: int) -> list[int]:
@@ -172,10 +172,10 @@ class PreplanComposer(GraphComposer):
 
     name = "preplan"
 
-    def __init__(self, runtime: Runtime, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: Knowledge,
+    def __init__(self, backend: Backend, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: Knowledge,
                  settings: SearchSettings = SearchSettings(iterations=20, per_call=1), *, neighbours: int = 4,
                  max_concat: int = 2, shortcut: bool = True):
-        super().__init__(runtime, spec, settings, knowledge, shortcut=shortcut)
+        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut)
         self.graph = graph
         self.base = graph.edges()
         self.horizon = horizon

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from cluster.cli import main
+from cmctd.cluster.cli import main
 from cmctd.knowledge_file import shipped_path
 from cmctd.worlds import MAZES
 
@@ -58,6 +58,13 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["eval", "--maze", "large", "--planner", "online", "--knowledge-file", str(shipped_path("medium"))],
      "is for maze 'medium', not 'large'"),
     (["knowledge", "--maze", "medium", "--dataset", "/nonexistent/d.npz"], "no dataset"),
+    (["plan", "--maze", "medium", "--composer", "online", "--samples", "100000000"], "is more than 4,096"),
+    (["eval", "--maze", "medium", "--seeds", "0-99999999"], "names more than 10,000 values"),
+    (["plan", "--maze", "medium", "--composer", "online", "--out", "/proc/x"], "cannot write to /proc/x"),
+    (["build-graph", "--maze", "medium", "--out", "/proc/x/g.msgpack"], "cannot write to /proc/x"),
+    (["knowledge", "--maze", "medium", "--out", "/proc/x/k.npz"], "cannot write to /proc/x"),
+    (["train", "--maze", "medium", "--out", "/proc/x/m.pt"], "cannot write to /proc/x"),
+    (["plan", "--maze", "medium", "--no-such-flag"], "unrecognized arguments"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
     code, _, err = run_cli(capsys, *argv, *(["--out", str(tmp_path / "o")] if argv[0] == "eval" else []))
@@ -66,10 +73,20 @@ def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0]
 
 
-def test_nonsense_number_is_argparse_error(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["eval", "--maze", "medium", "--seeds", "5-1"])
-    assert e.value.code == 2
+def test_nonsense_number_is_one_argparse_line(capsys):
+    code, _, err = run_cli(capsys, "eval", "--maze", "medium", "--seeds", "5-1")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: argument --seeds")
+
+
+def test_eval_into_an_unwritable_folder_fails_before_any_run(tmp_path, capsys):
+    blocked = tmp_path / "file"
+    blocked.write_text("a file where the folder would go")
+    code, out, err = run_cli(capsys, "eval", "--maze", "medium", "--planner", "oracle", "--tasks", "1",
+                             "--seeds", "0", "--out", str(blocked / "o"))
+    assert code == 2 and err.startswith("error: cannot write to") and "run" not in out
+    assert blocked.read_text() == "a file where the folder would go"
 
 
 def test_corrupt_and_wrong_maze_dataset_files(tmp_path, capsys):
@@ -113,10 +130,8 @@ def test_knowledge_command_refuses_a_tiny_dataset_and_keeps_the_old_file(tmp_pat
 
 
 def test_help_lists_commands(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["--help"])
-    assert e.value.code == 0
-    out = capsys.readouterr().out
+    code, out, _ = run_cli(capsys, "--help")
+    assert code == 0
     assert "dataset" in out and "eval" in out
 
 
@@ -148,7 +163,7 @@ def test_graph_composers_in_process_through_the_cli(tmp_path, capsys):
 
 
 def test_graph_build_starts_one_tree_actor_per_pending_pair():
-    from cluster.commands.build_graph import MAX_TREES, tree_actors
+    from cmctd.cluster.commands.build_graph import MAX_TREES, tree_actors
 
     assert tree_actors(81, None) == 81                  # giant's pruned pairs: one actor each
     assert tree_actors(2415, None) == MAX_TREES         # every pair: a pool of MAX_TREES actors

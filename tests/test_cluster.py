@@ -15,7 +15,7 @@ import pytest
 from line_sampler import LineSampler
 from test_distributed import s_job
 
-from cluster.cli import main
+from cmctd.cluster.cli import main
 
 ray = pytest.importorskip("ray")
 
@@ -30,7 +30,7 @@ def test_three_node_cluster_places_server_coordinator_and_trees_by_custom_resour
     from ray import cloudpickle
     from ray.cluster_utils import Cluster
 
-    from cluster.composers import RayActors
+    from cmctd.cluster.ray_backend import RayBackend
 
     cloudpickle.register_pickle_by_value(line_sampler)
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "resources": {"cmctd_model": 1}})
@@ -39,12 +39,13 @@ def test_three_node_cluster_places_server_coordinator_and_trees_by_custom_resour
     try:
         ray.init(address=cluster.address, log_to_driver=False, logging_level="ERROR")
         job = s_job(seed=1)
-        a = RayActors(partial(LineSampler), len(job.trees))
+        a = RayBackend(partial(LineSampler), len(job.trees))
         try:
+            a.prepare()
             nodes = {"server": ray.get(a.servers[0].info.remote())["node"],
                      "coordinator": ray.get(a.coordinator.where.remote())["node"],
                      "trees": {ray.get(t.where.remote())["node"] for t in a.trees}}
-            result = a.runtime.search(job)
+            result = a.search(job)
         finally:
             a.close()
         assert nodes["server"] == cluster.head_node.node_id

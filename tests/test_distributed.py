@@ -11,11 +11,12 @@ from cmctd.maze import MazeGeometry
 from cmctd.request import candidates_request
 from cmctd.sampler import SampleCall
 from cmctd.tree import SearchSpec
-from runtime.backend import InProcessBackend
-from runtime.batching import RequestBatcher
-from runtime.distributed import distributed_job
-from runtime.graph_search import InProcessRuntime, SearchSettings, run_search
-from runtime.tree_worker import TreeWorker
+from cmctd.runtime.backend import LocalBackend
+from cmctd.runtime.batching import RequestBatcher
+from cmctd.runtime.distributed import distributed_job
+from cmctd.runtime.graph_search import SearchSettings, run_search
+from cmctd.runtime.trees import LocalTrees
+from cmctd.runtime.tree_worker import TreeWorker
 
 # an S-shaped maze: the start (1,1) and goal (5,1) are 16 apart in a straight line but ~48 along the maze
 S_MAZE = np.array([[1, 1, 1, 1, 1, 1, 1],
@@ -80,8 +81,8 @@ def test_worker_stop_before_start_and_deterministic_replay():
 
 
 def test_distributed_search_in_process_reaches_goal_and_is_deterministic():
-    a = run_search(s_job(seed=1), InProcessBackend(LineSampler()), run_id=1)
-    b = InProcessRuntime(LineSampler()).search(s_job(seed=1))
+    a = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
+    b = LocalBackend(LineSampler()).search(s_job(seed=1))
     assert a.success and a.reason == "fits" and a.plan_steps <= 1000
     assert a.path[0] == 0 and a.path[-1] == 5
     assert np.linalg.norm(a.plan[-1] - GEOMETRY.ij_to_xy((5, 1))) < 1.0
@@ -90,9 +91,9 @@ def test_distributed_search_in_process_reaches_goal_and_is_deterministic():
 
 
 def test_search_stops_at_the_first_plan_that_fits():
-    full = run_search(s_job(seed=1), InProcessBackend(LineSampler()), run_id=1)
+    full = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
     # the same search with a length limit nothing can meet runs every tree to its cap
-    capped = run_search(s_job(seed=1, full_horizon=10), InProcessBackend(LineSampler()), run_id=1)
+    capped = run_search(s_job(seed=1, full_horizon=10), LocalTrees(LineSampler()), run_id=1)
     assert full.success and not capped.success and capped.reason in ("too long", "no path")
     assert full.expansions < capped.expansions
 
@@ -101,9 +102,11 @@ class CountingSampler(LineSampler):
     def __init__(self):
         super().__init__()
         self.batch_sizes = []
+        self.batch_schedules = []
 
     def sample_many(self, calls):
         self.batch_sizes.append(len(calls))
+        self.batch_schedules.append({(c.steps, c.jump) for c in calls})
         return super().sample_many(calls)
 
 
@@ -121,6 +124,23 @@ def test_batcher_merges_concurrent_calls_and_keeps_each_result():
     direct = LineSampler().sample_many(calls)
     assert all(np.array_equal(m, d) for m, d in zip(merged, direct))
     assert batcher.stats()["calls"] == 6
+
+
+def test_batcher_passes_hold_one_schedule_oldest_first_within_the_row_cap():
+    request = candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 4)
+    calls = [SampleCall(request, seed, 10, jump=1 + seed % 2) for seed in range(8)]   # two schedules
+    sampler = CountingSampler()
+    batcher = RequestBatcher(sampler, max_rows=12)               # three 4-row calls per pass at most
+
+    async def main():
+        return await asyncio.gather(*(batcher.sample(c) for c in calls))
+
+    merged = asyncio.run(main())
+    assert sampler.batch_schedules == [{(10, 1)}, {(10, 2)}, {(10, 1)}, {(10, 2)}]
+    assert sampler.batch_sizes == [3, 3, 1, 1]
+    assert batcher.stats()["forward_passes"] == 4 and batcher.stats()["samples"] == 32
+    direct = LineSampler().sample_many(calls)
+    assert all(np.array_equal(m, d) for m, d in zip(merged, direct))
 
 
 def test_model_server_merged_batch_matches_separate_calls(tiny_model):
@@ -143,10 +163,10 @@ def test_layers_cmctd_never_imports_ray_and_trees_never_import_torch():
 
     code = ("import sys, cmctd.planners, cmctd.connectivity, cmctd.graph_file, cmctd.waypoints; "
             "assert 'ray' not in sys.modules, 'cmctd imported ray'; "
-            "import runtime.tree_worker, runtime.graph_search, runtime.preplan; "
+            "import cmctd.runtime.tree_worker, cmctd.runtime.graph_search, cmctd.runtime.preplan; "
             "assert 'ray' not in sys.modules, 'runtime logic imported ray'")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).returncode == 0
-    tree_only = ("import sys, runtime.tree_worker, runtime.backend; "
+    tree_only = ("import sys, cmctd.runtime.tree_worker, cmctd.runtime.trees, cmctd.runtime.backend; "
                  "assert 'torch' not in sys.modules and 'ray' not in sys.modules")
     out = subprocess.run([sys.executable, "-c", tree_only], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr

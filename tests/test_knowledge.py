@@ -223,12 +223,12 @@ def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
 
 
 def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_query, tmp_path):
-    from cluster.composers import RuntimeOptions, make_composer
+    from cmctd.cluster.composers import RuntimeOptions, make_composer
     from cmctd.planners import PlannerSettings, knowledge_of, search_spec
     from cmctd.waypoints import load_waypoints
-    from runtime.backend import InProcessBackend
-    from runtime.graph_search import SearchSettings
-    from runtime.preplan import BuildSettings, build_graph
+    from cmctd.runtime.backend import LocalBackend
+    from cmctd.runtime.graph_search import SearchSettings
+    from cmctd.runtime.preplan import BuildSettings, build_graph
 
     settings = PlannerSettings(samples=10, max_concat=3)
     options = RuntimeOptions(backend="inprocess", dc=SearchSettings(iterations=4, per_call=2),
@@ -242,7 +242,7 @@ def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_
     spec = search_spec("medium", settings)
     waypoints = load_waypoints("medium")[:4]
     build = BuildSettings(iterations=2, max_concat=1)
-    graphs = [build_graph(knowledge, waypoints, spec, 100, build, InProcessBackend(LineSampler()),
+    graphs = [build_graph(knowledge, waypoints, spec, 100, build, LocalBackend(LineSampler()),
                           tmp_path / f"g{k}.msgpack", "h") for k in range(2)]
     assert graphs[0].pairs == graphs[1].pairs and len(graphs[0].edges()) == len(graphs[1].edges())
 
@@ -257,25 +257,26 @@ def test_ray_tree_actors_receive_knowledge_not_the_map(medium, medium_query):
     import ray
     from ray import cloudpickle
 
-    from cluster.composers import RayActors
+    from cmctd.cluster.ray_backend import RayBackend
     from cmctd.planners import PlannerSettings, knowledge_of, search_spec
     from cmctd.waypoints import load_waypoints
-    from runtime.distributed import DistributedComposer
-    from runtime.graph_search import InProcessRuntime, SearchSettings
+    from cmctd.runtime.distributed import DistributedComposer
+    from cmctd.runtime.backend import LocalBackend
+    from cmctd.runtime.graph_search import SearchSettings
 
     settings = PlannerSettings(samples=10, max_concat=3)
     knowledge, spec = knowledge_of("medium", settings), search_spec("medium", settings)
     waypoints = load_waypoints("medium")
     dc = SearchSettings(iterations=4, per_call=2)
-    local = DistributedComposer(InProcessRuntime(LineSampler()), waypoints, spec, knowledge, dc)
+    local = DistributedComposer(LocalBackend(LineSampler()), waypoints, spec, knowledge, dc)
     expected = solve_plans(local, medium, medium_query)
     cloudpickle.register_pickle_by_value(line_sampler)
     ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20,
              log_to_driver=False, logging_level="ERROR")
     try:
-        a = RayActors(partial(LineSampler), len(waypoints) + 1)
+        a = RayBackend(partial(LineSampler), len(waypoints) + 1)
         try:
-            remote = DistributedComposer(a.runtime, waypoints, spec, knowledge, dc)
+            remote = DistributedComposer(a, waypoints, spec, knowledge, dc)
             got = solve_plans(remote, poisoned(medium), medium_query)
         finally:
             a.close()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from cluster.cli import main
+from cmctd.cluster.cli import main
 from cmctd.errors import UserError
 from cmctd.model import load_checkpoint, save_checkpoint, shipped_checkpoint
 from cmctd.reward import best_of, score_plans

@@ -17,9 +17,10 @@ from test_distributed import GEOMETRY, KNOWLEDGE
 from cmctd import graph_file
 from cmctd.errors import UserError
 from cmctd.tree import SearchSpec
-from runtime.backend import InProcessBackend
-from runtime.graph_search import InProcessRuntime, SearchSettings, run_search
-from runtime.preplan import BuildSettings, build_graph, waypoint_pairs
+from cmctd.runtime.backend import LocalBackend
+from cmctd.runtime.graph_search import SearchSettings, run_search
+from cmctd.runtime.trees import LocalTrees
+from cmctd.runtime.preplan import BuildSettings, build_graph, waypoint_pairs
 
 CELLS = [(1, 1), (1, 3), (1, 5), (3, 5), (3, 3), (3, 1), (5, 1), (5, 3), (5, 5)]
 WAYPOINTS = np.array([GEOMETRY.ij_to_xy(c) for c in CELLS])
@@ -29,7 +30,7 @@ HORIZON = LineSampler.horizon
 
 
 def build(path, **kw):
-    return build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()), path,
+    return build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, LocalBackend(LineSampler()), path,
                        "ckpt-hash", **kw)
 
 
@@ -83,9 +84,9 @@ def test_killed_driver_loses_no_finished_pair(tmp_path):
         import sys; sys.path.insert(0, {str(Path(__file__).parent)!r})
         from line_sampler import LineSampler
         import test_preplan as t
-        from runtime.backend import InProcessBackend
-        from runtime.preplan import build_graph
-        build_graph(t.KNOWLEDGE, t.WAYPOINTS, t.SPEC, t.HORIZON, t.SETTINGS, InProcessBackend(LineSampler(0.05)),
+        from cmctd.runtime.backend import LocalBackend
+        from cmctd.runtime.preplan import build_graph
+        build_graph(t.KNOWLEDGE, t.WAYPOINTS, t.SPEC, t.HORIZON, t.SETTINGS, LocalBackend(LineSampler(0.05)),
                     {str(path)!r}, "ckpt-hash")
     """)
     proc = subprocess.Popen([sys.executable, "-c", script], cwd=os.getcwd())
@@ -136,10 +137,10 @@ def test_graph_file_of_another_maze_version_or_checkpoint_is_refused(tmp_path):
 
 
 def test_query_on_the_built_graph_reaches_the_goal(tmp_path):
-    from runtime.preplan import PreplanComposer
+    from cmctd.runtime.preplan import PreplanComposer
 
     graph = build(tmp_path / "g.msgpack")
-    composer = PreplanComposer(InProcessRuntime(LineSampler()), graph, SPEC, HORIZON, KNOWLEDGE,
+    composer = PreplanComposer(LocalBackend(LineSampler()), graph, SPEC, HORIZON, KNOWLEDGE,
                                SearchSettings(iterations=20, per_call=1), neighbours=2)
 
     class FakeEpisode:   # the composer reads only the start and goal to build its job (never the world)
@@ -147,10 +148,10 @@ def test_query_on_the_built_graph_reaches_the_goal(tmp_path):
         goal_xy = GEOMETRY.ij_to_xy((5, 5)) + np.array([-0.4, 0.2])
 
     job = composer.job(FakeEpisode, np.random.default_rng(0))
-    result = run_search(job, InProcessBackend(LineSampler()), run_id=1)
+    result = run_search(job, LocalTrees(LineSampler()), run_id=1)
     assert result.success and result.path[0] == len(WAYPOINTS) and result.path[-1] == len(WAYPOINTS) + 1
     assert len(result.path) >= 4                                 # start -> waypoints ... -> goal
     assert np.linalg.norm(result.plan[-1] - FakeEpisode.goal_xy) < 1.0
     assert not GEOMETRY.segment_hits_wall(result.plan[:-1], result.plan[1:]).any()
-    again = run_search(composer.job(FakeEpisode, np.random.default_rng(0)), InProcessBackend(LineSampler()), 1)
+    again = run_search(composer.job(FakeEpisode, np.random.default_rng(0)), LocalTrees(LineSampler()), 1)
     assert np.array_equal(again.plan, result.plan)

@@ -11,8 +11,9 @@ import pytest
 from line_sampler import LineSampler
 from test_distributed import s_job
 
-from runtime.backend import InProcessBackend
-from runtime.graph_search import run_search
+from cmctd.runtime.backend import LocalBackend
+from cmctd.runtime.graph_search import run_search
+from cmctd.runtime.trees import LocalTrees
 
 ray = pytest.importorskip("ray")
 
@@ -29,18 +30,20 @@ def local_ray():
 
 
 def actors(trees: int, delay: float = 0.0, coordinator: bool = True):
-    from cluster.composers import RayActors
+    from cmctd.cluster.ray_backend import RayBackend
 
-    return RayActors(partial(LineSampler, delay), trees, coordinator=coordinator)
+    backend = RayBackend(partial(LineSampler, delay), trees, coordinator=coordinator)
+    backend.prepare()
+    return backend
 
 
 def test_ray_back_end_finds_the_in_process_plan(local_ray):
     job = s_job(seed=1)
-    local = run_search(job, InProcessBackend(LineSampler()), run_id=1)
+    local = run_search(job, LocalTrees(LineSampler()), run_id=1)
     a = actors(len(job.trees))
     try:
-        remote = a.runtime.search(job)
-        stats = a.runtime.server_stats()[0]
+        remote = a.search(job)
+        stats = a.stats()[0]
     finally:
         a.close()
     assert local.success and remote.success
@@ -85,7 +88,7 @@ def test_coordinator_stop_ends_a_search_in_flight(local_ray):
 
 def test_killed_tree_actor_and_model_server_still_give_the_plan(local_ray):
     job = s_job(seed=1)
-    local = run_search(job, InProcessBackend(LineSampler()), run_id=1)
+    local = run_search(job, LocalTrees(LineSampler()), run_id=1)
     a = actors(len(job.trees), delay=0.01)
     try:
         tree_pid = ray.get(a.trees[0].where.remote())["pid"]
@@ -110,16 +113,15 @@ def test_killed_tree_actor_and_model_server_still_give_the_plan(local_ray):
 def test_graph_build_on_tree_actors_matches_the_in_process_build(local_ray, tmp_path):
     from test_preplan import HORIZON, SETTINGS, SPEC, WAYPOINTS
 
-    from runtime.preplan import build_graph
-    from runtime.ray_backend import RayBackend
+    from cmctd.runtime.preplan import build_graph
     from test_distributed import KNOWLEDGE
 
-    local = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, InProcessBackend(LineSampler()),
+    local = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, LocalBackend(LineSampler()),
                         tmp_path / "local.msgpack", "h")
     a = actors(3, coordinator=False)               # fewer actors than pairs: each takes the next free pair
-    assert a.coordinator is None and a.runtime is None   # a build drives its trees from the driver
+    assert a.coordinator is None   # a build drives its trees from the driver
     try:
-        remote = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, RayBackend(a.trees),
+        remote = build_graph(KNOWLEDGE, WAYPOINTS, SPEC, HORIZON, SETTINGS, a,
                              tmp_path / "ray.msgpack", "h")
     finally:
         a.close()

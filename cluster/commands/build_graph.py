@@ -5,19 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from functools import partial
 from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_knowledge, add_maze, positive_int
-from cluster.composers import check_backend
+from cmctd.cluster.commands.options import MAX_BUDGET, MAX_SAMPLES, add_knowledge, add_maze, at_most, output_file
+from cmctd.cluster.composers import RuntimeOptions, check_backend, make_backend
 from cmctd import graph_file
 from cmctd.knowledge import check_mode
 from cmctd.planners import PlannerSettings, knowledge_of, search_spec
 from cmctd.waypoints import load_waypoints
 from cmctd.worlds import load_world
-from runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
+from cmctd.runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
 
 #: Most tree actors a build starts by default: each is a Python process of about 124 MB (measured), so
 #: 100 is about 12 GB; a longer pair list (`--pairs all`) is worked through by that many actors.
@@ -46,20 +45,20 @@ def add_parser(sub) -> None:
                    help="which waypoint pairs get a tree: 'neighbours' (default: within one edge's reach and "
                         "no other waypoint on the way, in known distances), 'reach' (within reach), 'all' (every "
                         "pair, as the paper; the default with --knowledge paper, which knows no distances)")
-    p.add_argument("--edge-iterations", type=positive_int, default=None,
+    p.add_argument("--edge-iterations", type=at_most(MAX_BUDGET, "each iteration is a denoising call"), default=None,
                    help="search cap per edge tree (default: the paper's 20, giant 10)")
-    p.add_argument("--edge-concat", type=positive_int, default=None,
+    p.add_argument("--edge-concat", type=at_most(100, "a stitched plan of more than 100 plans outlasts any episode"), default=None,
                    help="plans per edge (default: the paper's 2, giant 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the edge trees (default 0)")
     p.add_argument("--checkpoint", type=Path, default=None, help="model checkpoint (default: the shipped one)")
-    p.add_argument("--samples", type=positive_int, default=None, help="candidates per expansion (default 50)")
+    p.add_argument("--samples", type=at_most(MAX_SAMPLES, "an expansion denoises its candidates together"), default=None, help="candidates per expansion (default 50)")
     p.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess'")
     p.add_argument("--address", default=None,
                    help="Ray cluster: 'auto' or HOST:PORT (default: $RAY_ADDRESS, else an embedded local Ray)")
-    p.add_argument("--trees", type=positive_int, default=None,
+    p.add_argument("--trees", type=at_most(1000, "each tree actor is a Python process of about 124 MB"), default=None,
                    help=f"tree actors (default: one per pair still to build, at most {MAX_TREES}); with fewer "
                         "actors than pairs each actor takes the next pair when it is free")
-    p.add_argument("--threads", type=positive_int, default=1, help="torch threads per model server (default 1)")
+    p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=1, help="torch threads per model server (default 1)")
     p.set_defaults(run=run)
 
 
@@ -80,24 +79,18 @@ def run(args: argparse.Namespace) -> int:
     settings = BuildSettings.paper(world.name, iterations=args.edge_iterations, max_concat=args.edge_concat,
                                    pairs=pairs, seed=args.seed)
     spec = search_spec(world.name, planner)
-    path = args.out or graph_file.default_path(world.name, knowledge.mode)
+    path = output_file(args.out or graph_file.default_path(world.name, knowledge.mode))
     graph = open_graph(knowledge, waypoints, spec, model.horizon, settings, path, model.content_hash,
                        force=args.force)
     trees = tree_actors(len(pending_pairs(graph)), args.trees)
-    actors = None
-    if args.backend == "inprocess" or trees == 0:
-        from cmctd.model_server import ModelServer
-        from runtime.backend import InProcessBackend
-
-        backend, where = InProcessBackend(ModelServer(model)), "in-process" if trees else "nothing left to build"
-    else:
-        from cluster.composers import start_actors
-        from cmctd.model_server import load_server
-        from runtime.ray_backend import RayBackend
-
-        actors, where = start_actors(args.address, partial(load_server, world.name, args.checkpoint), trees,
-                                     args.threads, coordinator=False)
-        backend = RayBackend(actors.trees)
+    options = RuntimeOptions(backend="inprocess" if trees == 0 else args.backend, address=args.address)
+    backend = make_backend(world.name, model, args.checkpoint, trees, options, args.threads, coordinator=False)
+    try:
+        backend.prepare()
+    except BaseException:
+        backend.close()
+        raise
+    where = backend.description if trees else "nothing left to build"
     t0 = time.perf_counter()
     resumed = len(graph.done)
     state = {"edges": len(graph.edges())}
@@ -112,13 +105,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         grow_pairs(graph, knowledge, spec, model.horizon, settings, backend, path, on_pair=on_pair)
     except KeyboardInterrupt:
-        backend.stop(1)
         bar.close()
         print(f"interrupted: the finished pairs are in {path}; run the same command to resume")
         return 130
     finally:
-        if actors is not None:
-            actors.close()
+        backend.close()
     bar.close()
     seconds = time.perf_counter() - t0
     edges = graph.edges()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_maze, positive_int
+from cmctd.cluster.commands.options import add_maze, at_most, output_file
 from cmctd import dataset as ds
 from cmctd.worlds import load_world
 
@@ -22,9 +22,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help=f"training file (default: {ds.cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz)")
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
-    p.add_argument("--episodes", type=positive_int, default=ds.TRAIN_EPISODES,
+    p.add_argument("--episodes", type=at_most(1_000_000, "about 3 min per 5000 episodes here"), default=ds.TRAIN_EPISODES,
                    help=f"training episodes (default {ds.TRAIN_EPISODES})")
-    p.add_argument("--val-episodes", type=positive_int, default=ds.VAL_EPISODES,
+    p.add_argument("--val-episodes", type=at_most(1_000_000, "about 3 min per 5000 episodes here"), default=ds.VAL_EPISODES,
                    help=f"validation episodes (default {ds.VAL_EPISODES})")
     p.add_argument("--force", action="store_true", help="regenerate even if the files exist")
     p.add_argument("--stats", action="store_true",
@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
             ds.check_positions(world, data, path)
             print(json.dumps({"file": str(path), **ds.dataset_stats(world, data)}))
         return 0
+    output_file(train)
     if train.exists() and val.exists() and not args.force:
         print(f"{train} exists (use --force to regenerate, --stats to inspect)")
         return 0

@@ -9,10 +9,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import (add_planner_options, add_query, add_runtime_options, int_list, positive_int,
+from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list, output_folder,
                                       runtime_from_args, settings_from_args)
-from cluster.commands.queries import queries_from_args
-from cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
+from cmctd.cluster.commands.queries import queries_from_args
+from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
 from cmctd.evaluation import RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
 from cmctd.knowledge import mode_label
@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
                    help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle)")
     add_query(p, many=True)
     p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
-    p.add_argument("--max-steps", type=positive_int, default=MAX_EPISODE_STEPS,
+    p.add_argument("--max-steps", type=at_most(100_000, "every step is executed in MuJoCo"), default=MAX_EPISODE_STEPS,
                    help=f"episode step limit (default {MAX_EPISODE_STEPS})")
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
@@ -54,6 +54,7 @@ def format_table(summaries: list[Summary]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
+    out = output_folder(args.out)
     planner_names = [check_planner_name(p.strip()) for p in args.planner.split(",")]
     settings = settings_from_args(args)
     runtime = runtime_from_args(args)
@@ -66,8 +67,6 @@ def run(args: argparse.Namespace) -> int:
     free_spaces = {(m, p.name): (p.knowledge.free if p.knowledge is not None else None)
                    for (m, _), p in planners.items()}
     total = sum(len(queries[m]) for m in mazes) * len(planner_names) * len(args.seeds)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     all_results: list[RunResult] = []
     summaries: list[Summary] = []
     t0 = time.perf_counter()
@@ -88,13 +87,11 @@ def run(args: argparse.Namespace) -> int:
             for name in planner_names:
                 planner = planners[m, name]
                 try:
-                    if hasattr(planner, "prepare"):
-                        planner.prepare()
+                    planner.prepare()
                     results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
                                        noisy=args.noisy, on_run=on_run)
                 finally:
-                    if hasattr(planner, "close"):   # a Ray composer's actors
-                        planner.close()
+                    planner.close()
                 summaries.append(Summary.of(results))
     _write_json(out / "results.json", all_results, summaries)
     print(format_table(summaries))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cluster.commands.options import add_maze
+from cmctd.cluster.commands.options import add_maze, output_file
 from cmctd import dataset as ds
 from cmctd import knowledge_file, occupancy
 from cmctd.errors import UserError
@@ -40,12 +40,12 @@ def fingerprint(observations: np.ndarray) -> str:
 
 def run(args: argparse.Namespace) -> int:
     maze = check_maze(args.maze)
+    out = output_file(args.out or knowledge_file.default_path(maze))
     path = args.dataset or ds.default_dataset_path(maze)
     if not Path(path).is_file():
         raise UserError(f"no dataset {path}; generate it with `cmctd-cluster dataset --maze {maze}`")
     data = ds.load_dataset(path, maze)
     est = occupancy.estimate(ds.episodes_of(data))
-    out = args.out or knowledge_file.default_path(maze)
     settings = {"speed_quantile": occupancy.SPEED_QUANTILE, "close_radius": occupancy.CLOSE_RADIUS,
                 "min_connected": occupancy.MIN_CONNECTED}
     name = Path(path).name.removesuffix(".npz")

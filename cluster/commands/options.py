@@ -4,14 +4,31 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
+import tempfile
 from pathlib import Path
 
-from cluster.composers import RuntimeOptions
+from cmctd.cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
 from cmctd.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
 from cmctd.planners import PlannerSettings
-from runtime.graph_search import SearchSettings
+from cmctd.schedule import NUM_LEVELS
+from cmctd.runtime.graph_search import SearchSettings
 from cmctd.worlds import MAZES
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports bad arguments as one `error:` line (exit 2) instead of usage plus error."""
+
+    def error(self, message: str):
+        print(f"error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+#: Caps on the numbers a user passes: far above any useful setting, far below what would hang a run.
+MAX_SAMPLES = 4096
+MAX_BUDGET = 100_000
+MAX_LIST = 10_000
 
 
 def int_list(text: str) -> list[int]:
@@ -21,8 +38,10 @@ def int_list(text: str) -> list[int]:
         m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
         if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
             raise argparse.ArgumentTypeError(f"{text!r} is not a list like 1-5 or 0,2,4")
-        lo = int(m.group(1))
-        values.extend(range(lo, int(m.group(2) or lo) + 1))
+        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
+        if len(values) + hi - lo + 1 > MAX_LIST:
+            raise argparse.ArgumentTypeError(f"{text!r} names more than {MAX_LIST:,} values")
+        values.extend(range(lo, hi + 1))
     return values
 
 
@@ -47,6 +66,36 @@ def positive_int(text: str) -> int:
     return value
 
 
+def at_most(limit: int, why: str):
+    """An argparse type: a positive whole number no larger than `limit`; `why` says what a larger one would
+    do (a huge value would otherwise run for hours or exhaust memory before anything says so)."""
+
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"{value} is more than {limit:,}: {why}")
+        return value
+
+    return parse
+
+
+def output_folder(folder: Path) -> Path:
+    """Create `folder` and prove a file can be written there, before any work starts."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as e:
+        raise UserError(f"cannot write to {folder}: {e.strerror or e}; choose another --out") from None
+    return folder
+
+
+def output_file(path: Path) -> Path:
+    """`output_folder` for the folder a file is written into."""
+    output_folder(Path(path).parent)
+    return Path(path)
+
+
 def add_maze(parser: argparse.ArgumentParser, required: bool = True) -> None:
     # Not `choices=`: an unknown maze must be one `error:` line with exit 2 from our own check.
     parser.add_argument("--maze", required=required, metavar="{" + ",".join(MAZES) + "}",
@@ -63,7 +112,7 @@ def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
     parser.add_argument("--start-cell", metavar="I,J", help="custom start cell (row,column)")
     parser.add_argument("--goal-cell", metavar="I,J", help="custom goal cell (row,column)")
     if many:
-        parser.add_argument("--random-pairs", type=positive_int, default=0, metavar="N",
+        parser.add_argument("--random-pairs", type=at_most(10000, "more pairs than a maze's free cells make"), default=0, metavar="N",
                             help="N random free-cell pairs at least 4 cells apart instead of the tasks")
         parser.add_argument("--pairs-seed", type=int, default=0, help="seed of --random-pairs (default 0)")
 
@@ -83,13 +132,14 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
     add_knowledge(p)
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="model checkpoint (default: the one shipped for each maze)")
-    p.add_argument("--samples", type=positive_int, default=None,
+    p.add_argument("--samples", type=at_most(MAX_SAMPLES, "a planning call denoises its candidates together; the "
+                   "model server runs at most 512 rows per forward pass"), default=None,
                    help="candidates per planning call (default: per planner; replan 1)")
-    p.add_argument("--ddim-steps", type=positive_int, default=PlannerSettings.ddim_steps,
+    p.add_argument("--ddim-steps", type=at_most(NUM_LEVELS, f"the model knows {NUM_LEVELS} noise levels"), default=PlannerSettings.ddim_steps,
                    help=f"DDIM steps per plan (default {PlannerSettings.ddim_steps})")
-    p.add_argument("--budget", type=positive_int, default=PlannerSettings.budget,
+    p.add_argument("--budget", type=at_most(MAX_BUDGET, "each expansion is a denoising call"), default=PlannerSettings.budget,
                    help=f"search expansions per query (default {PlannerSettings.budget})")
-    p.add_argument("--max-concat", type=positive_int, default=PlannerSettings.max_concat,
+    p.add_argument("--max-concat", type=at_most(100, "a stitched plan of more than 100 plans outlasts any episode"), default=PlannerSettings.max_concat,
                    help=f"plans per stitched plan (default {PlannerSettings.max_concat})")
     p.add_argument("--fixed-guidance", type=float, default=None,
                    help="ablation: one guidance scale instead of the maze's guidance set")
@@ -103,7 +153,7 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
-    p.add_argument("--threads", type=positive_int, default=1,
+    p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=1,
                    help="torch threads for sampling (default 1: measured fastest per process here)")
 
 
@@ -114,9 +164,9 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                    help="Ray cluster: 'auto' or HOST:PORT of a `ray start --head` (default: $RAY_ADDRESS, "
                         "else an embedded single-node Ray started for this command)")
     g.add_argument("--backend", default="ray", help="'ray' (tree actors, default) or 'inprocess' (no Ray)")
-    g.add_argument("--tree-iterations", type=positive_int, default=SearchSettings.iterations,
+    g.add_argument("--tree-iterations", type=at_most(MAX_BUDGET, "each iteration is a denoising call"), default=SearchSettings.iterations,
                    help=f"search cap per tree (default {SearchSettings.iterations}, as the paper)")
-    g.add_argument("--per-call", type=positive_int, default=SearchSettings.per_call,
+    g.add_argument("--per-call", type=at_most(MAX_BUDGET, "more iterations per call than the search cap"), default=SearchSettings.per_call,
                    help=f"tree iterations per tree call / round (default {SearchSettings.per_call})")
     g.add_argument("--epsilon", type=float, default=SearchSettings.epsilon,
                    help=f"connection distance to another origin (default {SearchSettings.epsilon})")
@@ -125,10 +175,10 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("preplan composer")
     g.add_argument("--graph", type=Path, default=None,
                    help="plan graph file (default: the one `build-graph` wrote, else the shipped one)")
-    g.add_argument("--neighbours", type=positive_int, default=RuntimeOptions.neighbours,
+    g.add_argument("--neighbours", type=at_most(1000, "more waypoints than any plan graph holds"), default=RuntimeOptions.neighbours,
                    help=f"waypoints near the start and near the goal a query links to (default "
                         f"{RuntimeOptions.neighbours})")
-    g.add_argument("--query-iterations", type=positive_int, default=RuntimeOptions.query.iterations,
+    g.add_argument("--query-iterations", type=at_most(MAX_BUDGET, "each iteration is a denoising call"), default=RuntimeOptions.query.iterations,
                    help=f"search cap per query tree (default {RuntimeOptions.query.iterations})")
 
 

@@ -6,10 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
-                                      runtime_from_args, settings_from_args)
-from cluster.commands.queries import queries_from_args
-from cluster.composers import COMPOSER_NAMES, make_composer
+from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
+                                      output_folder, runtime_from_args, settings_from_args)
+from cmctd.cluster.commands.queries import queries_from_args
+from cmctd.cluster.composers import COMPOSER_NAMES, make_composer
 from cmctd.evaluation import run_query
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
@@ -34,6 +34,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     world = load_world(args.maze)
+    out = output_folder(args.out)
     tasks = [args.task] if args.task is not None else None
     if tasks is None and args.start_cell is None:
         tasks = [1]
@@ -41,15 +42,11 @@ def run(args: argparse.Namespace) -> int:
     planner = make_composer(args.composer, world.name, settings_from_args(args), runtime_from_args(args),
                             args.threads)
     try:
-        if hasattr(planner, "prepare"):
-            planner.prepare()
+        planner.prepare()
         result, episode = run_query(world, query, planner, args.seed)
-        extra = planner.runtime_summary() if hasattr(planner, "runtime_summary") else {}
+        extra = planner.runtime_summary()
     finally:
-        if hasattr(planner, "close"):
-            planner.close()
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+        planner.close()
     name = f"{world.name}-{planner.name}-{query.label}-s{args.seed}"
     knowledge = planner.knowledge.describe() if planner.knowledge is not None else {"mode": "oracle",
                                                                                     "label": mode_label("oracle")}
@@ -66,7 +63,14 @@ def run(args: argparse.Namespace) -> int:
           f"planning {result.planning_time:.2f} s")
     if result.stats:
         print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items() if k != "path"))
-    for key, value in extra.items():
-        print(f"{key}: {value}")
+    if "runtime" in extra:
+        print(f"runtime: {extra['runtime']}")
+    for i, s in enumerate(extra.get("model_servers", [])):
+        read = result.stats.get("samples")
+        print(f"model server {i}: {s['forward_passes']} forward passes, {s['samples']} samples (rows; mean "
+              f"{s['mean_batch']} per pass), busy {s['busy_s']} s"
+              + (f", mean queue wait {s['mean_wait_ms']} ms" if "mean_wait_ms" in s else "")
+              + (f"; the search read {read} of them (the rest: rounds computed ahead, never read)"
+                 if read is not None and len(extra["model_servers"]) == 1 else ""))
     print(f"wrote {out / (name + '.json')} and {name}.png")
     return 0 if result.success else 1

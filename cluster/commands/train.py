@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cluster.commands.options import add_maze, positive_int
+from cmctd.cluster.commands.options import add_maze, at_most, output_file, positive_int
 from cmctd import dataset as ds
 from cmctd.errors import UserError
 from cmctd.model import save_checkpoint, shipped_checkpoint
@@ -26,13 +26,13 @@ def add_parser(sub) -> None:
     add_maze(p)
     p.add_argument("--dataset", type=Path, default=None,
                    help="training .npz (default: the cache; generated if missing)")
-    p.add_argument("--steps", type=positive_int, default=defaults.steps, help=f"gradient steps (default {defaults.steps})")
-    p.add_argument("--batch", type=positive_int, default=defaults.batch, help=f"batch size (default {defaults.batch})")
+    p.add_argument("--steps", type=at_most(10_000_000, "about 10 steps/s on a CPU"), default=defaults.steps, help=f"gradient steps (default {defaults.steps})")
+    p.add_argument("--batch", type=at_most(65536, "a batch must fit in memory"), default=defaults.batch, help=f"batch size (default {defaults.batch})")
     p.add_argument("--lr", type=float, default=defaults.lr, help=f"peak learning rate (default {defaults.lr})")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    p.add_argument("--threads", type=positive_int, default=defaults.threads, help="torch threads (default 2)")
-    p.add_argument("--d-model", type=positive_int, default=net.d_model, help=f"width (default {net.d_model})")
-    p.add_argument("--layers", type=positive_int, default=net.layers, help=f"transformer layers (default {net.layers})")
+    p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=defaults.threads, help="torch threads (default 2)")
+    p.add_argument("--d-model", type=at_most(4096, "a checkpoint must stay small"), default=net.d_model, help=f"width (default {net.d_model})")
+    p.add_argument("--layers", type=at_most(64, "a checkpoint must stay small"), default=net.layers, help=f"transformer layers (default {net.layers})")
     p.add_argument("--val-every", type=positive_int, default=defaults.val_every, help="validate every N steps")
     p.add_argument("--out", type=Path, default=None,
                    help="checkpoint file (default: CMCTD_HOME/checkpoints/MAZE.pt)")
@@ -43,9 +43,10 @@ def run(args: argparse.Namespace) -> int:
     world = load_world(args.maze)
     if args.lr <= 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
+    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or ds.default_dataset_path(world.name)
     if args.dataset is None and not (path.exists() and ds.val_path(path).exists()):
-        from cluster.commands import dataset as dataset_cmd
+        from cmctd.cluster.commands import dataset as dataset_cmd
         print(f"no dataset in {path.parent}; generating it first")
         dataset_cmd.run(argparse.Namespace(maze=world.name, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
                                            val_episodes=ds.VAL_EPISODES, force=False, stats=False))
@@ -54,7 +55,6 @@ def run(args: argparse.Namespace) -> int:
         d = ds.load_dataset(p, world.name)
         ds.check_positions(world, d, p)
         data[split] = ds.episodes_of(d)
-    out = args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt"
     # the extent of the network's learned grid: the dataset's positions with a margin (not the env map)
     positions = data["train"].reshape(-1, 2)
     lo, hi = positions.min(axis=0), positions.max(axis=0)

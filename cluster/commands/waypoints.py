@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cluster.commands.options import add_maze, positive_int
+from cmctd.cluster.commands.options import add_maze, at_most, output_file
 from cmctd import dataset as ds
 from cmctd.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
 from cmctd.worlds import load_world
@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
                                    "the nearest dataset position; the Distributed and Preplan Composers' "
                                    "origins. Writes the file the composers read (the shipped one by default).")
     add_maze(p)
-    p.add_argument("--count", type=positive_int, default=None,
+    p.add_argument("--count", type=at_most(10000, "a tree actor per waypoint"), default=None,
                    help="number of waypoints (default: 10 / 30 / 70 for medium / large / giant)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
     p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
@@ -27,12 +27,12 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     world = load_world(args.maze)
+    out = output_file(args.out or waypoints_path(world.name))
     path = args.dataset or ds.default_dataset_path(world.name)
     data = ds.load_dataset(path, world.name)
     ds.check_positions(world, data, path)
     k = args.count or WAYPOINT_COUNTS[world.name]
     points = compute_waypoints(data["observations"], k, args.seed)
-    out = args.out or waypoints_path(world.name)
     save_waypoints(out, world.name, points, f"k-means (k={k}, seed {args.seed}) of {path.name}")
     free = world.geometry.wall_clearance(points)
     print(f"{world.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}")

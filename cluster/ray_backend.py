@@ -1,0 +1,91 @@
+"""The Ray back end of the execution seam (`cmctd.runtime.backend.Backend`): it owns its actors.
+
+`prepare` connects (`cmctd.cluster.connection`) and starts, placed by `cmctd.cluster.placement`, the model-server
+replicas (built from `factory`, a picklable callable returning a `Sampler`), `trees` tree actors and,
+unless `coordinator=False` (a graph build drives its trees from the driver), the coordinator actor that
+runs each graph search. A search or a job list before `prepare` starts them first. `close` waits for
+the trees' stopped calls to return (seconds at most) and removes every actor.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Iterator
+
+from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome
+from cmctd.runtime.tree_worker import TreeJob, TreeReport
+
+
+class RayBackend:
+    def __init__(self, factory: Callable, trees: int, *, address: str | None = None, threads: int = 1,
+                 coordinator: bool = True):
+        self.factory, self.tree_count, self.address, self.threads = factory, trees, address, threads
+        self.with_coordinator = coordinator
+        self.servers: list = []
+        self.trees: list = []
+        self.coordinator = None
+        self.started = False
+        self.run_id = 0
+        self.description = "Ray (not started)"
+
+    def prepare(self) -> None:
+        if self.started:
+            return
+        import ray
+
+        from cmctd.actors.coordinator import CoordinatorActor
+        from cmctd.actors.model_server import ModelServerActor
+        from cmctd.actors.tree_actor import TreeActor
+        from cmctd.cluster.connection import connect
+        from cmctd.cluster.placement import plan_placement
+
+        t0 = time.perf_counter()
+        where = connect(self.address)
+        placement = plan_placement(ray.cluster_resources())
+        self.servers = [ModelServerActor.options(**opt).remote(self.factory, self.threads)
+                        for opt in placement.servers]
+        self.trees = [TreeActor.options(**placement.tree).remote(self.servers[i % len(self.servers)])
+                      for i in range(self.tree_count)]
+        if self.with_coordinator:
+            self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees)
+        ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
+        self.started = True
+        started = ", coordinator" if self.with_coordinator else ""
+        self.description = (f"{where}; {len(self.trees)} tree actors, {len(self.servers)} model server(s)"
+                            f"{started}: started in {time.perf_counter() - t0:.1f} s")
+
+    def search(self, job: GraphSearchJob) -> SearchOutcome:
+        import ray
+
+        self.prepare()
+        if self.coordinator is None:
+            raise RuntimeError("this Ray back end was started without a coordinator (coordinator=False)")
+        return ray.get(self.coordinator.search.remote(job))
+
+    def run_jobs(self, jobs: list[TreeJob], iterations: int) -> Iterator[TreeReport]:
+        from cmctd.runtime.ray_trees import RayTrees, run_id_now
+
+        self.prepare()
+        self.run_id = run_id_now()
+        return RayTrees(self.trees).run_jobs(jobs, iterations, self.run_id)
+
+    def stats(self) -> list[dict]:
+        import ray
+
+        return ray.get([s.stats.remote() for s in self.servers]) if self.started else []
+
+    def close(self) -> None:
+        if not self.started:
+            return
+        import ray
+
+        for tree in self.trees:
+            tree.stop.remote(self.run_id)
+        if self.coordinator is not None:
+            self.coordinator.stop.remote()
+        ray.wait([t.idle.remote() for t in self.trees], num_returns=len(self.trees), timeout=30)
+        for actor in [self.coordinator, *self.trees, *self.servers]:
+            if actor is not None:
+                ray.kill(actor)
+        self.servers, self.trees, self.coordinator, self.started = [], [], None, False
+        self.description = "Ray (closed)"
