@@ -57,7 +57,8 @@ def main() -> None:
         for task in range(1, 6):
             query = task_query(world, task)
             for seed in range(args.seeds):
-                result, episode = run_query(world, query, composer, seed)
+                run = run_query(world, query, composer, seed)
+                result, episode = run.result, run.episode
                 raw = episode.plans[0]
                 t0 = time.perf_counter()
                 corridor_plan = shortcut(free, raw)

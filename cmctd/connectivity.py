@@ -15,12 +15,26 @@ plan connects: a tree heading for the goal that passes the start links the start
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
 
 from cmctd.maze import GOAL_TOLERANCE
+
+
+@dataclass(frozen=True)
+class Edge:
+    """A plan from node `a` to node `b` of `cost` env steps; `plan` [cost + 1, 2] where it is carried
+    (None in a search's report, which names the connection only). Equal when a, b and cost are."""
+
+    a: int
+    b: int
+    cost: int
+    plan: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def without_plan(self) -> "Edge":
+        return Edge(self.a, self.b, self.cost)
 
 
 @dataclass(frozen=True)
@@ -74,8 +88,9 @@ class ConnectivityGraph:
     def edges(self) -> int:
         return self.graph.number_of_edges()
 
-    def edge_list(self) -> list[tuple[int, int, int]]:
-        return [(a, b, d["cost"]) for a, b, d in self.graph.edges(data=True)]
+    def edge_list(self) -> list[Edge]:
+        """Every edge, with its plan."""
+        return [Edge(a, b, d["cost"], d["plan"]) for a, b, d in self.graph.edges(data=True)]
 
     def synthesize(self, source: int, target: int) -> Synthesis | None:
         """The cheapest source -> target plan, or None while the target is unreachable."""

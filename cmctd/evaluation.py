@@ -15,7 +15,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from cmctd.execution import MAX_EPISODE_STEPS, Episode
-from cmctd.planners import Planner
+from cmctd.planner import Planner, SearchTrace
 from cmctd.worlds import Query, World
 
 
@@ -73,22 +73,32 @@ class Summary:
                    float(np.median(times)), float(np.mean(times)), results[0].knowledge)
 
 
+@dataclass(frozen=True)
+class Run:
+    """One executed query: its result, the finished episode (executed plans and path) and the trace of
+    the planner's search."""
+
+    result: RunResult
+    episode: Episode
+    trace: SearchTrace
+
+
 def run_query(world: World, query: Query, planner: Planner, seed: int, *,
-              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False) -> tuple[RunResult, Episode]:
-    """Run `planner` on one query with one seed; returns the result and the finished episode."""
+              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False) -> Run:
+    """Run `planner` on one query with one seed."""
     episode = Episode(world, query, max_steps=max_steps, noisy=noisy, seed=seed)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     try:
-        stats = planner.solve(episode, rng)
+        solution = planner.solve(episode, rng)
     finally:
         episode.close()
     total = time.perf_counter() - t0
     physical = world.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, world.goal_tolerance)
     result = RunResult(world.name, planner.name, query.label, seed, episode.success, episode.steps,
                        physical, total - episode.exec_time, episode.exec_time,
-                       episode.start_xy.tolist(), episode.goal_xy.tolist(), stats, knowledge_mode(planner))
-    return result, episode
+                       episode.start_xy.tolist(), episode.goal_xy.tolist(), solution.stats, knowledge_mode(planner))
+    return Run(result, episode, solution.trace)
 
 
 def knowledge_mode(planner: Planner) -> str:
@@ -98,13 +108,13 @@ def knowledge_mode(planner: Planner) -> str:
 
 def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: Iterable[int], *,
              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False,
-             on_run: Callable[[RunResult, Episode], None] | None = None) -> list[RunResult]:
+             on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
     """Every query with every seed; `on_run` sees each result as it finishes (progress, pictures)."""
     results = []
     for query in queries:
         for seed in seeds:
-            result, episode = run_query(world, query, planner, seed, max_steps=max_steps, noisy=noisy)
-            results.append(result)
+            run = run_query(world, query, planner, seed, max_steps=max_steps, noisy=noisy)
+            results.append(run.result)
             if on_run is not None:
-                on_run(result, episode)
+                on_run(run)
     return results

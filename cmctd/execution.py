@@ -50,9 +50,6 @@ class Episode:
         self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
         self.path: list[np.ndarray] = [self.start_xy.copy()]
         self.plans: list[np.ndarray] = []
-        self.search_plans: list[np.ndarray] = []  # what a search explored, for pictures
-        self.origins: np.ndarray | None = None      # a graph composer's origins / waypoints
-        self.graph_edges: list[tuple] = []          # and its graph's edges as (xy, xy) pairs
         self.steps = 0
         self.success = False
         self.exec_time = 0.0

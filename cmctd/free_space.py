@@ -35,8 +35,11 @@ class FreeSpace:
     _travel_cache: dict = field(default_factory=dict, repr=False)
 
     def __reduce__(self):
-        """Pickled (for Ray calls) without the caches: they can be megabytes and are rebuilt on use."""
-        return (FreeSpace, (self.origin, self.step, self.mask, self.safe, self.near))
+        """Pickled (it travels in every Ray tree call) without the caches, which can be megabytes and are
+        rebuilt on use, and with its masks as bits: 21 KB instead of 170 KB on giant."""
+        near = None if self.near is None else np.packbits(self.near)
+        return (_unpack, (self.origin, self.step, self.mask.shape, np.packbits(self.mask), np.packbits(self.safe),
+                          near))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -213,3 +216,10 @@ class TravelDistance:
         i, j = ij[..., 0], ij[..., 1]
         anchor = self.free.points[self.gap_to[0][i, j], self.gap_to[1][i, j]]
         return self.metres[i, j] + np.linalg.norm(xy - anchor, axis=-1)
+
+
+def _unpack(origin, step, shape, mask, safe, near) -> FreeSpace:
+    """The `FreeSpace` that `FreeSpace.__reduce__` packed."""
+    n = int(np.prod(shape))
+    bits = lambda packed: np.unpackbits(packed, count=n).astype(bool).reshape(shape)  # noqa: E731
+    return FreeSpace(origin, step, bits(mask), bits(safe), None if near is None else bits(near))

@@ -17,6 +17,7 @@ from pathlib import Path
 import msgpack
 import numpy as np
 
+from cmctd.connectivity import Edge
 from cmctd.errors import UserError
 
 FORMAT = "cmctd-plan-graph"
@@ -61,7 +62,7 @@ class PlanGraph:
     waypoints: np.ndarray
     settings: dict
     pairs: list[tuple[int, int]]
-    done: dict[tuple[int, int], list[tuple[int, int, int, np.ndarray]]] = field(default_factory=dict)
+    done: dict[tuple[int, int], list[Edge]] = field(default_factory=dict)
     truncated: bool = False
     good_bytes: int = 0
 
@@ -69,24 +70,24 @@ class PlanGraph:
     def complete(self) -> bool:
         return len(self.done) == len(self.pairs)
 
-    def edges(self) -> list[tuple[int, int, int, np.ndarray]]:
+    def edges(self) -> list[Edge]:
         """The cheapest edge per (a, b) over all finished pairs."""
-        best: dict[tuple[int, int], tuple[int, int, int, np.ndarray]] = {}
+        best: dict[tuple[int, int], Edge] = {}
         for edges in self.done.values():
             for e in edges:
-                if (e[0], e[1]) not in best or e[2] < best[e[0], e[1]][2]:
-                    best[e[0], e[1]] = e
-        return sorted(best.values(), key=lambda e: (e[0], e[1]))
+                if (e.a, e.b) not in best or e.cost < best[e.a, e.b].cost:
+                    best[e.a, e.b] = e
+        return sorted(best.values(), key=lambda e: (e.a, e.b))
 
 
-def _pack_edge(a: int, b: int, cost: int, plan: np.ndarray) -> list:
-    plan = np.ascontiguousarray(plan, dtype=np.float32)
-    return [int(a), int(b), int(cost), plan.shape[0], plan.tobytes()]
+def _pack_edge(e: Edge) -> list:
+    plan = np.ascontiguousarray(e.plan, dtype=np.float32)
+    return [int(e.a), int(e.b), int(e.cost), plan.shape[0], plan.tobytes()]
 
 
-def _unpack_edge(e) -> tuple[int, int, int, np.ndarray]:
+def _unpack_edge(e) -> Edge:
     a, b, cost, n, raw = e
-    return int(a), int(b), int(cost), np.frombuffer(raw, dtype=np.float32).reshape(int(n), 2).astype(np.float64)
+    return Edge(int(a), int(b), int(cost), np.frombuffer(raw, dtype=np.float32).reshape(int(n), 2).astype(np.float64))
 
 
 def create(path: Path, graph: PlanGraph) -> None:
@@ -105,8 +106,8 @@ def create(path: Path, graph: PlanGraph) -> None:
 
 
 def append_pair(path: Path, pair: tuple[int, int], edges, stats: dict | None = None) -> None:
-    """Record one finished pair and its edges [(a, b, cost, plan)], durably, in one write."""
-    record = {"pair": [int(pair[0]), int(pair[1])], "edges": [_pack_edge(*e) for e in edges],
+    """Record one finished pair and its edges (`Edge`s with plans), durably, in one write."""
+    record = {"pair": [int(pair[0]), int(pair[1])], "edges": [_pack_edge(e) for e in edges],
               "stats": stats or {}}
     with open(path, "ab") as f:
         f.write(msgpack.packb(record))

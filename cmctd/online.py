@@ -13,7 +13,7 @@ import numpy as np
 
 from cmctd.execution import Episode
 from cmctd.knowledge import Knowledge
-from cmctd.planner import Planner
+from cmctd.planner import Planner, SearchTrace, Solution
 from cmctd.sampler import Sampler
 from cmctd.tree import SearchSpec, SearchTree
 
@@ -29,17 +29,17 @@ class OnlineComposer(Planner):
         self.knowledge = knowledge
         self.shortcut = shortcut
 
-    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+    def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         spec = replace(self.spec, target=tuple(map(float, episode.goal_xy)))
         tree = SearchTree(self.knowledge, episode.start_xy, spec)
         tree.grow(self.sampler, rng)
         result = tree.result()
-        episode.search_plans = tree.plans()
         plan = result.plan if result.success else tree.plan(tree.best_node())
         if self.shortcut:
             plan = self.knowledge.shortcut(plan)
         episode.follow(plan)
-        return {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
-                "sampler_calls": result.sampler_calls, "samples": result.samples,
-                "search_seconds": round(result.seconds, 3), "nodes": result.nodes,
-                "plan_steps": int(len(plan) - 1)}
+        stats = {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
+                 "sampler_calls": result.sampler_calls, "samples": result.samples,
+                 "search_seconds": round(result.seconds, 3), "nodes": result.nodes,
+                 "plan_steps": int(len(plan) - 1)}
+        return Solution(stats, SearchTrace(tuple(tree.plans())))

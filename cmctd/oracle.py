@@ -11,7 +11,7 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.maze import STEP, MazeGeometry
 from cmctd.paths import densify
-from cmctd.planner import Planner
+from cmctd.planner import Planner, Solution
 
 
 def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
@@ -28,7 +28,7 @@ class OraclePlanner(Planner):
     name = "oracle"
     knowledge = None
 
-    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+    def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         plan = oracle_plan(episode.world.geometry, episode.start_xy, episode.goal_xy)
         episode.follow(plan)
-        return {"plan_length": int(len(plan) - 1)}
+        return Solution({"plan_length": int(len(plan) - 1)})

@@ -72,9 +72,10 @@ def save_episode_png(path: Path, geometry: MazeGeometry, *, start_xy, goal_xy, p
     plt.close(fig)
 
 
-def save_episode(path: Path, episode, title: str, free=None) -> None:
+def save_episode(path: Path, episode, title: str, free=None, trace=None) -> None:
     """The picture of a finished `cmctd.execution.Episode`: plans, execution, what the search explored,
     and (`free`) the free space the planner knew."""
     save_episode_png(path, episode.world.geometry, start_xy=episode.start_xy, goal_xy=episode.goal_xy,
-                     plans=episode.plans, executed=episode.path, background_plans=episode.search_plans,
-                     origins=episode.origins, graph_edges=episode.graph_edges, title=title, free=free)
+                     plans=episode.plans, executed=episode.path,
+                     background_plans=trace.plans if trace else (), origins=trace.nodes if trace else None,
+                     graph_edges=trace.edges if trace else (), title=title, free=free)

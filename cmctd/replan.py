@@ -14,7 +14,7 @@ from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
 from cmctd.knowledge import Knowledge
 from cmctd.model import PlannerModel
-from cmctd.planner import Planner
+from cmctd.planner import Planner, Solution
 from cmctd.reward import best_of, score_plans
 from cmctd.request import DEFAULT_STEPS, candidates_request
 from cmctd.sampling import denoise, draw_noise
@@ -41,7 +41,7 @@ class ReplanPlanner(Planner):
         """One sample: the set's middle level; several: spread over the set."""
         return (self.scales[len(self.scales) // 2],) if self.samples == 1 else tuple(self.scales)
 
-    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+    def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         knowledge = self.knowledge
         rounds = 0
         while not episode.done:
@@ -56,4 +56,4 @@ class ReplanPlanner(Planner):
             result = episode.follow(best, max_steps=self.execute)
             if result.steps == 0:  # cannot happen unless the episode is over; guard against a stall
                 break
-        return {"rounds": rounds, "samples": rounds * self.samples}
+        return Solution({"rounds": rounds, "samples": rounds * self.samples})

@@ -11,7 +11,7 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.knowledge import Knowledge
 from cmctd.tree import SearchSpec
-from cmctd.planner import Planner
+from cmctd.planner import Planner, SearchTrace, Solution
 from cmctd.runtime.backend import Backend
 from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
 from cmctd.runtime.tree_worker import TreeJob
@@ -51,21 +51,20 @@ class GraphComposer(Planner):
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
         raise NotImplementedError
 
-    def solve(self, episode: Episode, rng: np.random.Generator) -> dict:
+    def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         job = self.job(episode, rng)
         result = self.backend.search(job)
-        episode.search_plans = result.explored
-        episode.origins = job.points
-        episode.graph_edges = [(job.points[a], job.points[b]) for a, b, _ in result.edges]
         plan = result.plan
         if self.shortcut and len(plan) > 1:
             plan = self.knowledge.shortcut(plan)
         episode.follow(plan)
-        return {"search_success": result.success, "reason": result.reason, "trees": result.trees,
+        trace = SearchTrace(tuple(result.explored), job.points,
+                            tuple((job.points[e.a], job.points[e.b]) for e in result.edges))
+        return Solution({"search_success": result.success, "reason": result.reason, "trees": result.trees,
                 "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
                 "path": result.path, "plan_steps": result.plan_steps, "expansions": result.expansions,
                 "samples": result.samples, "sampler_calls": result.sampler_calls,
-                "search_seconds": round(result.seconds, 3)}
+                "search_seconds": round(result.seconds, 3)}, trace)
 
     def runtime_summary(self) -> dict:
         """Where the search ran, and the model servers' batching statistics."""

@@ -17,9 +17,9 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.connectivity import ConnectivityGraph
+from cmctd.connectivity import ConnectivityGraph, Edge
 from cmctd.maze import GOAL_TOLERANCE
-from cmctd.runtime.tree_worker import TreeJob
+from cmctd.runtime.tree_worker import SearchStats, TreeJob
 from cmctd.runtime.trees import Trees, canonical_reports
 
 #: Plans kept per search for pictures (each decimated to every `EXPLORED_STRIDE`-th frame).
@@ -48,7 +48,7 @@ class SearchSettings:
 @dataclass(frozen=True)
 class GraphSearchJob:
     """One query: graph `points` (source and target among them), the trees to grow and the node each
-    grows from, and optionally the prebuilt edges to start from (`base`: [(a, b, cost, plan)])."""
+    grows from, and optionally the prebuilt edges (with plans) to start from (`base`)."""
 
     search: str
     points: np.ndarray
@@ -57,7 +57,7 @@ class GraphSearchJob:
     trees: list[TreeJob]
     nodes: list[int]
     settings: SearchSettings = SearchSettings()
-    base: list | None = None
+    base: list[Edge] | None = None
 
 
 @dataclass
@@ -71,7 +71,7 @@ class SearchOutcome:
     plan: np.ndarray
     path: list[int]
     plan_steps: int
-    edges: list[tuple[int, int, int]]
+    edges: list[Edge]
     rounds: int
     trees: int
     dead_trees: int
@@ -88,9 +88,9 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
     t0 = time.perf_counter()
     s = job.settings
     graph = ConnectivityGraph(job.points, s.epsilon, s.reversible, sinks={job.target})
-    for a, b, cost, plan in job.base or ():
-        graph.offer(a, b, plan, cost)
-    stats = {i: {} for i in range(len(job.trees))}
+    for e in job.base or ():
+        graph.offer(e.a, e.b, e.plan, e.cost)
+    stats = {i: SearchStats() for i in range(len(job.trees))}
     explored: list[np.ndarray] = []
     dead: set[int] = set()
     rounds = 0
@@ -121,8 +121,8 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
             break
     trees.stop(run_id)
     best = found if found is not None else graph.closest_reachable(job.source, job.target)
-    total = lambda key: int(sum(st.get(key, 0) for st in stats.values()))  # noqa: E731
+    total = sum(stats.values(), SearchStats())
     return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps,
-                         graph.edge_list(), rounds, len(job.trees), len(dead),
-                         total("expansions"), total("samples"), total("sampler_calls"),
+                         [e.without_plan() for e in graph.edge_list()], rounds, len(job.trees), len(dead),
+                         total.expansions, total.samples, total.sampler_calls,
                          time.perf_counter() - t0, explored)

@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 
 from cmctd import graph_file
-from cmctd.connectivity import ConnectivityGraph
+from cmctd.connectivity import ConnectivityGraph, Edge
 from cmctd.errors import UserError
 from cmctd.execution import Episode
 from cmctd.graph_file import PlanGraph
@@ -35,7 +35,7 @@ from cmctd.tree import SearchSpec
 from cmctd.runtime.backend import Backend
 from cmctd.runtime.distributed import GraphComposer, tree_seed
 from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
-from cmctd.runtime.tree_worker import TreeJob
+from cmctd.runtime.tree_worker import SearchStats, TreeJob
 
 #: The paper's per-edge limits (appendix C): (iterations, concatenations).
 PAPER_EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
@@ -95,12 +95,12 @@ def waypoint_pairs(knowledge: Knowledge, waypoints, reach_steps: int, rule: str 
     return pairs
 
 
-def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[tuple[int, int, int, np.ndarray]]:
+def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[Edge]:
     """The edges a pair tree's plans give: to every waypoint they pass within ε, both directions."""
     g = ConnectivityGraph(waypoints, epsilon, reversible=True)
     for plan in plans:
         g.add_plan(i, plan)
-    return [(a, b, d["cost"], d["plan"]) for a, b, d in g.graph.edges(data=True)]
+    return g.edge_list()
 
 
 def open_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
@@ -143,7 +143,7 @@ def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon
     for report in backend.run_jobs(jobs, settings.iterations):
         pair = todo[report.tree]
         edges = pair_edges(waypoints, pair[0], report.plans, settings.epsilon)
-        graph_file.append_pair(path, pair, edges, {**report.stats, "dead": report.dead})
+        graph_file.append_pair(path, pair, edges, {**asdict(report.stats or SearchStats()), "dead": report.dead})
         graph.done[pair] = edges
         if on_pair:
             on_pair(graph, pair, edges)

@@ -9,7 +9,7 @@ by run id: `stop(run_id)` ends that run's calls, also one that has not started y
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,7 +30,22 @@ class TreeJob:
     seed: int
 
 
-@dataclass
+@dataclass(frozen=True)
+class SearchStats:
+    """A tree's counters so far (addable: a search's totals are the sum over its trees). `samples`: rows
+    the tree sent to the denoiser, one per candidate plan (the model server counts the same unit)."""
+
+    expansions: int = 0
+    sampler_calls: int = 0
+    samples: int = 0
+    nodes: int = 0
+
+    def __add__(self, other: "SearchStats") -> "SearchStats":
+        return SearchStats(self.expansions + other.expansions, self.sampler_calls + other.sampler_calls,
+                           self.samples + other.samples, self.nodes + other.nodes)
+
+
+@dataclass(frozen=True)
 class TreeReport:
     """What one `grow` call sends back: the full plans (from the tree's origin) of the nodes it added."""
 
@@ -41,7 +56,7 @@ class TreeReport:
     stopped: bool = False
     expansions: int = 0
     dead: bool = False
-    stats: dict = field(default_factory=dict)
+    stats: SearchStats | None = None      # the tree's totals after this call (None: it did not run)
 
 
 class Stopped(Exception):
@@ -103,8 +118,7 @@ class TreeWorker:
         plans = [tree.plan(i) for i in range(before, len(tree.nodes))]
         return TreeReport(index, round_, plans, done=tree.done, stopped=stopped(),
                           expansions=tree.expansions - k0,
-                          stats={"expansions": tree.expansions, "sampler_calls": tree.sampler_calls,
-                                 "samples": tree.samples, "nodes": len(tree.nodes)})
+                          stats=SearchStats(tree.expansions, tree.sampler_calls, tree.samples, len(tree.nodes)))
 
     def _build(self, job: TreeJob) -> None:
         knowledge = self._knowledge.setdefault(job.knowledge.key, job.knowledge)

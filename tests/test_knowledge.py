@@ -283,3 +283,20 @@ def test_ray_tree_actors_receive_knowledge_not_the_map(medium, medium_query):
     finally:
         ray.shutdown()
     assert len(got) == len(expected) and all(np.array_equal(x, y) for x, y in zip(got, expected))
+
+
+def test_knowledge_travels_whole_and_small():
+    """It rides in every Ray tree call: pickled with its masks as bits and without its caches."""
+    import pickle
+
+    from cmctd.worlds import load_world
+
+    k = load_knowledge(load_world("giant"), "data", None)
+    k.distance(k.free.points[k.free.mask][0])          # fills a cache, which must not travel
+    assert k.free._steps_cache or k.free._travel_cache
+    data = pickle.dumps(k)
+    back = pickle.loads(data)
+    assert len(data) < 30_000 and back.key == k.key and back.speed == k.speed
+    for name in ("mask", "safe", "near"):
+        assert np.array_equal(getattr(back.free, name), getattr(k.free, name))
+    assert not back.free._steps_cache and not back.free._travel_cache

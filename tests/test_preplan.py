@@ -51,7 +51,8 @@ def test_build_writes_every_pair_and_the_edges_join_the_maze(tmp_path):
     assert graph.complete
     back = graph_file.read(path, "s", "ckpt-hash")
     assert back.complete and len(back.edges()) == len(graph.edges()) > 0
-    for a, b, cost, plan in back.edges():
+    for e in back.edges():
+        a, b, cost, plan = e.a, e.b, e.cost, e.plan
         assert np.linalg.norm(plan[-1] - WAYPOINTS[b]) < 1.0 and len(plan) - 1 == cost
         assert not GEOMETRY.segment_hits_wall(plan[:-1], plan[1:]).any()
 
@@ -75,7 +76,7 @@ def test_interrupted_build_resumes_without_losing_an_edge(tmp_path):
         graph_file.read(path, "s", "ckpt-hash")
     done = build(path)
     assert done.complete and set(done.done) == set(full.done)
-    assert [(a, b, c) for a, b, c, _ in done.edges()] == [(a, b, c) for a, b, c, _ in full.edges()]
+    assert done.edges() == full.edges()
 
 
 def test_killed_driver_loses_no_finished_pair(tmp_path):
@@ -102,7 +103,7 @@ def test_killed_driver_loses_no_finished_pair(tmp_path):
     after = build(path)
     assert after.complete
     for pair, edges in before.done.items():                 # what was on disk is kept as it was
-        assert [(a, b, c) for a, b, c, _ in after.done[pair]] == [(a, b, c) for a, b, c, _ in edges]
+        assert after.done[pair] == edges
 
 
 @pytest.mark.parametrize("damage, message", [

@@ -126,4 +126,4 @@ def test_graph_build_on_tree_actors_matches_the_in_process_build(local_ray, tmp_
     finally:
         a.close()
     assert remote.complete and set(remote.done) == set(local.done)
-    assert [(x, y, c) for x, y, c, _ in remote.edges()] == [(x, y, c) for x, y, c, _ in local.edges()]
+    assert remote.edges() == local.edges()

@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     bar.close()
     seconds = time.perf_counter() - t0
     edges = graph.edges()
-    connected = len({a for a, _, _, _ in edges} | {b for _, b, _, _ in edges})
+    connected = len({e.a for e in edges} | {e.b for e in edges})
     summary = {"maze": world.name, "knowledge": knowledge.describe(), "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
                "pairs_built_now": len(graph.pairs) - resumed, "edges": len(edges),
                "waypoints_connected": connected, "waypoints": len(waypoints), "seconds": round(seconds, 1),

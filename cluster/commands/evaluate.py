@@ -13,7 +13,7 @@ from cmctd.cluster.commands.options import (add_planner_options, add_query, add_
                                       runtime_from_args, settings_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
-from cmctd.evaluation import RunResult, Summary, evaluate
+from cmctd.evaluation import Run, RunResult, Summary, evaluate
 from cmctd.execution import MAX_EPISODE_STEPS
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
@@ -71,15 +71,16 @@ def run(args: argparse.Namespace) -> int:
     summaries: list[Summary] = []
     t0 = time.perf_counter()
     with tqdm(total=total, desc="eval", unit="run") as bar:
-        def on_run(result: RunResult, episode) -> None:
+        def on_run(run: Run) -> None:
+            result = run.result
             all_results.append(result)
             _write_json(out / "results.json", all_results, summaries)
             if not args.no_png:
-                save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", episode,
+                save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", run.episode,
                              f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
                              f"{'success' if result.success else 'failure'}, {result.steps} steps\n"
                              f"knowledge {mode_label(result.knowledge)}",
-                             free=free_spaces[result.maze, result.planner])
+                             free=free_spaces[result.maze, result.planner], trace=run.trace)
             bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
             bar.update(1)
 

@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
                             args.threads)
     try:
         planner.prepare()
-        result, episode = run_query(world, query, planner, args.seed)
+        run = run_query(world, query, planner, args.seed)
+        result, episode = run.result, run.episode
         extra = planner.runtime_summary()
     finally:
         planner.close()
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     (out / f"{name}.json").write_text(json.dumps(record))
     save_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, "
                  f"{result.steps} steps\nknowledge {knowledge['label']}",
-                 free=planner.knowledge.free if planner.knowledge is not None else None)
+                 free=planner.knowledge.free if planner.knowledge is not None else None, trace=run.trace)
     ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
     print(f"{world.name} {query.label} {planner.name} [knowledge {knowledge['label']}]: "
           f"{'SUCCESS' if result.success else 'FAILURE'}; "
