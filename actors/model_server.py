@@ -31,6 +31,10 @@ class ModelServerActor:
     async def sample(self, call):
         return await self.batcher.sample(call)
 
+    async def cancel(self, run: int) -> int:
+        """Drop the queued calls of a stopped run; returns the rows dropped."""
+        return self.batcher.cancel(run)
+
     async def info(self) -> dict:
         return {"horizon": self.sampler.horizon, "frame_stack": self.sampler.frame_stack, "pid": os.getpid(),
                 "node": ray.get_runtime_context().get_node_id()}

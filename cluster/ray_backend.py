@@ -14,13 +14,15 @@ from typing import Callable, Iterator
 
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
+from cmctd.runtime.trees import LOOKAHEAD
 
 
 class RayBackend:
     def __init__(self, factory: Callable, trees: int, *, address: str | None = None, threads: int = 1,
-                 coordinator: bool = True):
+                 coordinator: bool = True, lookahead: int = LOOKAHEAD):
         self.factory, self.tree_count, self.address, self.threads = factory, trees, address, threads
         self.with_coordinator = coordinator
+        self.lookahead = lookahead
         self.servers: list = []
         self.trees: list = []
         self.coordinator = None
@@ -47,7 +49,8 @@ class RayBackend:
         self.trees = [TreeActor.options(**placement.tree).remote(self.servers[i % len(self.servers)])
                       for i in range(self.tree_count)]
         if self.with_coordinator:
-            self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees)
+            self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees, self.servers,
+                                                                                     self.lookahead)
         ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
         self.started = True
         started = ", coordinator" if self.with_coordinator else ""
@@ -67,7 +70,7 @@ class RayBackend:
 
         self.prepare()
         self.run_id = run_id_now()
-        return RayTrees(self.trees).run_jobs(jobs, iterations, self.run_id)
+        return RayTrees(self.trees, self.servers).run_jobs(jobs, iterations, self.run_id)
 
     def stats(self) -> list[dict]:
         import ray

@@ -19,16 +19,22 @@ from cmctd.request import SampleRequest
 
 @dataclass(frozen=True)
 class SampleCall:
-    """One unit of work for a denoiser: plans for `request` from noise seeded by `seed`."""
+    """One unit of work for a denoiser: plans for `request` from noise seeded by `seed`. `priority`: the
+    call's place in the order the search reads results (round, tree, call; smaller first) and `run`:
+    the search run it belongs to (0: none), by which a stopped run's queued calls are dropped; neither
+    changes the plans."""
 
     request: SampleRequest
     seed: int
     steps: int
     jump: int = 1
+    priority: tuple[int, ...] = ()
+    run: int = 0
 
 
 class Sampler(Protocol):
-    """What the search calls: plans [B, H + 1, 2] per call, deterministic in the call's seed."""
+    """What the search calls: plans [B, H + 1, 2] per call, deterministic in the call's seed (None for a
+    call dropped because its run was stopped)."""
 
     horizon: int
     frame_stack: int

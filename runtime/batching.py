@@ -1,15 +1,19 @@
 """The model-server actor's queue: concurrent sampling calls of all trees, merged into forward passes.
 
 Calls that arrive while a forward pass runs wait in the queue; when it is done, the next pass takes
-the oldest waiting call and every other waiting call with its DDIM schedule, up to `max_rows` rows
+the waiting call the search will read first (smallest `SampleCall.priority`: round, tree, call; ties
+by arrival) and every other waiting call with its DDIM schedule in that order, up to `max_rows` rows
 (`cmctd.model_server.schedule_batches`, the same rule as the in-process server), so one batch here is
-exactly one forward pass of a `ModelServer` with the same cap. An idle server starts at once:
+exactly one forward pass of a `ModelServer` with the same cap, and the report the search waits for is
+never starved by work it reads later. `cancel(run)` drops the queued calls of a stopped run (their
+callers get None). Plans do not depend on the order: each call's noise comes from its own seed. An idle server starts at once:
 measured here, waiting a few ms to gather the calls a tree sends together drained the pipeline (the
 tree had nothing left in flight) and cost more than the larger batch gained. The denoising runs in one
 worker thread, so the event loop keeps accepting calls meanwhile.
 
 Statistics: `calls`, `samples` (rows denoised: one row is one candidate plan, the unit the search's
-`samples` counts too), `forward_passes`, rows per pass, queue wait per call and busy seconds.
+`samples` counts too), `forward_passes`, rows per pass, queue wait per call, busy seconds, and the
+calls and rows dropped by `cancel` (never denoised).
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ class RequestBatcher:
         self.wait_seconds = 0.0
         self.busy_seconds = 0.0
         self.batch_rows: list[int] = []
+        self.cancelled_calls = 0
+        self.cancelled_rows = 0
 
     async def sample(self, call: SampleCall) -> np.ndarray:
         future = asyncio.get_running_loop().create_future()
@@ -51,12 +57,26 @@ class RequestBatcher:
         return await future
 
     def _next_batch(self) -> list[tuple[SampleCall, asyncio.Future, float]]:
-        """The oldest waiting call's forward pass, taken out of the queue."""
-        chosen = schedule_batches([c for c, _, _ in self._pending], self.max_rows)[0]
-        taken = set(chosen)
-        batch = [self._pending[i] for i in chosen]
-        self._pending = [item for i, item in enumerate(self._pending) if i not in taken]
+        """The forward pass of the first waiting call in the search's reading order, taken out of the queue."""
+        order = sorted(range(len(self._pending)), key=lambda i: self._pending[i][0].priority)   # stable
+        ranked = [self._pending[i] for i in order]
+        chosen = schedule_batches([c for c, _, _ in ranked], self.max_rows)[0]
+        taken = {id(ranked[i]) for i in chosen}
+        batch = [ranked[i] for i in chosen]
+        self._pending = [item for item in self._pending if id(item) not in taken]
         return batch
+
+    def cancel(self, run: int) -> int:
+        """Drop the queued calls of run `run` and earlier runs (not calls without a run); returns the rows."""
+        dropped = [item for item in self._pending if 0 < item[0].run <= run]
+        self._pending = [item for item in self._pending if not 0 < item[0].run <= run]
+        for _, f, _ in dropped:
+            if not f.done():
+                f.set_result(None)
+        rows = sum(len(c.request) for c, _, _ in dropped)
+        self.cancelled_calls += len(dropped)
+        self.cancelled_rows += rows
+        return rows
 
     async def _drain(self) -> None:
         loop = asyncio.get_running_loop()
@@ -90,5 +110,6 @@ class RequestBatcher:
                 "mean_batch": round(float(b.mean()), 1), "median_batch": float(np.median(b)),
                 "max_batch": int(b.max()),
                 "mean_wait_ms": round(1e3 * self.wait_seconds / self.calls, 2) if self.calls else 0.0,
+                "cancelled_calls": self.cancelled_calls, "cancelled_samples": self.cancelled_rows,
                 "busy_s": round(self.busy_seconds, 3),
                 "samples_per_busy_s": round(self.rows / self.busy_seconds, 1) if self.busy_seconds else 0.0}

@@ -1,9 +1,12 @@
 """The Ray tree pool: each tree in a tree actor, sampling through the model-server actor.
 
 `RayTrees` is the `cmctd.runtime.trees.Trees` pool over tree-actor handles (anything with the `TreeWorker`
-methods as remote calls): rounds are remote calls started `lookahead` rounds ahead, so no tree idles
-while the reports are read in canonical order; a tree whose actor is gone for good reports `dead` and
-the search goes on without it. `RemoteSampler` is the `Sampler` a tree actor uses: each call of a
+methods as remote calls): a tree's next round starts when the search has read the round before
+(`LOOKAHEAD` = 1: every tree works on the round being read, none on rounds the search may never ask
+for), and the model server serves their calls in the order the search reads them (`SampleCall.priority`);
+a tree whose actor is gone for good reports `dead` and the search goes on without it. `stop` reaches
+the trees (their running calls return at once) and the model servers (the run's queued calls are
+dropped). `RemoteSampler` is the `Sampler` a tree actor uses: each call of a
 `sample_many` goes to the model server at once, so a tree's calls are in flight side by side and the
 server merges them with other trees' calls. This module takes actor handles; it never creates actors
 (the Ray back end in `cluster/` does).
@@ -20,8 +23,8 @@ from ray.exceptions import RayActorError
 
 from cmctd.sampler import SampleCall
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
+from cmctd.runtime.trees import LOOKAHEAD
 
-LOOKAHEAD = 2
 
 
 class RemoteSampler:
@@ -38,10 +41,10 @@ class RemoteSampler:
 
 
 class RayTrees:
-    lookahead = LOOKAHEAD
-
-    def __init__(self, actors: list):
+    def __init__(self, actors: list, servers: list = (), lookahead: int = LOOKAHEAD):
         self.actors = list(actors)
+        self.servers = list(servers)
+        self.lookahead = lookahead
         self._active: list = []
 
     def submit(self, index: int, job: TreeJob, round_: int, iterations: int, run_id: int):
@@ -84,7 +87,10 @@ class RayTrees:
             yield report
 
     def stop(self, run_id: int) -> None:
-        """Tell every tree of the run to stop (their queued and running calls return at once)."""
+        """Tell every tree of the run to stop (their queued and running calls return at once) and every
+        model server to drop the run's queued calls."""
+        for server in self.servers:
+            server.cancel.remote(run_id)
         for tree in self._active:
             tree.stop.remote(run_id)
 

@@ -9,7 +9,7 @@ by run id: `stop(run_id)` ends that run's calls, also one that has not started y
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -63,18 +63,28 @@ class Stopped(Exception):
     """Raised inside a tree iteration when its run was stopped (the iteration is abandoned)."""
 
 
-class _StoppableSampler:
-    """The worker's sampler, checking for a stop before every call, so a stop also cuts an iteration
-    short instead of waiting for its remaining denoiser calls."""
+class _TreeSampler:
+    """The worker's sampler for one `grow` call: stamps every call with its canonical priority (round,
+    tree, call number) and run id, so the model server serves the work the search reads next first and
+    can drop a stopped run's queue; checks for a stop before every call, and takes a dropped call as
+    one, so a stop cuts an iteration short instead of waiting for its remaining denoiser calls."""
 
-    def __init__(self, sampler: Sampler, stopped):
+    def __init__(self, sampler: Sampler, stopped, round_: int, index: int, run_id: int):
         self.sampler, self.stopped = sampler, stopped
+        self.round, self.index, self.run_id, self.count = round_, index, run_id, 0
         self.horizon, self.frame_stack = sampler.horizon, sampler.frame_stack
 
     def sample_many(self, calls):
         if self.stopped():
             raise Stopped
-        return self.sampler.sample_many(calls)
+        stamped = []
+        for call in calls:
+            stamped.append(replace(call, priority=(self.round, self.index, self.count), run=self.run_id))
+            self.count += 1
+        plans = self.sampler.sample_many(stamped)
+        if any(p is None for p in plans):
+            raise Stopped
+        return plans
 
 
 class TreeWorker:
@@ -101,7 +111,7 @@ class TreeWorker:
         if key != self._key or self.rounds_done > round_:
             self._build(job)
             self._key = key
-        sampler = _StoppableSampler(self.sampler, stopped)
+        sampler = _TreeSampler(self.sampler, stopped, round_, index, run_id)
         tree = self.tree
         before, k0 = len(tree.nodes), tree.expansions      # (a stop mid-replay: the run is over anyway)
         try:
@@ -111,8 +121,8 @@ class TreeWorker:
             before, k0 = len(tree.nodes), tree.expansions
             tree.grow(sampler, self.rng, iterations, should_stop=stopped)
             self.rounds_done += 1
-        except Stopped:
-            pass
+        except Stopped:               # a stop, or a call the server dropped because the run was stopped
+            self.stop(run_id)
         if stopped():             # a cut round (or iteration) leaves the tree off its schedule: rebuild next time
             self._key = None
         plans = [tree.plan(i) for i in range(before, len(tree.nodes))]

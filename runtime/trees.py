@@ -19,6 +19,11 @@ from cmctd.sampler import Sampler
 from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 
 
+#: Rounds a parallel pool runs a tree ahead of the round the search reads (1: only the round being
+#: read, so no work is spent on rounds the search may never ask for).
+LOOKAHEAD = 1
+
+
 class Trees(Protocol):
     lookahead: int
 

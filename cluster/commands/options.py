@@ -168,6 +168,10 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                    help=f"search cap per tree (default {SearchSettings.iterations}, as the paper)")
     g.add_argument("--per-call", type=at_most(MAX_BUDGET, "more iterations per call than the search cap"), default=SearchSettings.per_call,
                    help=f"tree iterations per tree call / round (default {SearchSettings.per_call})")
+    g.add_argument("--lookahead", type=at_most(100, "more rounds ahead than any search runs"),
+                   default=RuntimeOptions.lookahead,
+                   help=f"rounds a Ray tree may run ahead of the round the search reads (default "
+                        f"{RuntimeOptions.lookahead}; more keeps trees busy, and computes rounds never read)")
     g.add_argument("--epsilon", type=float, default=SearchSettings.epsilon,
                    help=f"connection distance to another origin (default {SearchSettings.epsilon})")
 
@@ -188,7 +192,7 @@ def runtime_from_args(args: argparse.Namespace) -> RuntimeOptions:
     dc = SearchSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon)
     query = SearchSettings(iterations=args.query_iterations, per_call=1, epsilon=args.epsilon)
     return RuntimeOptions(backend=args.backend, address=args.address, dc=dc, graph=args.graph,
-                          neighbours=args.neighbours, query=query)
+                          neighbours=args.neighbours, query=query, lookahead=args.lookahead)
 
 
 def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
