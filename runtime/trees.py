@@ -1,6 +1,7 @@
 """Where a search's trees grow, and the one loop that hands their reports back in canonical order.
 
-A tree pool (`Trees`) starts a round of one tree (`submit`) and later yields its report (`result`);
+A tree pool (`Trees`) starts a round of one tree (`submit`), hears which report the search waits for
+(`reading`) and yields it (`result`);
 `canonical_reports` drives any pool round by round and tree by tree, keeping `lookahead` rounds of each
 tree started ahead of the one being read, so a pool that works in parallel never idles while the
 search reads, and every pool hands the search the same reports in the same order: the same seed gives
@@ -22,6 +23,9 @@ from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 #: Rounds a parallel pool runs a tree ahead of the round the search reads (1: only the round being
 #: read, so no work is spent on rounds the search may never ask for).
 LOOKAHEAD = 1
+#: Trees past the one the search waits for whose calls a model server may serve meanwhile (their
+#: reports are read next; a wider window makes larger batches and, when the search stops, more waste).
+READ_WINDOW = 2
 
 
 class Trees(Protocol):
@@ -33,6 +37,8 @@ class Trees(Protocol):
 
     def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]: ...
 
+    def reading(self, index: int, round_: int, run_id: int) -> None: ...
+
     def stop(self, run_id: int) -> None: ...
 
 
@@ -41,6 +47,7 @@ def canonical_reports(trees: Trees, jobs: list[TreeJob], rounds: int, iterations
     """The reports of `rounds` rounds of `iterations` iterations of every job's tree, round by round and
     tree by tree; a tree that reports `done` gets no further rounds."""
     handles = {}
+    trees.reading(0, 0, run_id)
     for r in range(min(trees.lookahead, rounds)):
         for i, job in enumerate(jobs):
             handles[i, r] = trees.submit(i, job, r, iterations, run_id)
@@ -49,6 +56,7 @@ def canonical_reports(trees: Trees, jobs: list[TreeJob], rounds: int, iterations
         for i, job in enumerate(jobs):
             if done[i]:
                 continue
+            trees.reading(i, r, run_id)
             report = trees.result(handles.pop((i, r)), i, r)
             done[i] = report.done
             if not report.done and r + trees.lookahead < rounds:
@@ -78,6 +86,9 @@ class LocalTrees:
 
     def result(self, handle, index: int, round_: int) -> TreeReport:
         return handle()
+
+    def reading(self, index: int, round_: int, run_id: int) -> None:
+        """Nothing to tell: a round runs when it is read."""
 
     def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]:
         worker = self._worker(0)

@@ -165,6 +165,27 @@ def test_batcher_serves_the_search_reading_order_first_whatever_the_arrival_orde
         assert np.array_equal(results[0][k], results[1][k]) and np.array_equal(results[0][k], results[2][k])
 
 
+def test_batcher_serves_a_run_only_up_to_where_its_search_reads():
+    request = candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 4)
+    sampler = CountingSampler()
+    batcher = RequestBatcher(sampler, max_rows=64)
+
+    async def main():
+        batcher.advance(7, (0, 1))                                      # the search waits for tree 0, window 1
+        calls = [asyncio.ensure_future(batcher.sample(SampleCall(request, t, 10, priority=(0, t, 0), run=7)))
+                 for t in range(5)]
+        other = asyncio.ensure_future(batcher.sample(SampleCall(request, 9, 10, priority=(3, 3, 0), run=8)))
+        await asyncio.sleep(0.05)
+        served = [c.done() for c in calls]
+        batcher.advance(7, (0, 4))                                      # the search moved on
+        await asyncio.gather(*calls, other)
+        return served
+
+    served = asyncio.run(main())
+    assert served == [True, True, False, False, False]                  # a run without a frontier: all served
+    assert sampler.batch_keys == [[(0, 0, 0), (0, 1, 0), (3, 3, 0)], [(0, 2, 0), (0, 3, 0), (0, 4, 0)]]
+
+
 def test_batcher_cancel_drops_the_queued_calls_of_a_stopped_run():
     request = candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 4)
     sampler = CountingSampler(delay=0.05)
