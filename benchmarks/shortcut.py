@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cluster.composers import RuntimeOptions, make_composer
+from cmctd.cluster.composers import RuntimeOptions, make_composer
 from cmctd.evaluation import run_query
 from cmctd.execution import Episode
 from cmctd.paths import shortcut, straight_shortcut
@@ -57,7 +57,8 @@ def main() -> None:
         for task in range(1, 6):
             query = task_query(world, task)
             for seed in range(args.seeds):
-                result, episode = run_query(world, query, composer, seed)
+                run = run_query(world, query, composer, seed)
+                result, episode = run.result, run.episode
                 raw = episode.plans[0]
                 t0 = time.perf_counter()
                 corridor_plan = shortcut(free, raw)

@@ -1,10 +1,23 @@
-"""Merging concurrent sampling calls into shared batches (the model server's queue, plain asyncio).
+"""The model-server actor's queue: concurrent sampling calls of all trees, merged into forward passes.
 
-Calls that arrive while a batch is being denoised wait in the queue; when the batch is done, everything
-queued (up to `max_rows` rows) goes into the next `sample_many` at once. An idle server starts at once:
+Calls that arrive while a forward pass runs wait in the queue; when it is done, the next pass takes
+the waiting call the search will read first (smallest `SampleCall.priority`: round, tree, call; ties
+by arrival) and every other waiting call with its DDIM schedule in that order, up to `max_rows` rows
+(`cmctd.model_server.schedule_batches`, the same rule as the in-process server), so one batch here is
+exactly one forward pass of a `ModelServer` with the same cap, and the report the search waits for is
+never starved by work it reads later. A run whose search has said where it reads (`advance(run,
+frontier)`: the (round, tree) it waits for, plus a window of trees) has only its calls up to that
+frontier served; the rest wait until the search gets there, as they would on the in-process back end,
+so a search that stops early leaves them undone instead of computed and thrown away. `cancel(run)`
+drops the queued calls of a stopped run (their callers get None). Plans do not depend on the order:
+each call's noise comes from its own seed. An idle server starts at once:
 measured here, waiting a few ms to gather the calls a tree sends together drained the pipeline (the
 tree had nothing left in flight) and cost more than the larger batch gained. The denoising runs in one
-worker thread, so the event loop keeps accepting calls meanwhile. Records queue waits for the stats.
+worker thread, so the event loop keeps accepting calls meanwhile.
+
+Statistics: `calls`, `samples` (rows denoised: one row is one candidate plan, the unit the search's
+`samples` counts too), `forward_passes`, rows per pass, queue wait per call, busy seconds, and the
+calls and rows dropped by `cancel` (never denoised).
 """
 
 from __future__ import annotations
@@ -15,9 +28,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from cmctd.model_server import MAX_BATCH, schedule_batches
 from cmctd.sampler import SampleCall, Sampler
 
-MAX_ROWS = 512
+MAX_ROWS = MAX_BATCH
 
 
 class RequestBatcher:
@@ -27,33 +41,70 @@ class RequestBatcher:
         self._pending: list[tuple[SampleCall, asyncio.Future, float]] = []
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="denoise")
         self._busy = False
+        self._frontier: dict[int, tuple[int, ...]] = {}
         self.reset_stats()
 
     def reset_stats(self) -> None:
         self.calls = 0
         self.rows = 0
-        self.batches = 0
         self.wait_seconds = 0.0
         self.busy_seconds = 0.0
         self.batch_rows: list[int] = []
+        self.cancelled_calls = 0
+        self.cancelled_rows = 0
 
     async def sample(self, call: SampleCall) -> np.ndarray:
         future = asyncio.get_running_loop().create_future()
         self._pending.append((call, future, time.perf_counter()))
-        if not self._busy:
+        self._wake()
+        return await future
+
+    def advance(self, run: int, frontier: tuple[int, ...]) -> None:
+        """Run `run`'s search reads up to `frontier` now: serve its calls up to there."""
+        self._frontier[run] = max(frontier, self._frontier.get(run, frontier))
+        self._wake()
+
+    def _wake(self) -> None:
+        if not self._busy and any(self._ready(c) for c, _, _ in self._pending):
             self._busy = True
             asyncio.ensure_future(self._drain())
-        return await future
+
+    def _ready(self, call: SampleCall) -> bool:
+        frontier = self._frontier.get(call.run)
+        return frontier is None or call.priority[: len(frontier)] <= frontier
+
+    def _next_batch(self) -> list[tuple[SampleCall, asyncio.Future, float]]:
+        """The forward pass of the first waiting call in the search's reading order, taken out of the queue."""
+        ready = [item for item in self._pending if self._ready(item[0])]
+        ranked = sorted(ready, key=lambda item: item[0].priority)      # stable: ties by arrival
+        if not ranked:
+            return []
+        chosen = schedule_batches([c for c, _, _ in ranked], self.max_rows)[0]
+        taken = {id(ranked[i]) for i in chosen}
+        batch = [ranked[i] for i in chosen]
+        self._pending = [item for item in self._pending if id(item) not in taken]
+        return batch
+
+    def cancel(self, run: int) -> int:
+        """Drop the queued calls of run `run` and earlier runs (not calls without a run); returns the rows."""
+        dropped = [item for item in self._pending if 0 < item[0].run <= run]
+        self._pending = [item for item in self._pending if not 0 < item[0].run <= run]
+        self._frontier = {r: f for r, f in self._frontier.items() if r > run}
+        for _, f, _ in dropped:
+            if not f.done():
+                f.set_result(None)
+        rows = sum(len(c.request) for c, _, _ in dropped)
+        self.cancelled_calls += len(dropped)
+        self.cancelled_rows += rows
+        return rows
 
     async def _drain(self) -> None:
         loop = asyncio.get_running_loop()
         try:
-            while self._pending:
-                batch, rows = [], 0
-                while self._pending and (not batch or rows + len(self._pending[0][0].request) <= self.max_rows):
-                    item = self._pending.pop(0)
-                    batch.append(item)
-                    rows += len(item[0].request)
+            while True:
+                batch = self._next_batch()
+                if not batch:
+                    break
                 t0 = time.perf_counter()
                 self.wait_seconds += sum(t0 - t for _, _, t in batch)
                 try:
@@ -65,9 +116,9 @@ class RequestBatcher:
                             f.set_exception(e)
                     continue
                 self.busy_seconds += time.perf_counter() - t0
+                rows = sum(len(c.request) for c, _, _ in batch)
                 self.calls += len(batch)
                 self.rows += rows
-                self.batches += 1
                 self.batch_rows.append(rows)
                 for (_, f, _), p in zip(batch, plans):
                     if not f.done():
@@ -77,9 +128,10 @@ class RequestBatcher:
 
     def stats(self) -> dict:
         b = np.asarray(self.batch_rows or [0])
-        return {"calls": self.calls, "samples": self.rows, "batches": self.batches,
+        return {"calls": self.calls, "samples": self.rows, "forward_passes": len(self.batch_rows),
                 "mean_batch": round(float(b.mean()), 1), "median_batch": float(np.median(b)),
                 "max_batch": int(b.max()),
                 "mean_wait_ms": round(1e3 * self.wait_seconds / self.calls, 2) if self.calls else 0.0,
+                "cancelled_calls": self.cancelled_calls, "cancelled_samples": self.cancelled_rows,
                 "busy_s": round(self.busy_seconds, 3),
                 "samples_per_busy_s": round(self.rows / self.busy_seconds, 1) if self.busy_seconds else 0.0}

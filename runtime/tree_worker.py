@@ -9,7 +9,7 @@ by run id: `stop(run_id)` ends that run's calls, also one that has not started y
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,7 +30,22 @@ class TreeJob:
     seed: int
 
 
-@dataclass
+@dataclass(frozen=True)
+class SearchStats:
+    """A tree's counters so far (addable: a search's totals are the sum over its trees). `samples`: rows
+    the tree sent to the denoiser, one per candidate plan (the model server counts the same unit)."""
+
+    expansions: int = 0
+    sampler_calls: int = 0
+    samples: int = 0
+    nodes: int = 0
+
+    def __add__(self, other: "SearchStats") -> "SearchStats":
+        return SearchStats(self.expansions + other.expansions, self.sampler_calls + other.sampler_calls,
+                           self.samples + other.samples, self.nodes + other.nodes)
+
+
+@dataclass(frozen=True)
 class TreeReport:
     """What one `grow` call sends back: the full plans (from the tree's origin) of the nodes it added."""
 
@@ -41,25 +56,35 @@ class TreeReport:
     stopped: bool = False
     expansions: int = 0
     dead: bool = False
-    stats: dict = field(default_factory=dict)
+    stats: SearchStats | None = None      # the tree's totals after this call (None: it did not run)
 
 
 class Stopped(Exception):
     """Raised inside a tree iteration when its run was stopped (the iteration is abandoned)."""
 
 
-class _StoppableSampler:
-    """The worker's sampler, checking for a stop before every call, so a stop also cuts an iteration
-    short instead of waiting for its remaining denoiser calls."""
+class _TreeSampler:
+    """The worker's sampler for one `grow` call: stamps every call with its canonical priority (round,
+    tree, call number) and run id, so the model server serves the work the search reads next first and
+    can drop a stopped run's queue; checks for a stop before every call, and takes a dropped call as
+    one, so a stop cuts an iteration short instead of waiting for its remaining denoiser calls."""
 
-    def __init__(self, sampler: Sampler, stopped):
+    def __init__(self, sampler: Sampler, stopped, round_: int, index: int, run_id: int):
         self.sampler, self.stopped = sampler, stopped
+        self.round, self.index, self.run_id, self.count = round_, index, run_id, 0
         self.horizon, self.frame_stack = sampler.horizon, sampler.frame_stack
 
     def sample_many(self, calls):
         if self.stopped():
             raise Stopped
-        return self.sampler.sample_many(calls)
+        stamped = []
+        for call in calls:
+            stamped.append(replace(call, priority=(self.round, self.index, self.count), run=self.run_id))
+            self.count += 1
+        plans = self.sampler.sample_many(stamped)
+        if any(p is None for p in plans):
+            raise Stopped
+        return plans
 
 
 class TreeWorker:
@@ -86,7 +111,7 @@ class TreeWorker:
         if key != self._key or self.rounds_done > round_:
             self._build(job)
             self._key = key
-        sampler = _StoppableSampler(self.sampler, stopped)
+        sampler = _TreeSampler(self.sampler, stopped, round_, index, run_id)
         tree = self.tree
         before, k0 = len(tree.nodes), tree.expansions      # (a stop mid-replay: the run is over anyway)
         try:
@@ -96,15 +121,14 @@ class TreeWorker:
             before, k0 = len(tree.nodes), tree.expansions
             tree.grow(sampler, self.rng, iterations, should_stop=stopped)
             self.rounds_done += 1
-        except Stopped:
-            pass
+        except Stopped:               # a stop, or a call the server dropped because the run was stopped
+            self.stop(run_id)
         if stopped():             # a cut round (or iteration) leaves the tree off its schedule: rebuild next time
             self._key = None
         plans = [tree.plan(i) for i in range(before, len(tree.nodes))]
         return TreeReport(index, round_, plans, done=tree.done, stopped=stopped(),
                           expansions=tree.expansions - k0,
-                          stats={"expansions": tree.expansions, "sampler_calls": tree.sampler_calls,
-                                 "samples": tree.samples, "nodes": len(tree.nodes)})
+                          stats=SearchStats(tree.expansions, tree.sampler_calls, tree.samples, len(tree.nodes)))
 
     def _build(self, job: TreeJob) -> None:
         knowledge = self._knowledge.setdefault(job.knowledge.key, job.knowledge)
