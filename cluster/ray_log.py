@@ -69,6 +69,6 @@ def _fileno(stream) -> int | None:
 
 
 def _shutdown_embedded_ray() -> None:
-    from cluster import connection
+    from cmctd.cluster import connection
 
     connection.disconnect()
