@@ -14,13 +14,13 @@ import ray
 
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome, run_search
 from cmctd.runtime.ray_trees import RayTrees, run_id_now
-from cmctd.runtime.trees import LOOKAHEAD, READ_WINDOW
+from cmctd.runtime.trees import LOOKAHEAD
 
 
 @ray.remote(max_concurrency=2)
 class CoordinatorActor:
-    def __init__(self, trees: list, servers: list = (), lookahead: int = LOOKAHEAD, window: int = READ_WINDOW):
-        self.trees = RayTrees(trees, servers, lookahead, window)
+    def __init__(self, trees: list, servers: list = (), lookahead: int = LOOKAHEAD):
+        self.trees = RayTrees(trees, servers, lookahead)
         self.run_id = 0
         self.stopped = -1
 

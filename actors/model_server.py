@@ -31,10 +31,6 @@ class ModelServerActor:
     async def sample(self, call):
         return await self.batcher.sample(call)
 
-    async def advance(self, run: int, frontier: tuple) -> None:
-        """The search of run `run` reads up to `frontier` (round, tree) now."""
-        self.batcher.advance(run, tuple(frontier))
-
     async def cancel(self, run: int) -> int:
         """Drop the queued calls of a stopped run; returns the rows dropped."""
         return self.batcher.cancel(run)

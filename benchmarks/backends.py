@@ -25,7 +25,7 @@ from cmctd.cluster.commands.options import int_list
 from cmctd.cluster.composers import RuntimeOptions, make_composer
 from cmctd.evaluation import run_query
 from cmctd.planners import PlannerSettings
-from cmctd.runtime.trees import LOOKAHEAD, READ_WINDOW
+from cmctd.runtime.trees import LOOKAHEAD
 from cmctd.worlds import load_world, task_query
 
 
@@ -35,10 +35,9 @@ def server_totals(planner) -> tuple[int, int]:
     return sum(s["forward_passes"] for s in stats), sum(s["samples"] for s in stats)
 
 
-def run_backend(maze: str, name: str, backend: str, tasks: list[int], seed: int, lookahead: int,
-                window: int) -> list[dict]:
+def run_backend(maze: str, name: str, backend: str, tasks: list[int], seed: int, lookahead: int) -> list[dict]:
     world = load_world(maze)
-    options = RuntimeOptions(backend=backend, lookahead=lookahead, window=window)
+    options = RuntimeOptions(backend=backend, lookahead=lookahead)
     planner = make_composer(name, maze, PlannerSettings(), options)
     rows = []
     try:
@@ -65,9 +64,7 @@ def main() -> int:
     p.add_argument("--tasks", type=int_list, default=[1, 2, 3, 4, 5])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lookahead", type=int, default=LOOKAHEAD,
-                   help=f"rounds a Ray tree runs ahead of the search (default {LOOKAHEAD})")
-    p.add_argument("--window", type=int, default=READ_WINDOW,
-                   help=f"trees past the one the search reads whose calls are served (default {READ_WINDOW})")
+                   help=f"tree rounds the Ray back end starts ahead of the one the search reads (default {LOOKAHEAD})")
     p.add_argument("--out", type=Path, default=Path("runs/bench/backends.json"))
     args = p.parse_args()
     import torch
@@ -75,12 +72,12 @@ def main() -> int:
     torch.set_num_threads(1)
     table, record = [], []
     for name in args.planners.split(","):
-        local = run_backend(args.maze, name, "inprocess", args.tasks, args.seed, args.lookahead, args.window)
-        remote = run_backend(args.maze, name, "ray", args.tasks, args.seed, args.lookahead, args.window)
+        local = run_backend(args.maze, name, "inprocess", args.tasks, args.seed, args.lookahead)
+        remote = run_backend(args.maze, name, "ray", args.tasks, args.seed, args.lookahead)
         same = all(np.array_equal(a["plan"], b["plan"]) for a, b in zip(local, remote))
         med = {b: statistics.median(r["planning_s"] for r in rs) for b, rs in (("inprocess", local), ("ray", remote))}
         rows, wasted = sum(r["rows"] for r in remote), sum(r["wasted_rows"] for r in remote)
-        table.append({"planner": name, "maze": args.maze, "queries": len(args.tasks), "lookahead": args.lookahead, "window": args.window,
+        table.append({"planner": name, "maze": args.maze, "queries": len(args.tasks), "lookahead": args.lookahead,
                       "inprocess_median_s": round(med["inprocess"], 3), "ray_median_s": round(med["ray"], 3),
                       "ratio": round(med["ray"] / med["inprocess"], 3), "same_plans": same,
                       "success": [sum(r["success"] for r in local), sum(r["success"] for r in remote)],

@@ -19,7 +19,7 @@ from cmctd.waypoints import load_waypoints
 from cmctd.runtime.backend import Backend, LocalBackend
 from cmctd.runtime.distributed import DistributedComposer
 from cmctd.runtime.graph_search import SearchSettings
-from cmctd.runtime.trees import LOOKAHEAD, READ_WINDOW
+from cmctd.runtime.trees import LOOKAHEAD
 
 BACKENDS = ("ray", "inprocess")
 COMPOSER_NAMES = tuple(PLANNERS) + ("distributed", "preplan")
@@ -37,7 +37,6 @@ class RuntimeOptions:
     neighbours: int = 4
     query: SearchSettings = SearchSettings(iterations=20, per_call=1)
     lookahead: int = LOOKAHEAD
-    window: int = READ_WINDOW
 
 
 def check_planner_name(name: str) -> str:
@@ -64,7 +63,7 @@ def make_backend(maze: str, model, checkpoint, trees: int, options: RuntimeOptio
     from cmctd.model_server import load_server
 
     return RayBackend(partial(load_server, maze, checkpoint), trees, address=options.address, threads=threads,
-                      coordinator=coordinator, lookahead=options.lookahead, window=options.window)
+                      coordinator=coordinator, lookahead=options.lookahead)
 
 
 def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),

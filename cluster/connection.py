@@ -55,6 +55,9 @@ def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
         return "Ray (already connected)"
     _started_here = True
     quiet = dict(log_to_driver=False, logging_level="ERROR")
+    from cmctd.cluster.ray_log import route_driver_prints
+
+    route_driver_prints()
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
                  object_store_memory=256 * 2**20, **quiet)

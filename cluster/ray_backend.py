@@ -14,16 +14,15 @@ from typing import Callable, Iterator
 
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
-from cmctd.runtime.trees import LOOKAHEAD, READ_WINDOW
+from cmctd.runtime.trees import LOOKAHEAD
 
 
 class RayBackend:
     def __init__(self, factory: Callable, trees: int, *, address: str | None = None, threads: int = 1,
-                 coordinator: bool = True, lookahead: int = LOOKAHEAD,
-                 window: int = READ_WINDOW):
+                 coordinator: bool = True, lookahead: int = LOOKAHEAD):
         self.factory, self.tree_count, self.address, self.threads = factory, trees, address, threads
         self.with_coordinator = coordinator
-        self.lookahead, self.window = lookahead, window
+        self.lookahead = lookahead
         self.servers: list = []
         self.trees: list = []
         self.coordinator = None
@@ -51,7 +50,7 @@ class RayBackend:
                       for i in range(self.tree_count)]
         if self.with_coordinator:
             self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees, self.servers,
-                                                                                     self.lookahead, self.window)
+                                                                                     self.lookahead)
         ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
         self.started = True
         started = ", coordinator" if self.with_coordinator else ""

@@ -1,12 +1,14 @@
 """Ray's own messages out of the user's way: a log file instead of the terminal.
 
-Ray writes to the process's file descriptor 2 from places Python cannot silence: the raylet's "N
-PYTHON worker processes have been started" warnings relayed to the driver, the C++ core worker's
-error lines, the logging handlers Ray installed on the original `sys.stderr`. `ray_messages` points
-descriptor 2 at a log file for the duration of a command, and moves Python's own `sys.stderr` (our
-`error:` lines, progress bars) to a copy of the real terminal, so the user sees the summary, the
-progress bars and errors, and Ray's chatter lands in the file (named at the end when it holds
-anything). The embedded Ray a command started is shut down inside, so its exit messages land there too.
+Ray writes to the process's file descriptor 2 from places Python cannot silence (the C++ core worker's
+error lines, the logging handlers Ray installed on the original `sys.stderr`), and its driver prints
+the raylet's "N PYTHON worker processes have been started" warnings to `sys.stdout` from a thread of
+its own (`ray._private.worker.print_to_stdstream`; `route_driver_prints` sends those to descriptor 2
+instead). `ray_messages` points descriptor 2 at a log file for the duration of a command, and moves
+Python's own `sys.stderr` (our `error:` lines, progress bars) to a copy of the real terminal, so the
+user sees the summary, the progress bars and errors, and Ray's chatter lands in the file (named at the
+end when it holds anything). The embedded Ray a command started is shut down inside, so its exit
+messages land there too.
 """
 
 from __future__ import annotations
@@ -59,6 +61,18 @@ def ray_messages(path: Path, verbose: bool = False) -> Iterator[Path | None]:
         log.close()
         if path.stat().st_size == 0:
             path.unlink()
+
+
+def route_driver_prints() -> None:
+    """Ray's driver-side prints (raylet warnings, worker output) to descriptor 2, not `sys.stdout`."""
+    from ray._private import worker
+
+    def to_fd2(data: dict, ignore_prefix: bool) -> None:
+        prefix = f"({data.get('pid', 'ray')}) "
+        text = "".join(f"{prefix}{line}\n" for line in data.get("lines", []))
+        os.write(2, text.encode(errors="replace"))
+
+    worker.print_to_stdstream = to_fd2
 
 
 def _fileno(stream) -> int | None:

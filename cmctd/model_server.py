@@ -18,10 +18,8 @@ import torch
 
 from cmctd.model import PlannerModel
 from cmctd.request import concat_requests
-from cmctd.sampler import SampleCall
+from cmctd.sampler import MAX_BATCH, SampleCall, schedule_batches
 from cmctd.sampling import denoise, draw_noise
-
-MAX_BATCH = 512
 
 
 @dataclass
@@ -79,27 +77,6 @@ class ModelServer:
         s.max_batch = max(s.max_batch, len(request))
         s.busy_seconds += time.perf_counter() - t0
         return np.split(plans, np.cumsum([len(c.request) for c in calls])[:-1])
-
-
-def schedule_batches(calls: list[SampleCall], cap: int = MAX_BATCH) -> list[list[int]]:
-    """How calls share forward passes: indices of calls with the same DDIM schedule (steps, jump), in
-    order of first arrival, in consecutive groups of at most `cap` rows (a larger call is alone). The one
-    batching rule: the in-process server and the model-server actor's queue both use it."""
-    by_schedule: dict[tuple[int, int], list[int]] = {}
-    for i, call in enumerate(calls):
-        by_schedule.setdefault((call.steps, call.jump), []).append(i)
-    batches = []
-    for members in by_schedule.values():
-        current, rows = [], 0
-        for i in members:
-            n = len(calls[i].request)
-            if current and rows + n > cap:
-                batches.append(current)
-                current, rows = [], 0
-            current.append(i)
-            rows += n
-        batches.append(current)
-    return batches
 
 
 def load_server(maze: str, checkpoint=None) -> ModelServer:

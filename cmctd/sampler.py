@@ -45,3 +45,29 @@ class Sampler(Protocol):
 def sample_one(sampler: Sampler, request: SampleRequest, seed: int, steps: int, jump: int = 1) -> np.ndarray:
     """Plans for one request (a one-call `sample_many`)."""
     return sampler.sample_many([SampleCall(request, seed, steps, jump)])[0]
+
+
+#: Rows per forward pass: measured fastest on the development CPU (see the README's batching table).
+MAX_BATCH = 512
+
+
+def schedule_batches(calls: list[SampleCall], cap: int = MAX_BATCH) -> list[list[int]]:
+    """How calls share forward passes: indices of calls with the same DDIM schedule (steps, jump), in
+    order of first arrival, in consecutive groups of at most `cap` rows (a larger call is alone). The one
+    batching rule: the in-process server and the model-server actor's queue both use it (torch-free: tree actors import
+    this module when they deserialise the server's handle)."""
+    by_schedule: dict[tuple[int, int], list[int]] = {}
+    for i, call in enumerate(calls):
+        by_schedule.setdefault((call.steps, call.jump), []).append(i)
+    batches = []
+    for members in by_schedule.values():
+        current, rows = [], 0
+        for i in members:
+            n = len(calls[i].request)
+            if current and rows + n > cap:
+                batches.append(current)
+                current, rows = [], 0
+            current.append(i)
+            rows += n
+        batches.append(current)
+    return batches

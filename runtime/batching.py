@@ -3,12 +3,9 @@
 Calls that arrive while a forward pass runs wait in the queue; when it is done, the next pass takes
 the waiting call the search will read first (smallest `SampleCall.priority`: round, tree, call; ties
 by arrival) and every other waiting call with its DDIM schedule in that order, up to `max_rows` rows
-(`cmctd.model_server.schedule_batches`, the same rule as the in-process server), so one batch here is
+(`cmctd.sampler.schedule_batches`, the same rule as the in-process server), so one batch here is
 exactly one forward pass of a `ModelServer` with the same cap, and the report the search waits for is
-never starved by work it reads later. A run whose search has said where it reads (`advance(run,
-frontier)`: the (round, tree) it waits for, plus a window of trees) has only its calls up to that
-frontier served; the rest wait until the search gets there, as they would on the in-process back end,
-so a search that stops early leaves them undone instead of computed and thrown away. `cancel(run)`
+never starved by work it reads later. `cancel(run)`
 drops the queued calls of a stopped run (their callers get None). Plans do not depend on the order:
 each call's noise comes from its own seed. An idle server starts at once:
 measured here, waiting a few ms to gather the calls a tree sends together drained the pipeline (the
@@ -28,8 +25,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from cmctd.model_server import MAX_BATCH, schedule_batches
-from cmctd.sampler import SampleCall, Sampler
+from cmctd.sampler import MAX_BATCH, SampleCall, Sampler, schedule_batches
 
 MAX_ROWS = MAX_BATCH
 
@@ -41,7 +37,6 @@ class RequestBatcher:
         self._pending: list[tuple[SampleCall, asyncio.Future, float]] = []
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="denoise")
         self._busy = False
-        self._frontier: dict[int, tuple[int, ...]] = {}
         self.reset_stats()
 
     def reset_stats(self) -> None:
@@ -59,24 +54,14 @@ class RequestBatcher:
         self._wake()
         return await future
 
-    def advance(self, run: int, frontier: tuple[int, ...]) -> None:
-        """Run `run`'s search reads up to `frontier` now: serve its calls up to there."""
-        self._frontier[run] = max(frontier, self._frontier.get(run, frontier))
-        self._wake()
-
     def _wake(self) -> None:
-        if not self._busy and any(self._ready(c) for c, _, _ in self._pending):
+        if not self._busy and self._pending:
             self._busy = True
             asyncio.ensure_future(self._drain())
 
-    def _ready(self, call: SampleCall) -> bool:
-        frontier = self._frontier.get(call.run)
-        return frontier is None or call.priority[: len(frontier)] <= frontier
-
     def _next_batch(self) -> list[tuple[SampleCall, asyncio.Future, float]]:
         """The forward pass of the first waiting call in the search's reading order, taken out of the queue."""
-        ready = [item for item in self._pending if self._ready(item[0])]
-        ranked = sorted(ready, key=lambda item: item[0].priority)      # stable: ties by arrival
+        ranked = sorted(self._pending, key=lambda item: item[0].priority)      # stable: ties by arrival
         if not ranked:
             return []
         chosen = schedule_batches([c for c, _, _ in ranked], self.max_rows)[0]
@@ -89,7 +74,6 @@ class RequestBatcher:
         """Drop the queued calls of run `run` and earlier runs (not calls without a run); returns the rows."""
         dropped = [item for item in self._pending if 0 < item[0].run <= run]
         self._pending = [item for item in self._pending if not 0 < item[0].run <= run]
-        self._frontier = {r: f for r, f in self._frontier.items() if r > run}
         for _, f, _ in dropped:
             if not f.done():
                 f.set_result(None)

@@ -1,11 +1,10 @@
 """The Ray tree pool: each tree in a tree actor, sampling through the model-server actor.
 
 `RayTrees` is the `cmctd.runtime.trees.Trees` pool over tree-actor handles (anything with the `TreeWorker`
-methods as remote calls): a tree's next round starts when the search has read the round before
-(`LOOKAHEAD` = 1: every tree works on the round being read, none on rounds the search may never ask
-for), and the model server serves their calls in the order the search reads them (`SampleCall.priority`),
-those of the tree the search waits for and the next `READ_WINDOW` trees only (`reading`);
-a tree whose actor is gone for good reports `dead` and the search goes on without it. `stop` reaches
+methods as remote calls): the tree round the search waits for and the next `LOOKAHEAD` of its reading
+order run as remote calls, and the model server serves their calls in that order
+(`SampleCall.priority`); a tree whose actor is gone for good reports `dead` and the search goes on
+without it. `stop` reaches
 the trees (their running calls return at once) and the model servers (the run's queued calls are
 dropped). `RemoteSampler` is the `Sampler` a tree actor uses: each call of a
 `sample_many` goes to the model server at once, so a tree's calls are in flight side by side and the
@@ -24,7 +23,7 @@ from ray.exceptions import RayActorError
 
 from cmctd.sampler import SampleCall
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
-from cmctd.runtime.trees import LOOKAHEAD, READ_WINDOW
+from cmctd.runtime.trees import LOOKAHEAD
 
 
 
@@ -42,11 +41,10 @@ class RemoteSampler:
 
 
 class RayTrees:
-    def __init__(self, actors: list, servers: list = (), lookahead: int = LOOKAHEAD, window: int = READ_WINDOW):
+    def __init__(self, actors: list, servers: list = (), lookahead: int = LOOKAHEAD):
         self.actors = list(actors)
         self.servers = list(servers)
         self.lookahead = lookahead
-        self.window = window
         self._active: list = []
 
     def submit(self, index: int, job: TreeJob, round_: int, iterations: int, run_id: int):
@@ -54,11 +52,6 @@ class RayTrees:
             raise ValueError(f"tree {index} asked for, {len(self.actors)} tree actors given")
         self._active = self.actors
         return self.actors[index].grow.remote(index, job, round_, iterations, run_id)
-
-    def reading(self, index: int, round_: int, run_id: int) -> None:
-        """Tell the model servers: serve the run's calls up to tree `index` + window of round `round_`."""
-        for server in self.servers:
-            server.advance.remote(run_id, (round_, index + self.window))
 
     def result(self, handle, index: int, round_: int) -> TreeReport:
         try:

@@ -1,31 +1,29 @@
 """Where a search's trees grow, and the one loop that hands their reports back in canonical order.
 
-A tree pool (`Trees`) starts a round of one tree (`submit`), hears which report the search waits for
-(`reading`) and yields it (`result`);
-`canonical_reports` drives any pool round by round and tree by tree, keeping `lookahead` rounds of each
-tree started ahead of the one being read, so a pool that works in parallel never idles while the
-search reads, and every pool hands the search the same reports in the same order: the same seed gives
-the same plan on every back end. `LocalTrees` grows each tree in this process when its report is
-read; the Ray pool (`cmctd.runtime.ray_trees`) keeps each tree in an actor. `run_jobs` is the other pattern,
-for jobs that need no coordination while they run (the Preplan graph build's waypoint pairs): each job
-runs to the end of its search in one call, reports come back as jobs finish.
+A tree pool (`Trees`) starts a round of one tree (`submit`) and later yields its report (`result`).
+`canonical_reports` drives any pool in canonical order, round by round and tree by tree, and keeps the
+pool's `lookahead` next tree rounds of that order started while the search waits for the current one:
+none in this process (`LocalTrees` grows a round when its report is read, as a plain loop would), a
+few on Ray, so the model server has the next reports' work to batch with the current one and is
+never idle on a round trip, but no tree computes far ahead of what the search may read (the rounds a
+stopped search never reads are the waste). Every pool hands the search the same reports in the same
+order: the same seed gives the same plan on every back end. `run_jobs` is the other pattern, for jobs
+that need no coordination while they run (the Preplan graph build's waypoint pairs): each job runs to
+the end of its search in one call, reports come back as jobs finish.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from functools import partial
 from typing import Any, Iterator, Protocol
 
 from cmctd.sampler import Sampler
 from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 
-
-#: Rounds a parallel pool runs a tree ahead of the round the search reads (1: only the round being
-#: read, so no work is spent on rounds the search may never ask for).
-LOOKAHEAD = 1
-#: Trees past the one the search waits for whose calls a model server may serve meanwhile (their
-#: reports are read next; a wider window makes larger batches and, when the search stops, more waste).
-READ_WINDOW = 2
+#: Tree rounds, in the search's reading order, a parallel pool keeps started beyond the one the search
+#: waits for (more: larger batches; when the search stops, more rounds computed and never read).
+LOOKAHEAD = 2
 
 
 class Trees(Protocol):
@@ -37,8 +35,6 @@ class Trees(Protocol):
 
     def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]: ...
 
-    def reading(self, index: int, round_: int, run_id: int) -> None: ...
-
     def stop(self, run_id: int) -> None: ...
 
 
@@ -46,31 +42,42 @@ def canonical_reports(trees: Trees, jobs: list[TreeJob], rounds: int, iterations
                       run_id: int) -> Iterator[TreeReport]:
     """The reports of `rounds` rounds of `iterations` iterations of every job's tree, round by round and
     tree by tree; a tree that reports `done` gets no further rounds."""
-    handles = {}
-    trees.reading(0, 0, run_id)
-    for r in range(min(trees.lookahead, rounds)):
-        for i, job in enumerate(jobs):
-            handles[i, r] = trees.submit(i, job, r, iterations, run_id)
     done = [False] * len(jobs)
-    for r in range(rounds):
-        for i, job in enumerate(jobs):
-            if done[i]:
-                continue
-            trees.reading(i, r, run_id)
-            report = trees.result(handles.pop((i, r)), i, r)
-            done[i] = report.done
-            if not report.done and r + trees.lookahead < rounds:
-                handles[i, r + trees.lookahead] = trees.submit(i, job, r + trees.lookahead, iterations, run_id)
-            yield report
-        if all(done):
-            return
+
+    def order() -> Iterator[tuple[int, int]]:
+        for r in range(rounds):
+            for i in range(len(jobs)):
+                if not done[i]:
+                    yield r, i
+
+    upcoming = order()
+    started: deque = deque()
+
+    def top_up() -> None:
+        while len(started) < 1 + trees.lookahead:
+            item = next(upcoming, None)
+            if item is None:
+                return
+            r, i = item
+            started.append((r, i, trees.submit(i, jobs[i], r, iterations, run_id)))
+
+    top_up()
+    while started:
+        r, i, handle = started.popleft()
+        if done[i]:            # started ahead before the tree reported done: nothing to read
+            top_up()
+            continue
+        report = trees.result(handle, i, r)
+        done[i] = report.done
+        top_up()
+        yield report
 
 
 class LocalTrees:
     """Every tree in this process, one `TreeWorker` each, sharing one sampler; a round runs when its
     report is read, so the trees grow in canonical order and a search that stops early costs nothing more."""
 
-    lookahead = 1
+    lookahead = 0
 
     def __init__(self, sampler: Sampler):
         self.sampler = sampler
@@ -86,9 +93,6 @@ class LocalTrees:
 
     def result(self, handle, index: int, round_: int) -> TreeReport:
         return handle()
-
-    def reading(self, index: int, round_: int, run_id: int) -> None:
-        """Nothing to tell: a round runs when it is read."""
 
     def run_jobs(self, jobs: list[TreeJob], iterations: int, run_id: int) -> Iterator[TreeReport]:
         worker = self._worker(0)

@@ -103,6 +103,7 @@ def test_plan_connects_to_a_ray_start_head(tmp_path):
         assert f"Ray cluster at 127.0.0.1:{port}" in out.stdout
         assert "SUCCESS" in out.stdout and "model server 0:" in out.stdout and "forward passes" in out.stdout
         assert not out.stderr.strip(), out.stderr[-2000:]       # Ray's own messages went to the log file
+        assert "(raylet)" not in out.stdout and "WARNING" not in out.stdout
         record = next(tmp_path.glob("*.json"))
         assert record.stat().st_size > 0 and any(tmp_path.glob("*.png"))
     finally:

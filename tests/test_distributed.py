@@ -165,25 +165,33 @@ def test_batcher_serves_the_search_reading_order_first_whatever_the_arrival_orde
         assert np.array_equal(results[0][k], results[1][k]) and np.array_equal(results[0][k], results[2][k])
 
 
-def test_batcher_serves_a_run_only_up_to_where_its_search_reads():
-    request = candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 4)
-    sampler = CountingSampler()
-    batcher = RequestBatcher(sampler, max_rows=64)
+def test_canonical_reports_keep_only_the_next_rounds_started():
+    from cmctd.runtime.tree_worker import TreeReport
+    from cmctd.runtime.trees import canonical_reports
 
-    async def main():
-        batcher.advance(7, (0, 1))                                      # the search waits for tree 0, window 1
-        calls = [asyncio.ensure_future(batcher.sample(SampleCall(request, t, 10, priority=(0, t, 0), run=7)))
-                 for t in range(5)]
-        other = asyncio.ensure_future(batcher.sample(SampleCall(request, 9, 10, priority=(3, 3, 0), run=8)))
-        await asyncio.sleep(0.05)
-        served = [c.done() for c in calls]
-        batcher.advance(7, (0, 4))                                      # the search moved on
-        await asyncio.gather(*calls, other)
-        return served
+    class Pool:
+        """Records what is started and what is outstanding; tree 1 is done after its first round."""
 
-    served = asyncio.run(main())
-    assert served == [True, True, False, False, False]                  # a run without a frontier: all served
-    assert sampler.batch_keys == [[(0, 0, 0), (0, 1, 0), (3, 3, 0)], [(0, 2, 0), (0, 3, 0), (0, 4, 0)]]
+        lookahead = 2
+
+        def __init__(self):
+            self.started, self.outstanding, self.most = [], set(), 0
+
+        def submit(self, index, job, round_, iterations, run_id):
+            self.started.append((round_, index))
+            self.outstanding.add((round_, index))
+            self.most = max(self.most, len(self.outstanding))
+            return round_, index
+
+        def result(self, handle, index, round_):
+            self.outstanding.discard(handle)
+            return TreeReport(index, round_, [], done=index == 1)
+
+    pool = Pool()
+    read = [(rep.round, rep.tree) for rep in canonical_reports(pool, [None] * 4, 3, 1, run_id=1)]
+    assert read == [(0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 2), (2, 3)]
+    assert pool.most <= 1 + pool.lookahead                        # never more than the next rounds started
+    assert (1, 1) not in pool.started and (2, 1) not in pool.started     # none for a tree that is done
 
 
 def test_batcher_cancel_drops_the_queued_calls_of_a_stopped_run():
@@ -228,7 +236,10 @@ def test_layers_cmctd_never_imports_ray_and_trees_never_import_torch():
             "import cmctd.runtime.tree_worker, cmctd.runtime.graph_search, cmctd.runtime.preplan; "
             "assert 'ray' not in sys.modules, 'runtime logic imported ray'")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).returncode == 0
-    tree_only = ("import sys, cmctd.runtime.tree_worker, cmctd.runtime.trees, cmctd.runtime.backend; "
-                 "assert 'torch' not in sys.modules and 'ray' not in sys.modules")
+    tree_only = ("import sys, cmctd.runtime.tree_worker, cmctd.runtime.trees, cmctd.runtime.backend, "
+                 "cmctd.runtime.batching; assert 'torch' not in sys.modules and 'ray' not in sys.modules; "
+                 # a tree actor imports the model-server actor's module too (to use its handle): a torch
+                 # import there cost 1-2 s in each of 71 tree processes (start-up 124 s instead of 31 s)
+                 "import cmctd.actors.tree_actor, cmctd.actors.model_server; assert 'torch' not in sys.modules")
     out = subprocess.run([sys.executable, "-c", tree_only], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr

@@ -170,8 +170,9 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                    help=f"tree iterations per tree call / round (default {SearchSettings.per_call})")
     g.add_argument("--lookahead", type=at_most(100, "more rounds ahead than any search runs"),
                    default=RuntimeOptions.lookahead,
-                   help=f"rounds a Ray tree may run ahead of the round the search reads (default "
-                        f"{RuntimeOptions.lookahead}; more keeps trees busy, and computes rounds never read)")
+                   help=f"tree rounds, in the search's reading order, the Ray back end keeps started beyond "
+                        f"the one the search waits for (default {RuntimeOptions.lookahead}; more makes larger "
+                        f"batches and, when the search stops early, more rounds computed and never read)")
     g.add_argument("--epsilon", type=float, default=SearchSettings.epsilon,
                    help=f"connection distance to another origin (default {SearchSettings.epsilon})")
 
