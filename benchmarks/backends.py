@@ -5,7 +5,8 @@
 
 For each planner, back end and OGBench task (seed `--seed`, default settings, data knowledge), in one
 run on this machine: planning time (start-up excluded: `prepare` runs first), whether both back ends
-gave the same stitched plan (they must: the search reads reports in canonical order), and the model
+gave the same executed plan (they must, up to float32 rounding of differently composed forward passes:
+the search reads reports in canonical order; the largest difference is printed), and the model
 servers' work per query: forward passes, rows (samples) computed, rows the search read (its own
 `samples`), and wasted rows (computed, never read: rounds started ahead of the search, calls in flight
 at the stop). Prints a table of medians and the Ray / in-process ratio; JSON to --out.
@@ -74,12 +75,17 @@ def main() -> int:
     for name in args.planners.split(","):
         local = run_backend(args.maze, name, "inprocess", args.tasks, args.seed, args.lookahead)
         remote = run_backend(args.maze, name, "ray", args.tasks, args.seed, args.lookahead)
-        same = all(np.array_equal(a["plan"], b["plan"]) for a, b in zip(local, remote))
+        # the same graph path and plan, up to float32 rounding: forward passes of other batch compositions
+        # (Ray merges several trees' calls) round the last bit differently
+        same = all(a["plan"].shape == b["plan"].shape and np.allclose(a["plan"], b["plan"], atol=1e-4)
+                   for a, b in zip(local, remote))
+        diff = max((float(np.abs(a["plan"] - b["plan"]).max()) for a, b in zip(local, remote)
+                    if a["plan"].shape == b["plan"].shape), default=0.0)
         med = {b: statistics.median(r["planning_s"] for r in rs) for b, rs in (("inprocess", local), ("ray", remote))}
         rows, wasted = sum(r["rows"] for r in remote), sum(r["wasted_rows"] for r in remote)
         table.append({"planner": name, "maze": args.maze, "queries": len(args.tasks), "lookahead": args.lookahead,
                       "inprocess_median_s": round(med["inprocess"], 3), "ray_median_s": round(med["ray"], 3),
-                      "ratio": round(med["ray"] / med["inprocess"], 3), "same_plans": same,
+                      "ratio": round(med["ray"] / med["inprocess"], 3), "same_plans": same, "max_plan_diff": diff,
                       "success": [sum(r["success"] for r in local), sum(r["success"] for r in remote)],
                       "ray_forward_passes": sum(r["forward_passes"] for r in remote), "ray_rows": rows,
                       "ray_rows_read": sum(r["rows_read"] for r in remote), "ray_wasted_rows": wasted,

@@ -82,11 +82,11 @@ class RayBackend:
             return
         import ray
 
-        for tree in self.trees:
-            tree.stop.remote(self.run_id)
+        waits = [tree.stop.remote(self.run_id) for tree in self.trees]
         if self.coordinator is not None:
-            self.coordinator.stop.remote()
-        ray.wait([t.idle.remote() for t in self.trees], num_returns=len(self.trees), timeout=30)
+            waits.append(self.coordinator.stop.remote())
+        waits += [t.idle.remote() for t in self.trees]     # answered once the trees' stopped calls returned
+        ray.wait(waits, num_returns=len(waits), timeout=30)
         for actor in [self.coordinator, *self.trees, *self.servers]:
             if actor is not None:
                 ray.kill(actor)
