@@ -13,12 +13,13 @@ from typing import Callable
 
 import ray
 
-from cmctd.runtime.batching import MAX_ROWS, RequestBatcher
+from cmctd.runtime.batching import RequestBatcher
+from cmctd.sampler import MAX_BATCH
 
 
 @ray.remote
 class ModelServerActor:
-    def __init__(self, factory: Callable, threads: int = 1, max_rows: int = MAX_ROWS):
+    def __init__(self, factory: Callable, threads: int = 1, max_rows: int = MAX_BATCH):
         try:  # Ray sets OMP threads from num_cpus; measured fastest here with one torch thread
             import torch
 

@@ -51,7 +51,9 @@ def ray_messages(path: Path, verbose: bool = False) -> Iterator[Path | None]:
     try:
         yield path
     finally:
-        _shutdown_embedded_ray()
+        from cmctd.cluster.connection import disconnect
+
+        disconnect()                       # the embedded Ray's exit messages land in the log too
         sys.stderr.flush()
         os.dup2(terminal, 2)
         os.close(terminal)
@@ -80,9 +82,3 @@ def _fileno(stream) -> int | None:
         return stream.fileno()
     except (AttributeError, OSError, ValueError):
         return None
-
-
-def _shutdown_embedded_ray() -> None:
-    from cmctd.cluster import connection
-
-    connection.disconnect()

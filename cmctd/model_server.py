@@ -11,32 +11,14 @@ batching benchmark. It keeps the statistics the server reports: batches, rows, b
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from cmctd.model import PlannerModel
 from cmctd.request import concat_requests
-from cmctd.sampler import MAX_BATCH, SampleCall, schedule_batches
+from cmctd.sampler import MAX_BATCH, SampleCall, ServerStats, schedule_batches
 from cmctd.sampling import denoise, draw_noise
-
-
-@dataclass
-class ServerStats:
-    """Counters of a model server: forward batches, calls and rows served, seconds spent denoising."""
-
-    batches: int = 0
-    calls: int = 0
-    samples: int = 0
-    busy_seconds: float = 0.0
-    max_batch: int = 0
-
-    def to_dict(self) -> dict:
-        return {"forward_passes": self.batches, "calls": self.calls, "samples": self.samples,
-                "mean_batch": round(self.samples / self.batches, 1) if self.batches else 0.0,
-                "max_batch": self.max_batch, "busy_s": round(self.busy_seconds, 3),
-                "samples_per_busy_s": round(self.samples / self.busy_seconds, 1) if self.busy_seconds else 0.0}
 
 
 class ModelServer:
@@ -70,12 +52,7 @@ class ModelServer:
         else:   # every tensor `denoise` makes lands beside the weights (a mode, so only off the CPU)
             with self.device:
                 plans = denoise(self.model, request, noise.to(self.device), steps, jump)
-        s = self.stats
-        s.batches += 1
-        s.calls += len(calls)
-        s.samples += len(request)
-        s.max_batch = max(s.max_batch, len(request))
-        s.busy_seconds += time.perf_counter() - t0
+        self.stats.record(len(calls), len(request), time.perf_counter() - t0)
         return np.split(plans, np.cumsum([len(c.request) for c in calls])[:-1])
 
 

@@ -71,3 +71,29 @@ def schedule_batches(calls: list[SampleCall], cap: int = MAX_BATCH) -> list[list
             rows += n
         batches.append(current)
     return batches
+
+
+@dataclass
+class ServerStats:
+    """Counters of a model server (in-process, or the actor's queue): forward passes, calls and rows
+    served, seconds spent denoising. A sample is one row: one candidate plan, as the search counts it."""
+
+    batches: int = 0
+    calls: int = 0
+    samples: int = 0
+    busy_seconds: float = 0.0
+    max_batch: int = 0
+
+    def record(self, calls: int, rows: int, seconds: float) -> None:
+        """One forward pass of `calls` calls and `rows` rows that took `seconds`."""
+        self.batches += 1
+        self.calls += calls
+        self.samples += rows
+        self.max_batch = max(self.max_batch, rows)
+        self.busy_seconds += seconds
+
+    def to_dict(self) -> dict:
+        return {"forward_passes": self.batches, "calls": self.calls, "samples": self.samples,
+                "mean_batch": round(self.samples / self.batches, 1) if self.batches else 0.0,
+                "max_batch": self.max_batch, "busy_s": round(self.busy_seconds, 3),
+                "samples_per_busy_s": round(self.samples / self.busy_seconds, 1) if self.busy_seconds else 0.0}

@@ -25,13 +25,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from cmctd.sampler import MAX_BATCH, SampleCall, Sampler, schedule_batches
-
-MAX_ROWS = MAX_BATCH
+from cmctd.sampler import MAX_BATCH, SampleCall, Sampler, ServerStats, schedule_batches
 
 
 class RequestBatcher:
-    def __init__(self, sampler: Sampler, max_rows: int = MAX_ROWS):
+    def __init__(self, sampler: Sampler, max_rows: int = MAX_BATCH):
         self.sampler = sampler
         self.max_rows = max_rows
         self._pending: list[tuple[SampleCall, asyncio.Future, float]] = []
@@ -40,10 +38,8 @@ class RequestBatcher:
         self.reset_stats()
 
     def reset_stats(self) -> None:
-        self.calls = 0
-        self.rows = 0
+        self.served = ServerStats()
         self.wait_seconds = 0.0
-        self.busy_seconds = 0.0
         self.batch_rows: list[int] = []
         self.cancelled_calls = 0
         self.cancelled_rows = 0
@@ -99,10 +95,8 @@ class RequestBatcher:
                         if not f.done():
                             f.set_exception(e)
                     continue
-                self.busy_seconds += time.perf_counter() - t0
                 rows = sum(len(c.request) for c, _, _ in batch)
-                self.calls += len(batch)
-                self.rows += rows
+                self.served.record(len(batch), rows, time.perf_counter() - t0)
                 self.batch_rows.append(rows)
                 for (_, f, _), p in zip(batch, plans):
                     if not f.done():
@@ -111,11 +105,7 @@ class RequestBatcher:
             self._busy = False
 
     def stats(self) -> dict:
-        b = np.asarray(self.batch_rows or [0])
-        return {"calls": self.calls, "samples": self.rows, "forward_passes": len(self.batch_rows),
-                "mean_batch": round(float(b.mean()), 1), "median_batch": float(np.median(b)),
-                "max_batch": int(b.max()),
-                "mean_wait_ms": round(1e3 * self.wait_seconds / self.calls, 2) if self.calls else 0.0,
-                "cancelled_calls": self.cancelled_calls, "cancelled_samples": self.cancelled_rows,
-                "busy_s": round(self.busy_seconds, 3),
-                "samples_per_busy_s": round(self.rows / self.busy_seconds, 1) if self.busy_seconds else 0.0}
+        calls = self.served.calls
+        return {**self.served.to_dict(), "median_batch": float(np.median(self.batch_rows or [0])),
+                "mean_wait_ms": round(1e3 * self.wait_seconds / calls, 2) if calls else 0.0,
+                "cancelled_calls": self.cancelled_calls, "cancelled_samples": self.cancelled_rows}
