@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
 #: Targets whose travel distances a free space keeps.
 TRAVEL_CACHE = 8
@@ -97,38 +98,30 @@ class FreeSpace:
         return ~self.contains(along, which).all(axis=0)
 
     # ---- steps -----------------------------------------------------------------------------
-    def step_field(self, goal_xy, tolerance: float = 0.0, until_xy=None, free: np.ndarray | None = None
-                   ) -> np.ndarray:
+    def step_field(self, goal_xy, tolerance: float = 0.0, free: np.ndarray | None = None) -> np.ndarray:
         """Minimum env steps from every lattice point to within `tolerance` of `goal_xy` (-1: unreachable).
 
-        BFS by repeated 3x3 dilation through free lattice points. With `until_xy` the search stops once
-        that point has its distance; `free` (a lattice mask) narrows where the path may go. A goal with
-        no free point within `tolerance` starts from the free point nearest to it.
+        Breadth-first search over the 8-connected graph of free lattice points (scipy's csgraph; the
+        graph of the whole mask is built once). `free` (a lattice mask) narrows where the path may go.
+        A goal with no free point within `tolerance` starts from the free point nearest to it.
         """
-        stop = self.index(until_xy) if until_xy is not None else None
         walkable = self.mask if free is None else free
+        index, graph = self._graph if free is None else lattice_graph(walkable)
         goal_xy = np.asarray(goal_xy, dtype=np.float64)
         near = np.linalg.norm(self.points - goal_xy, axis=-1)
-        frontier = walkable & (near <= max(tolerance, self.step / 2))
-        if not frontier.any() and walkable.any():
-            frontier = walkable & (near == near[walkable].min())
+        sources = walkable & (near <= max(tolerance, self.step / 2))
+        if not sources.any() and walkable.any():
+            sources = walkable & (near == near[walkable].min())
         dist = np.full(walkable.shape, -1, dtype=np.int64)
-        dist[frontier] = 0
-        visited = frontier.copy()
-        k = 0
-        structure = np.ones((3, 3), dtype=bool)
-        while frontier.any():
-            k += 1
-            rows, cols = np.nonzero(frontier)        # dilate only around the wavefront: it is thin
-            box = (slice(max(rows.min() - 1, 0), rows.max() + 2), slice(max(cols.min() - 1, 0), cols.max() + 2))
-            grown = ndimage.binary_dilation(frontier[box], structure) & walkable[box] & ~visited[box]
-            frontier = np.zeros_like(frontier)
-            frontier[box] = grown
-            dist[box][grown] = k
-            visited[box] |= grown
-            if stop is not None and self.on_lattice(stop) and dist[stop] >= 0:
-                break
+        if sources.any():
+            steps = csgraph.dijkstra(graph, directed=False, indices=index[sources], unweighted=True,
+                                     min_only=True)
+            dist[walkable] = np.where(np.isfinite(steps), steps, -1).astype(np.int64)
         return dist
+
+    @cached_property
+    def _graph(self) -> tuple[np.ndarray, sparse.csr_matrix]:
+        return lattice_graph(self.mask)
 
     def fastest_path(self, start_xy, goal_xy, free: np.ndarray | None = None) -> np.ndarray | None:
         """A fewest-steps path `start_xy` -> `goal_xy` at top speed through the lattice mask `free`
@@ -145,7 +138,7 @@ class FreeSpace:
         free = free.copy()
         free[here] = free[there] = True
         pts = self.points
-        dist = self.step_field(pts[there], until_xy=pts[here], free=free)
+        dist = self.step_field(pts[there], free=free)
         if dist[here] < 0:
             return None
         rows, cols = dist.shape
@@ -174,7 +167,7 @@ class FreeSpace:
             return -1
         key = (index, tuple(np.round(np.asarray(goal_xy, dtype=np.float64), 6)), tolerance)
         if key not in self._steps_cache:
-            self._steps_cache[key] = int(self.step_field(goal_xy, tolerance, until_xy=start_xy)[index])
+            self._steps_cache[key] = int(self.step_field(goal_xy, tolerance)[index])
         return self._steps_cache[key]
 
     def travel_distance(self, target_xy, tolerance: float = 0.0) -> "TravelDistance":
@@ -216,6 +209,24 @@ class TravelDistance:
         i, j = ij[..., 0], ij[..., 1]
         anchor = self.free.points[self.gap_to[0][i, j], self.gap_to[1][i, j]]
         return self.metres[i, j] + np.linalg.norm(xy - anchor, axis=-1)
+
+
+def lattice_graph(mask: np.ndarray) -> tuple[np.ndarray, sparse.csr_matrix]:
+    """The 8-connected graph of the True points of `mask`: each point's node number ([ny, nx], -1 off
+    the mask) and the (undirected) adjacency matrix; one edge is one env step at top speed."""
+    node = np.full(mask.shape, -1, dtype=np.int64)
+    node[mask] = np.arange(int(mask.sum()))
+    rows, cols = mask.shape
+    a, b = [], []
+    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        here = node[:rows - di, max(0, -dj):cols - max(0, dj)]
+        there = node[di:, max(0, dj):cols + min(0, dj) or None]
+        both = (here >= 0) & (there >= 0)
+        a.append(here[both])
+        b.append(there[both])
+    a, b = np.concatenate(a), np.concatenate(b)
+    n = int(mask.sum())
+    return node, sparse.csr_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(n, n))
 
 
 def _unpack(origin, step, shape, mask, safe, near) -> FreeSpace:

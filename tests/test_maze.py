@@ -104,3 +104,44 @@ def test_fastest_path_is_the_physical_minimum_at_top_speed():
     assert g.is_free(path).all()
     blocked = np.zeros_like(g.free_space.mask)
     assert g.free_space.fastest_path(start, goal, free=blocked) is None
+
+
+def _queue_bfs(mask: np.ndarray, sources: list[tuple[int, int]]) -> np.ndarray:
+    """Fewest 8-connected moves through `mask` from any of `sources`: a plain queue BFS, the reference."""
+    from collections import deque
+
+    dist = np.full(mask.shape, -1, dtype=np.int64)
+    queue = deque(sources)
+    for s in sources:
+        dist[s] = 0
+    while queue:
+        i, j = queue.popleft()
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if 0 <= a < mask.shape[0] and 0 <= b < mask.shape[1] and mask[a, b] and dist[a, b] < 0:
+                    dist[a, b] = dist[i, j] + 1
+                    queue.append((a, b))
+    return dist
+
+
+def test_step_field_is_breadth_first_search_on_any_mask():
+    from cmctd.free_space import FreeSpace
+
+    rng = np.random.default_rng(3)
+    most_sources = 0
+    for _ in range(5):
+        mask = rng.random((23, 31)) < 0.7            # cut into islands: some points are unreachable
+        space = FreeSpace(np.zeros(2), 0.2, mask, mask)
+        goal_ij = tuple(np.argwhere(mask)[rng.integers(mask.sum())])
+        goal_xy = space.points[goal_ij]
+        assert np.array_equal(space.step_field(goal_xy), _queue_bfs(mask, [goal_ij]))
+        tolerance = 0.45                                 # every lattice point within 0.45: several sources
+        sources = [tuple(ix) for ix in np.argwhere(mask & (np.linalg.norm(space.points - goal_xy, axis=-1) <= tolerance))]
+        most_sources = max(most_sources, len(sources))
+        assert np.array_equal(space.step_field(goal_xy, tolerance), _queue_bfs(mask, sources))
+        narrowed = mask & (rng.random(mask.shape) < 0.8)
+        narrowed[goal_ij] = True
+        assert np.array_equal(space.step_field(goal_xy, free=narrowed), _queue_bfs(narrowed, [goal_ij]))
+    assert most_sources > 1
+    assert (space.step_field(goal_xy) == -1).sum() > 0                                     # islands exist
