@@ -5,8 +5,9 @@
 For each worker start-up concurrency (0: Ray's default, the machine's CPU count; otherwise
 `RAY_worker_maximum_startup_concurrency`), in a fresh embedded Ray per run (a subprocess): seconds to
 `ray.init`, to the model server's first answer (its model loaded), and to each tree actor's first
-answer (the times when 25 / 50 / 75 / 100 % of them were up), with the back end's own `prepare`
-(`cmctd.cluster.ray_backend.RayBackend`). Prints JSON lines and a table; medians over `--repeats`.
+answer (the times when 25 / 50 / 75 / 100 % of them were up), as the back end's own `prepare` records
+them (`cmctd.cluster.ray_backend.RayBackend.startup`). Prints JSON lines and a table; medians over
+`--repeats`.
 """
 
 from __future__ import annotations
@@ -22,26 +23,17 @@ RUN = r"""
 import json, sys, time
 t0 = time.perf_counter()
 from functools import partial
-import ray
-from cmctd.cluster.connection import connect
+from cmctd.cluster.ray_backend import RayBackend
 from cmctd.model_server import load_server
-from cmctd.actors.model_server import ModelServerActor
-from cmctd.actors.tree_actor import TreeActor
 maze, trees = sys.argv[1], int(sys.argv[2])
 t_import = time.perf_counter() - t0
-connect()
-t_init = time.perf_counter() - t0
-server = ModelServerActor.options(num_cpus=1).remote(partial(load_server, maze))
-ray.get(server.info.remote())
-t_server = time.perf_counter() - t0
-actors = [TreeActor.options(num_cpus=0).remote(server) for _ in range(trees)]
-pending = {a.where.remote(): a for a in actors}
-up = []
-while pending:
-    ready, _ = ray.wait(list(pending), num_returns=1)
-    pending.pop(ready[0])
-    up.append(time.perf_counter() - t0)
-print(json.dumps({"imports": t_import, "ray_init": t_init, "server_up": t_server, "trees_up": up}))
+backend = RayBackend(partial(load_server, maze), trees)
+backend.prepare()
+s = backend.startup
+shift = lambda t: t_import + t  # noqa: E731  (from the script's start)
+print(json.dumps({"imports": t_import, "ray_init": shift(s.connected_s), "server_up": shift(s.servers_up_s),
+                  "trees_up": [shift(t) for t in s.trees_up_s]}))
+backend.close()
 """
 
 

@@ -10,11 +10,22 @@ the trees' stopped calls to return (seconds at most) and removes every actor.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Callable, Iterator
 
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
 from cmctd.runtime.trees import LOOKAHEAD
+
+
+@dataclass(frozen=True)
+class StartupTimes:
+    """Seconds from the start of `prepare`: connected, the model server(s) answering (model loaded),
+    and each tree actor's first answer, in the order they came up."""
+
+    connected_s: float
+    servers_up_s: float
+    trees_up_s: tuple[float, ...]
 
 
 class RayBackend:
@@ -28,6 +39,7 @@ class RayBackend:
         self.coordinator = None
         self.started = False
         self.run_id = 0
+        self.startup: StartupTimes | None = None
         self.description = "Ray (not started)"
 
     def prepare(self) -> None:
@@ -43,6 +55,7 @@ class RayBackend:
 
         t0 = time.perf_counter()
         where = connect(self.address)
+        connected = time.perf_counter() - t0
         placement = plan_placement(ray.cluster_resources())
         self.servers = [ModelServerActor.options(**opt).remote(self.factory, self.threads)
                         for opt in placement.servers]
@@ -51,7 +64,13 @@ class RayBackend:
         if self.with_coordinator:
             self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees, self.servers,
                                                                                      self.lookahead)
-        ray.get([t.where.remote() for t in self.trees])      # all up before the first query is timed
+        ray.get([s.info.remote() for s in self.servers])
+        servers_up = time.perf_counter() - t0
+        pending, trees_up = [t.where.remote() for t in self.trees], []
+        while pending:                                     # all up before the first query is timed
+            ready, pending = ray.wait(pending, num_returns=1)
+            trees_up.append(time.perf_counter() - t0)
+        self.startup = StartupTimes(connected, servers_up, tuple(trees_up))
         self.started = True
         started = ", coordinator" if self.with_coordinator else ""
         self.description = (f"{where}; {len(self.trees)} tree actors, {len(self.servers)} model server(s)"

@@ -5,8 +5,9 @@ The protocol reproduces OGBench's stitch generator: each episode starts in a uni
 there is none), and the expert acts with the unit vector toward the next BFS cell's centre plus
 N(0, 0.5^2) noise, clipped to [-1, 1], for 201 steps with `terminate_at_goal=False`. Files use OGBench's
 `.npz` layout (observations, actions, terminals, qpos, qvel; `-val.npz` beside), so
-`ogbench.make_env_and_datasets(name, dataset_path=...)` loads them. A `cmctd_maze` entry records the
-maze; OGBench ignores it.
+`ogbench.make_env_and_datasets(name, dataset_path=...)` loads them. A `cmctd_world` entry records the
+world (maze or cube env; older files: `cmctd_maze`); OGBench ignores it. The file functions here serve
+every world's datasets (`cmctd.play_data` makes the cube ones).
 """
 
 from __future__ import annotations
@@ -104,41 +105,50 @@ def generate_stitch(world: World, episodes: int, seed: int,
     return out
 
 
-def save_dataset(path: Path, data: dict[str, np.ndarray], maze: str) -> None:
+#: The entries that record which world a file is for (the first is written; older files have the second).
+WORLD_RECORDS = ("cmctd_world", "cmctd_maze")
+
+
+def _make_command(world: str) -> str:
+    from cmctd.cube import is_cube_env
+
+    return f"`cmctd-cluster dataset --{'env' if is_cube_env(world) else 'maze'} {world}`"
+
+
+def save_dataset(path: Path, data: dict[str, np.ndarray], world: str) -> None:
     """Write one split atomically (a temp file renamed into place)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **data, cmctd_maze=np.array(maze))
+    np.savez_compressed(tmp, **data, cmctd_world=np.array(world))
     os.replace(tmp, path)
 
 
-def load_dataset(path: Path, maze: str) -> dict[str, np.ndarray]:
-    """One split, checked: readable, OGBench fields present, and recorded for maze `maze`."""
+def load_dataset(path: Path, world: str, extra: tuple[str, ...] = ("cmctd_goal_ij",)) -> dict[str, np.ndarray]:
+    """One split, checked: readable, OGBench fields present, and recorded for world `world` (a maze or a
+    cube env); `extra` entries are read too where present."""
     path = Path(path)
+    make = _make_command(world)
     if not path.is_file():
-        raise UserError(f"dataset file {path} does not exist; create it with "
-                        f"`cmctd-cluster dataset --maze {maze}`")
+        raise UserError(f"dataset file {path} does not exist; create it with {make}")
     try:
         with np.load(path, allow_pickle=False) as f:
             missing = [k for k in FIELDS if k not in f.files]
             if missing:
-                raise UserError(f"dataset file {path} lacks {', '.join(missing)}; it is not an OGBench "
-                                f"PointMaze dataset")
-            data = {k: f[k] for k in FIELDS + ("cmctd_goal_ij",) if k in f.files}
-            recorded = str(f["cmctd_maze"]) if "cmctd_maze" in f.files else None
+                raise UserError(f"dataset file {path} lacks {', '.join(missing)}; it is not an OGBench dataset")
+            data = {k: f[k] for k in FIELDS + tuple(extra) if k in f.files}
+            records = [str(f[k]) for k in WORLD_RECORDS if k in f.files]
     except UserError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise UserError(f"cannot read dataset file {path} ({type(e).__name__}); regenerate it with "
-                        f"`cmctd-cluster dataset --maze {maze}`") from None
-    if recorded is not None and recorded != maze:
-        raise UserError(f"dataset file {path} is for maze {recorded!r}, not {maze!r}")
+        raise UserError(f"cannot read dataset file {path} ({type(e).__name__}); regenerate it with {make}") from None
+    if records and records[0] != world:
+        raise UserError(f"dataset file {path} is for {records[0]!r}, not {world!r}")
     return data
 
 
 def check_positions(world: World, data: dict[str, np.ndarray], path: Path) -> None:
-    """A dataset of another maze (without a `cmctd_maze` record) shows up as positions in walls."""
+    """A dataset of another maze (without a world record) shows up as positions in walls."""
     obs = data["observations"]
     sample = obs[:: max(1, len(obs) // 20000)]
     inside = world.geometry.wall_clearance(sample) > 0

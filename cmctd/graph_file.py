@@ -18,6 +18,7 @@ import msgpack
 import numpy as np
 
 from cmctd.connectivity import Edge
+from cmctd.artifacts import find_artifact
 from cmctd.errors import UserError
 
 FORMAT = "cmctd-plan-graph"
@@ -43,14 +44,10 @@ def shipped_path(maze: str, knowledge: str = "data") -> Path:
 
 def find(maze: str, path: Path | None = None, knowledge: str = "data") -> Path:
     """The graph file a query uses: `path`, else the user's built one, else the shipped one."""
-    if path is not None:
-        return Path(path)
-    for candidate in (default_path(maze, knowledge), shipped_path(maze, knowledge)):
-        if candidate.is_file():
-            return candidate
     flag = "" if knowledge == "data" else f" --knowledge {knowledge}"
-    raise UserError(f"no plan graph for {maze} ({knowledge} knowledge); build it with `cmctd-cluster build-graph "
-                    f"--maze {maze}{flag}` (or name one with --graph FILE)")
+    return find_artifact(path, default_path(maze, knowledge), shipped_path(maze, knowledge),
+                         f"no plan graph for {maze} ({knowledge} knowledge); build it with `cmctd-cluster "
+                         f"build-graph --maze {maze}{flag}` (or name one with --graph FILE)")
 
 
 @dataclass

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmctd.artifacts import find_artifact
 from cmctd.errors import UserError
 from cmctd.free_space import FreeSpace
 from cmctd.knowledge import Knowledge, content_key
@@ -39,12 +40,8 @@ def default_path(maze: str) -> Path:
 
 def find(maze: str, path: Path | None = None) -> Path:
     """The knowledge file planners use: `path`, else the user's built one, else the shipped one."""
-    if path is not None:
-        return Path(path)
-    for candidate in (default_path(maze), shipped_path(maze)):
-        if candidate.is_file():
-            return candidate
-    raise UserError(f"no knowledge file for {maze}; build it with `cmctd-cluster knowledge --maze {maze}`")
+    return find_artifact(path, default_path(maze), shipped_path(maze),
+                         f"no knowledge file for {maze}; build it with `cmctd-cluster knowledge --maze {maze}`")
 
 
 def _key(maze: str, dataset: str, free: FreeSpace) -> str:

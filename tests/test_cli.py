@@ -56,7 +56,7 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["build-graph", "--maze", "medium", "--knowledge", "x"], "unknown knowledge mode"),
     (["plan", "--maze", "medium", "--composer", "online", "--knowledge-file", "/nonexistent/k.npz"], "does not exist"),
     (["eval", "--maze", "large", "--planner", "online", "--knowledge-file", str(shipped_path("medium"))],
-     "is for maze 'medium', not 'large'"),
+     "is for 'medium', not 'large'"),
     (["knowledge", "--maze", "medium", "--dataset", "/nonexistent/d.npz"], "no dataset"),
     (["plan", "--maze", "medium", "--composer", "online", "--samples", "100000000"], "is more than 4,096"),
     (["eval", "--maze", "medium", "--seeds", "0-99999999"], "names more than 10,000 values"),
@@ -101,11 +101,11 @@ def test_corrupt_and_wrong_maze_dataset_files(tmp_path, capsys):
                          "--val-episodes", "1")
     assert code == 0
     code, _, err = run_cli(capsys, "dataset", "--maze", "giant", "--stats", "--out", str(wrong))
-    assert code == 2 and "is for maze 'large'" in err
+    assert code == 2 and "is for 'large'" in err
 
     # Without the cmctd record, the positions give a foreign maze away.
     with np.load(wrong) as f:
-        stripped = {k: f[k] for k in f.files if k != "cmctd_maze"}
+        stripped = {k: f[k] for k in f.files if k not in ("cmctd_world", "cmctd_maze")}
     np.savez(tmp_path / "s.npz", **stripped)
     np.savez(tmp_path / "s-val.npz", **stripped)
     code, _, err = run_cli(capsys, "dataset", "--maze", "medium", "--stats", "--out", str(tmp_path / "s.npz"))

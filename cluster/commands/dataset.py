@@ -1,4 +1,5 @@
-"""`cmctd-cluster dataset`: generate a stitch dataset (train + validation) in the real env."""
+"""`cmctd-cluster dataset`: generate an offline dataset (train + validation) in the real env: a PointMaze
+stitch dataset (`--maze`) or a cube play dataset (`--env`)."""
 
 from __future__ import annotations
 
@@ -11,21 +12,36 @@ from tqdm import tqdm
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file
 from cmctd import dataset as ds
+from cmctd import play_data
+from cmctd.cube import CUBE_ENVS, load_cube_world
+from cmctd.errors import UserError
 from cmctd.worlds import load_world
+
+#: Play data (cube envs) by default: OGBench's play sets hold 1000 (single, double), 3000 (triple) and
+#: 5000 (quadruple) episodes; here fewer, sized by what 2 cores make in reasonable time (README).
+PLAY_EPISODES = {"cube-single": 300, "cube-double": 500, "cube-triple": 1000, "cube-quadruple": 1000}
+CAP = "about 3 min per 5000 stitch episodes, 3 s per play episode and process here"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("dataset", help="generate an OGBench-layout stitch dataset",
-                       description="Generate a PointMaze stitch dataset (OGBench protocol) in MuJoCo. "
-                                   "Writes NAME.npz and NAME-val.npz.")
-    add_maze(p)
+    p = sub.add_parser("dataset", help="generate an OGBench-layout dataset (PointMaze stitch, cube play)",
+                       description="Generate an offline dataset in MuJoCo: a PointMaze stitch dataset "
+                                   "(--maze, OGBench's stitch protocol) or a cube play dataset (--env, "
+                                   "OGBench's play protocol with its scripted plan oracle). Writes NAME.npz "
+                                   "and NAME-val.npz.")
+    add_maze(p, required=False)
+    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS) + "}", default=None, help="cube manipulation env")
     p.add_argument("--out", type=Path, default=None,
-                   help=f"training file (default: {ds.cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz)")
+                   help=f"training file (default: {ds.cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz or "
+                        f"ENV-play-v0.npz)")
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
-    p.add_argument("--episodes", type=at_most(1_000_000, "about 3 min per 5000 episodes here"), default=ds.TRAIN_EPISODES,
-                   help=f"training episodes (default {ds.TRAIN_EPISODES})")
-    p.add_argument("--val-episodes", type=at_most(1_000_000, "about 3 min per 5000 episodes here"), default=ds.VAL_EPISODES,
-                   help=f"validation episodes (default {ds.VAL_EPISODES})")
+    p.add_argument("--episodes", type=at_most(1_000_000, CAP), default=None,
+                   help=f"training episodes (default {ds.TRAIN_EPISODES} stitch; play: "
+                        + ", ".join(f"{k} {v}" for k, v in PLAY_EPISODES.items()) + ")")
+    p.add_argument("--val-episodes", type=at_most(1_000_000, CAP), default=None,
+                   help=f"validation episodes (default {ds.VAL_EPISODES} stitch; play: a tenth of --episodes)")
+    p.add_argument("--workers", type=at_most(256, "more processes than cores only slows each down"),
+                   default=None, help="processes generating play episodes (default: the CPUs this may use)")
     p.add_argument("--force", action="store_true", help="regenerate even if the files exist")
     p.add_argument("--stats", action="store_true",
                    help="only load the existing files and print their statistics (JSON)")
@@ -33,11 +49,21 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    world = load_world(args.maze)
-    train = Path(args.out) if args.out else ds.default_dataset_path(world.name)
+    if (args.maze is None) == (args.env is None):
+        raise UserError("name one world: --maze MAZE (PointMaze stitch data) or --env ENV (cube play data)")
+    return run_play(args) if args.env else run_stitch(args)
+
+
+def _files(args: argparse.Namespace, default: Path) -> tuple[Path, Path]:
+    train = Path(args.out) if args.out else default
     if train.suffix != ".npz":
         train = train.with_suffix(".npz")
-    val = ds.val_path(train)
+    return train, ds.val_path(train)
+
+
+def run_stitch(args: argparse.Namespace) -> int:
+    world = load_world(args.maze)
+    train, val = _files(args, ds.default_dataset_path(world.name))
     if args.stats:
         for path in (train, val):
             data = ds.load_dataset(path, world.name)
@@ -48,12 +74,41 @@ def run(args: argparse.Namespace) -> int:
     if train.exists() and val.exists() and not args.force:
         print(f"{train} exists (use --force to regenerate, --stats to inspect)")
         return 0
+    episodes = args.episodes or ds.TRAIN_EPISODES
+    val_episodes = args.val_episodes or ds.VAL_EPISODES
     t0 = time.perf_counter()
     # Train and validation draw from different seeds of the same generator.
-    for path, episodes, seed in ((train, args.episodes, 2 * args.seed), (val, args.val_episodes, 2 * args.seed + 1)):
-        with tqdm(total=episodes, desc=f"{world.name} {path.name}", unit="ep") as bar:
-            data = ds.generate_stitch(world, episodes, seed, progress=lambda n: bar.update(n - bar.n))
+    for path, n, seed in ((train, episodes, 2 * args.seed), (val, val_episodes, 2 * args.seed + 1)):
+        with tqdm(total=n, desc=f"{world.name} {path.name}", unit="ep") as bar:
+            data = ds.generate_stitch(world, n, seed, progress=lambda k: bar.update(k - bar.n))
         ds.save_dataset(path, data, world.name)
-    print(f"wrote {train} and {val.name} ({args.episodes} + {args.val_episodes} episodes) "
+    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes) "
           f"in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def run_play(args: argparse.Namespace) -> int:
+    world = load_cube_world(args.env)
+    train, val = _files(args, play_data.default_path(world))
+    if args.stats:
+        for path in (train, val):
+            data = ds.load_dataset(path, world.name, extra=())
+            if data["observations"].shape[1:] != (world.obs_dim,):
+                raise UserError(f"dataset file {path} has {data['observations'].shape[1:]} observations; "
+                                f"{world.name} has {world.obs_dim}")
+            print(json.dumps({"file": str(path), **play_data.play_stats(world, data)}))
+        return 0
+    output_file(train)
+    if train.exists() and val.exists() and not args.force:
+        print(f"{train} exists (use --force to regenerate, --stats to inspect)")
+        return 0
+    episodes = args.episodes or PLAY_EPISODES[world.name]
+    val_episodes = args.val_episodes or max(1, episodes // 10)
+    workers = args.workers or play_data.default_workers()
+    t0 = time.perf_counter()
+    with tqdm(total=episodes + val_episodes, desc=f"{world.name} play", unit="ep") as bar:
+        play_data.generate_play(world, train, episodes, val_episodes, args.seed, workers,
+                                progress=lambda k: bar.update(k - bar.n))
+    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {play_data.EPISODE_STEPS} "
+          f"steps, {workers} processes) in {time.perf_counter() - t0:.0f} s")
     return 0

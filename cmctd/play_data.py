@@ -1,0 +1,165 @@
+"""Offline cube *play* datasets, generated in the real env with OGBench's scripted plan oracle.
+
+OGBench's download is unreachable here, so the project makes its own, following OGBench's public play
+protocol (its `generate_manipspace.py`, `--dataset_type=play`): the env made with
+`terminate_at_goal=False, mode='data_collection', max_episode_steps=1001`; OGBench's `CubePlanOracle`
+with noise 0.1 and noise smoothing 0.5 acts; whenever it finishes a sub-task the env draws a new target
+(`set_new_target(p_stack=...)`), with the episode's stacking probability drawn uniformly from
+`cmctd.cube.STACK_PROBABILITY` by cube count; actions clipped to [-1, 1]; every 1001-step episode
+recorded whole. Files use OGBench's `.npz` layout (observations, actions, terminals, qpos, qvel;
+`-val.npz` beside) and load with `ogbench.make_env_and_datasets(..., dataset_path=...)`.
+
+Each episode is seeded from (seed, split, index) alone, so a dataset is the same whatever the number
+of processes that made it; episodes are made in chunks, each saved as a part file as soon as it is
+done, so an interrupted generation resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from cmctd.cube import STACK_PROBABILITY, CubeWorld, load_cube_world
+from cmctd.dataset import FIELDS, cache_dir, load_dataset, save_dataset, val_path
+
+EPISODE_STEPS = 1001
+ORACLE_NOISE = 0.1
+ORACLE_SMOOTHING = 0.5
+#: Episodes per part file (one unit of work for a process; ~30 s of stepping here).
+CHUNK = 10
+SPLITS = {"train": 0, "val": 1}
+
+
+def default_path(world: CubeWorld) -> Path:
+    return cache_dir() / "datasets" / f"{world.dataset_name}.npz"
+
+
+def episode_seed(seed: int, split: str, index: int) -> int:
+    """The seed of one episode: the env's reset and the oracle's (global numpy) draws."""
+    return int(np.random.SeedSequence([seed, SPLITS[split], index]).generate_state(1)[0])
+
+
+def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:
+    """Episodes `first` .. `first + count - 1` of a split, stacked along time."""
+    from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
+
+    env = world.make_env(terminate_at_goal=False, mode="data_collection", max_episode_steps=EPISODE_STEPS)
+    oracle = CubePlanOracle(env=env, noise=ORACLE_NOISE, noise_smoothing=ORACLE_SMOOTHING)
+    saved = np.random.get_state()          # the oracle draws from numpy's global generator
+    out: dict[str, list] = {k: [] for k in FIELDS}
+    try:
+        for index in range(first, first + count):
+            s = episode_seed(seed, split, index)
+            np.random.seed(s)
+            ob, info = env.reset(seed=s)
+            p_stack = np.random.uniform(*STACK_PROBABILITY[world.cubes])
+            oracle.reset(ob, info)
+            done = False
+            steps = 0
+            while not done:
+                action = np.clip(np.asarray(oracle.select_action(ob, info)), -1.0, 1.0)
+                next_ob, _, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+                if oracle.done:                       # the sub-task is over: a new target
+                    target_ob, target_info = env.unwrapped.set_new_target(p_stack=p_stack)
+                    oracle.reset(target_ob, target_info)
+                out["observations"].append(ob)
+                out["actions"].append(action)
+                out["terminals"].append(done)
+                out["qpos"].append(info["prev_qpos"])
+                out["qvel"].append(info["prev_qvel"])
+                ob = next_ob
+                steps += 1
+            if steps != EPISODE_STEPS:
+                raise RuntimeError(f"episode {index} ended after {steps} steps, not {EPISODE_STEPS}")
+    finally:
+        np.random.set_state(saved)
+        env.close()
+    return {k: np.asarray(v, dtype=bool if k == "terminals" else np.float32) for k, v in out.items()}
+
+
+def _part_path(parts: Path, split: str, first: int, count: int) -> Path:
+    return parts / f"{split}-{first:07d}-{count}.npz"
+
+
+def _make_part(name: str, seed: int, split: str, first: int, count: int, path: str) -> int:
+    """A process's unit of work: one chunk of episodes, written to its part file."""
+    data = play_episodes(load_cube_world(name), seed, split, first, count)
+    save_dataset(Path(path), data, name)
+    return count
+
+
+def generate_play(world: CubeWorld, train: Path, episodes: int, val_episodes: int, seed: int, workers: int,
+                  progress: Callable[[int], None] | None = None) -> None:
+    """Write `train` and its `-val.npz` (`episodes` and `val_episodes` episodes) with `workers` processes,
+    reusing finished part files of an earlier interrupted run with the same settings."""
+    train = Path(train)
+    parts = train.with_name(f".{train.stem}-seed{seed}-parts")
+    parts.mkdir(parents=True, exist_ok=True)
+    plan = {split: [(first, min(CHUNK, n - first)) for first in range(0, n, CHUNK)]
+            for split, n in (("train", episodes), ("val", val_episodes))}
+    todo = [(split, first, count) for split, chunks in plan.items() for first, count in chunks
+            if not _part_path(parts, split, first, count).is_file()]
+    done = sum(count for chunks in plan.values() for _, count in chunks) - sum(c for _, _, c in todo)
+    if progress:
+        progress(done)
+    if todo:
+        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_spawn()) as pool:
+            futures = [pool.submit(_make_part, world.name, seed, split, first, count,
+                                   str(_part_path(parts, split, first, count))) for split, first, count in todo]
+            for future in as_completed(futures):
+                done += future.result()
+                if progress:
+                    progress(done)
+    for split, path in (("train", train), ("val", val_path(train))):
+        chunks = [load_dataset(_part_path(parts, split, first, count), world.name, extra=())
+                  for first, count in plan[split]]
+        save_dataset(path, {k: np.concatenate([c[k] for c in chunks]) for k in FIELDS}, world.name)
+    shutil.rmtree(parts)
+
+
+def _spawn():
+    import multiprocessing
+
+    return multiprocessing.get_context("spawn")
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)))
+
+
+def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float]:
+    """What shows a play dataset follows the protocol: episode shape, action use, how much the cubes
+    move, how often one is lifted or stacked (from the observations; qpos agrees)."""
+    obs = data["observations"]
+    ends = np.flatnonzero(data["terminals"])
+    cubes = world.cube_positions(obs)                                    # [N, cubes, 3]
+    moving = np.linalg.norm(np.diff(cubes, axis=0), axis=-1) > 1e-3      # [N - 1, cubes]
+    boundary = np.zeros(len(obs) - 1, bool)
+    boundary[ends[:-1]] = True                                            # no motion across episodes
+    moving[boundary] = False
+    lifted = cubes[..., 2] > 0.04
+    xy = cubes[..., :2]
+    stacked = np.zeros(len(obs), bool)
+    for i in range(world.cubes):
+        for j in range(world.cubes):
+            if i != j:
+                stacked |= (np.linalg.norm(xy[:, i] - xy[:, j], axis=-1) < 0.02) & (cubes[:, i, 2] - cubes[:, j, 2] > 0.03)
+    lengths = np.diff(np.r_[-1, ends])
+    return {
+        "episodes": int(len(ends)),
+        "episode_length": float(np.median(lengths)) if len(ends) else 0.0,
+        "transitions": int(len(obs) - len(ends)),
+        "obs_dim": int(obs.shape[1]),
+        "mean_abs_action": float(np.abs(data["actions"]).mean()),
+        "clipped_fraction": float((np.abs(data["actions"]) >= 1.0 - 1e-6).mean()),
+        "cube_moving_fraction": float(moving.any(axis=1).mean()),
+        "several_cubes_moving_fraction": float((moving.sum(axis=1) > 1).mean()),
+        "cube_lifted_fraction": float(lifted.any(axis=1).mean()),
+        "stacked_fraction": float(stacked.mean()),
+    }
