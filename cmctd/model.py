@@ -45,27 +45,28 @@ class Normalizer:
         return torch.as_tensor(np.asarray(self.step_std), dtype=torch.float32)
 
     def increment_bound(self, limits: torch.Tensor) -> torch.Tensor:
-        """Per-axis world step bounds [B] -> the bounds on normalised increments [B, 1, 2]."""
-        return limits.view(-1, 1, 1) / self._std().view(1, 1, 2)
+        """Per-axis world step bounds [B] -> the bounds on normalised increments [B, 1, D]."""
+        return limits.view(-1, 1, 1) / self._std().view(1, 1, -1)
 
     def encode(self, frames: torch.Tensor) -> torch.Tensor:
-        """World frames [B, 1 + T, 2] (the frame before the first included) -> normalised increments [B, T, 2]."""
+        """World frames [B, 1 + T, D] (the frame before the first included) -> normalised increments [B, T, D]."""
         return (frames[:, 1:] - frames[:, :-1]) / self._std()
 
     def plan_frames(self, increments: torch.Tensor, starts: torch.Tensor) -> torch.Tensor:
-        """Normalised increments [B, T, 2] -> the world frames [B, T, 2] after `starts` [B, 2]."""
+        """Normalised increments [B, T, D] -> the world frames [B, T, D] after `starts` [B, D]."""
         return starts.unsqueeze(1) + torch.cumsum(increments * self._std(), dim=1)
 
     def net_inputs(self, x: torch.Tensor, starts: torch.Tensor, frame_stack: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """For tokens x [B, N, 2k] (history token first) and world starts [B, 2]: the normalised start
-        and the world frames [B, N, k, 2] the tokens stand for, as the network takes them."""
+        """For tokens x [B, N, Dk] (history token first) and world starts [B, D]: the normalised start
+        and the world frames [B, N, k, D] the tokens stand for, as the network takes them."""
         b, n, _ = x.shape
-        inc = x.reshape(b, n, frame_stack, 2)
-        plan = self.plan_frames(inc[:, 1:].reshape(b, -1, 2), starts)
+        dim = starts.shape[-1]
+        inc = x.reshape(b, n, frame_stack, dim)
+        plan = self.plan_frames(inc[:, 1:].reshape(b, -1, dim), starts)
         hist_steps = inc[:, 0] * self._std()                          # increments ending at s0
         after = hist_steps.sum(1, keepdim=True) - torch.cumsum(hist_steps, dim=1)
         hist = starts.unsqueeze(1) - after                           # frames s_{-k+1} .. s_0
-        world = torch.cat([hist, plan], dim=1).reshape(b, n, frame_stack, 2)
+        world = torch.cat([hist, plan], dim=1).reshape(b, n, frame_stack, dim)
         mean, std = (torch.as_tensor(np.asarray(v), dtype=torch.float32) for v in (self.start_mean, self.start_std))
         return (starts - mean) / std, world
 

@@ -1,14 +1,15 @@
-"""The denoising network: a small transformer over frame-stacked xy tokens with a noise level per token.
+"""The denoising network: a small transformer over frame-stacked state tokens with a noise level per token.
 
-A sample is `1 + plan_tokens` tokens of `frame_stack` xy frames each, all relative to the current state
+A sample is `1 + plan_tokens` tokens of `frame_stack` frames of `state_dim` numbers each (PointMaze: xy), all relative to the current state
 s0 (so the plan's start is implicit) and z-scored. Token 0 is the history (the frames up to and including
 s0: the parent plan's tail when stitching, fully noised "unknown" for a root plan); tokens 1.. are the
 plan. Each token gets its own noise-level embedding (Diffusion Forcing), so a clean history conditions a
 noisy plan. The absolute start, normalised, is a conditioning vector added to every token, because the
 walls depend on where the plan is; each token also sees Fourier features of its frames' absolute
-positions and features read (bilinearly) from a learned grid over the maze at `grid_cell` resolution,
-because walls are a high-frequency function of position that a small network learns slowly from
-coordinates alone: the grid is the network's memory of the map. The network predicts x0.
+positions and, in a maze (`grid_dim` > 0, xy states), features read (bilinearly) from a learned grid
+over the maze at `grid_cell` resolution, because walls are a high-frequency function of position that a
+small network learns slowly from coordinates alone: the grid is the network's memory of the map. The
+network predicts x0.
 """
 
 from __future__ import annotations
@@ -26,15 +27,20 @@ class NetConfig:
 
     frame_stack: int = 10
     plan_tokens: int = 10
+    #: numbers per frame (PointMaze: x, y)
+    state_dim: int = 2
     d_model: int = 128
     layers: int = 4
     heads: int = 4
     ffn: int = 256
     dropout: float = 0.0
     fourier: int = 4
+    #: longest Fourier period of the position features, in world units (PointMaze: two maze cells)
+    fourier_period: float = 16.0
     #: world rectangle (x_lo, y_lo, x_hi, y_hi) the feature grid covers, its cell size and channels
     extent: tuple[float, float, float, float] = (-6.0, -6.0, 30.0, 30.0)
     grid_cell: float = 1.0
+    #: channels of the learned map grid (0: none; a grid needs xy states)
     grid_dim: int = 8
 
     @property
@@ -59,33 +65,34 @@ def level_embedding(levels: torch.Tensor, dim: int) -> torch.Tensor:
 
 
 def fourier_features(xy: torch.Tensor, count: int, period: float) -> torch.Tensor:
-    """sin/cos of world positions [..., 2] at periods period, period/2, ...: [..., 4 * count]."""
+    """sin/cos of world positions [..., D] at periods period, period/2, ...: [..., 2 * D * count]."""
     freqs = 2 * math.pi / period * 2.0 ** torch.arange(count, dtype=torch.float32)
     angles = (xy.unsqueeze(-1) * freqs).flatten(-2)
     return torch.cat([angles.sin(), angles.cos()], dim=-1)
 
 
 class Denoiser(nn.Module):
-    """x0-prediction transformer: (noisy tokens [B, N, 2k], levels [B, N], start [B, 2], world frames
-    [B, N, k, 2] implied by the noisy tokens) -> x0 [B, N, 2k]."""
-
-    #: Longest Fourier period in world units: two maze cells.
-    PERIOD = 16.0
+    """x0-prediction transformer: (noisy tokens [B, N, Dk], levels [B, N], start [B, D], world frames
+    [B, N, k, D] implied by the noisy tokens) -> x0 [B, N, Dk]."""
 
     def __init__(self, config: NetConfig):
         super().__init__()
         self.config = config
-        width = 2 * config.frame_stack
+        dim = config.state_dim
+        if config.grid_dim and dim != 2:
+            raise ValueError("a map grid needs xy states (state_dim 2)")
+        width = dim * config.frame_stack
         d = config.d_model
-        self.inp = nn.Linear(width + config.frame_stack * (4 * config.fourier + config.grid_dim), d)
-        x_lo, y_lo, x_hi, y_hi = config.extent
-        cols = int(math.ceil((x_hi - x_lo) / config.grid_cell)) + 1
-        rows = int(math.ceil((y_hi - y_lo) / config.grid_cell)) + 1
-        self.grid = nn.Parameter(torch.zeros(1, config.grid_dim, rows, cols))
-        nn.init.normal_(self.grid, std=0.1)
+        self.inp = nn.Linear(width + config.frame_stack * (2 * dim * config.fourier + config.grid_dim), d)
+        if config.grid_dim:
+            x_lo, y_lo, x_hi, y_hi = config.extent
+            cols = int(math.ceil((x_hi - x_lo) / config.grid_cell)) + 1
+            rows = int(math.ceil((y_hi - y_lo) / config.grid_cell)) + 1
+            self.grid = nn.Parameter(torch.zeros(1, config.grid_dim, rows, cols))
+            nn.init.normal_(self.grid, std=0.1)
         self.pos = nn.Parameter(torch.zeros(config.tokens, d))
         self.level = nn.Sequential(nn.Linear(d, d), nn.SiLU(), nn.Linear(d, d))
-        self.start = nn.Sequential(nn.Linear(2, d), nn.SiLU(), nn.Linear(d, d))
+        self.start = nn.Sequential(nn.Linear(dim, d), nn.SiLU(), nn.Linear(d, d))
         layer = nn.TransformerEncoderLayer(d, config.heads, config.ffn, config.dropout, activation="gelu",
                                            batch_first=True, norm_first=True)
         self.body = nn.TransformerEncoder(layer, config.layers, enable_nested_tensor=False)
@@ -106,7 +113,9 @@ class Denoiser(nn.Module):
 
     def forward(self, x: torch.Tensor, levels: torch.Tensor, start: torch.Tensor,
                 world: torch.Tensor) -> torch.Tensor:
-        ff = fourier_features(world, self.config.fourier, self.PERIOD).flatten(-2)
-        h = self.inp(torch.cat([x, ff, self.map_features(world)], dim=-1)) + self.pos + self.level(level_embedding(levels, self.config.d_model))
+        feats = [x, fourier_features(world, self.config.fourier, self.config.fourier_period).flatten(-2)]
+        if self.config.grid_dim:
+            feats.append(self.map_features(world))
+        h = self.inp(torch.cat(feats, dim=-1)) + self.pos + self.level(level_embedding(levels, self.config.d_model))
         h = h + self.start(start).unsqueeze(1)
         return self.out(self.norm(self.body(h)))

@@ -33,7 +33,7 @@ def kind_codes(kind, batch: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SampleRequest:
-    """One batch of rows to sample. Shapes: starts, targets [B, 2]; scales [B]; history [B, k, 2] world
+    """One batch of rows to sample. Shapes: starts, targets [B, D]; scales [B]; history [B, k, D] world
     frames ending at the start (or None); `has_history` [B] says which rows' history is real; `limits`
     [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
     planner's knowledge sets it from the dataset, `cmctd.knowledge`)."""
@@ -51,18 +51,18 @@ class SampleRequest:
 
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
-                 limit: float | None = None) -> SampleRequest:
-    """Check and normalise the arguments of one request (broadcasting a scalar scale or kind); `limit`
-    is the per-axis step bound of every row (None: no projection)."""
-    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+                 limit: float | None = None, dim: int = 2) -> SampleRequest:
+    """Check and normalise the arguments of one request of `dim`-number states (broadcasting a scalar
+    scale or kind); `limit` is the per-axis step bound of every row (None: no projection)."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, dim)
     b = len(starts)
-    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, 2)).copy()
+    targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, dim)).copy()
     scales = np.broadcast_to(np.asarray(scales, dtype=np.float64), (b,)).copy()
     kinds = tuple(kind_codes(kind, b).tolist())
     if history is not None:
         history = np.asarray(history, dtype=np.float64)
-        if history.ndim != 3 or history.shape[0] != b or history.shape[2] != 2:
-            raise ValueError(f"history must be [B, k, 2] with B = {b}, got {history.shape}")
+        if history.ndim != 3 or history.shape[0] != b or history.shape[2] != dim:
+            raise ValueError(f"history must be [B, k, {dim}] with B = {b}, got {history.shape}")
         has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
     limits = np.full(b, np.inf if limit is None else float(limit))
     return SampleRequest(starts, targets, scales, kinds, history, has_history, limits)
@@ -70,13 +70,14 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
 
 def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None) -> SampleRequest:
     """`n` candidates from one state toward one target, their scales spread over `guidance`.
-    `history` [m, 2] is the world frames ending at that state (m = 1: a root with no past); `limit` the
+    `history` [m, D] is the world frames ending at that state (m = 1: a root with no past); `limit` the
     per-axis step bound (None: none)."""
-    history = np.asarray(history, dtype=np.float64).reshape(-1, 2)
+    history = np.asarray(history, dtype=np.float64)
+    history = history.reshape(-1, history.shape[-1] if history.ndim > 1 else 2)
     scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
     return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
                         history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
-                        limit=limit)
+                        limit=limit, dim=history.shape[-1])
 
 
 

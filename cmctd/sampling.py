@@ -28,13 +28,13 @@ _ABAR = alpha_bars(NUM_LEVELS)
 
 
 def draw_noise(model: PlannerModel, batch: int, rng: np.random.Generator) -> torch.Tensor:
-    """The standard-normal noise of `batch` rows: [B, tokens, 2 * frame_stack]."""
+    """The standard-normal noise of `batch` rows: [B, tokens, D * frame_stack]."""
     c = model.config
-    return torch.from_numpy(rng.standard_normal((batch, c.tokens, 2 * c.frame_stack)).astype(np.float32))
+    return torch.from_numpy(rng.standard_normal((batch, c.tokens, c.state_dim * c.frame_stack)).astype(np.float32))
 
 
 def history_frames(model: PlannerModel, request: SampleRequest) -> np.ndarray:
-    """The k + 1 world frames ending at each start [B, k + 1, 2], padded at the front by repeating the
+    """The k + 1 world frames ending at each start [B, k + 1, D], padded at the front by repeating the
     oldest; rows without history get the start repeated (their token is replaced by noise anyway)."""
     k = model.config.frame_stack
     frames = np.repeat(request.starts[:, None], k + 1, axis=1)
@@ -49,9 +49,9 @@ def history_frames(model: PlannerModel, request: SampleRequest) -> np.ndarray:
 @torch.no_grad()
 def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, steps: int = DEFAULT_STEPS,
             jump: int = 1) -> np.ndarray:
-    """DDIM (every `jump`-th of `steps` levels) from `noise`; returns plans [B, H + 1, 2], start first."""
+    """DDIM (every `jump`-th of `steps` levels) from `noise`; returns plans [B, H + 1, D], start first."""
     c = model.config
-    b = len(request)
+    b, dim = len(request), c.state_dim
     norm = model.norm
     schedule = DDIMSchedule(steps, jump)
     starts = torch.as_tensor(request.starts, dtype=torch.float32)
@@ -79,25 +79,25 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         start_in, world = norm.net_inputs(tokens, starts, c.frame_stack)
         x0 = model.net(tokens, lv, start_in, world)[:, 1:]
         if guided:
-            frames = norm.plan_frames(x0.reshape(b, c.horizon, 2), starts)
+            frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
             frames = frames + push * ramp * ascent_direction(frames, targets, kinds)
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
         if bound is not None:
-            inc = x0.reshape(b, c.horizon, 2)
+            inc = x0.reshape(b, c.horizon, dim)
             x0 = torch.maximum(torch.minimum(inc, bound), -bound).reshape(b, c.plan_tokens, -1)
         x = schedule.step(x, x0, i, _ABAR)
-    plan = norm.plan_frames(x.reshape(b, c.horizon, 2), starts)
+    plan = norm.plan_frames(x.reshape(b, c.horizon, dim), starts)
     return np.concatenate([request.starts[:, None], plan.double().cpu().numpy()], axis=1)
 
 
 def sample(model: PlannerModel, starts, targets, scales, kind="goal", *, steps: int = DEFAULT_STEPS,
            jump: int = 1, rng: np.random.Generator, history=None, has_history=None,
            limit: float | None = None) -> np.ndarray:
-    """Guided plans [B, H + 1, 2] in world coordinates, deterministic in `rng`.
+    """Guided plans [B, H + 1, D] in world coordinates, deterministic in `rng`.
 
-    starts, targets [B, 2]; scales [B] (or one number); kind 'goal' or 'position' (or one per row);
-    history [B, k, 2] world frames ending at each start (the parent's tail) to stitch onto, or None;
+    starts, targets [B, D]; scales [B] (or one number); kind 'goal' or 'position' (or one per row);
+    history [B, k, D] world frames ending at each start (the parent's tail) to stitch onto, or None;
     limit: the per-axis step bound plans are projected onto (None: none).
     """
-    request = make_request(starts, targets, scales, kind, history, has_history, limit)
+    request = make_request(starts, targets, scales, kind, history, has_history, limit, dim=model.config.state_dim)
     return denoise(model, request, draw_noise(model, len(request), rng), steps, jump)

@@ -38,7 +38,7 @@ class TrainConfig:
 
 
 class WindowSampler:
-    """Random training windows from episodes [E, L, 2]: world frames s_{-k} .. s_h around a state s0
+    """Random training windows from episodes [E, L, D]: world frames s_{-k} .. s_h around a state s0
     (index k), whether the history is real (s0 at least k frames into its episode), and s0."""
 
     def __init__(self, episodes: np.ndarray, config: NetConfig):
@@ -53,14 +53,15 @@ class WindowSampler:
         e = rng.integers(len(self.episodes), size=n)
         t0 = rng.integers(0, self.episodes.shape[1] - self.h, size=n)          # index of s0
         idx = np.clip(t0[:, None] + np.arange(-self.k, self.h + 1)[None], 0, None)
-        frames = self.episodes[e[:, None], idx]                                 # [n, 1 + k + h, 2]
+        frames = self.episodes[e[:, None], idx]                                 # [n, 1 + k + h, D]
         return frames, t0 >= self.k, frames[:, self.k]
 
 
 def fit_normalizer(episodes: np.ndarray) -> Normalizer:
     """Start statistics over all positions, increment statistics over all steps."""
-    flat = episodes.reshape(-1, 2)
-    steps = np.diff(episodes, axis=1).reshape(-1, 2)
+    dim = episodes.shape[-1]
+    flat = episodes.reshape(-1, dim)
+    steps = np.diff(episodes, axis=1).reshape(-1, dim)
     return Normalizer(flat.mean(0), flat.std(0), steps.std(0))
 
 

@@ -61,6 +61,31 @@ def test_history_conditions_the_stitched_plan(tiny_model):
     assert not np.allclose(child, root)
 
 
+def test_states_of_any_dimension_train_sample_and_round_trip(tmp_path):
+    """The same network, trainer and sampler over 6-number states without a map grid (two cubes' xyz)."""
+    from cmctd.network import NetConfig
+    from cmctd.training import TrainConfig, train
+
+    rng = np.random.default_rng(0)
+    episodes = np.cumsum(rng.normal(0, 0.05, (12, 120, 6)), axis=1)
+    config = NetConfig(state_dim=6, grid_dim=0, fourier_period=4.0, plan_tokens=5, layers=1, d_model=32, ffn=64)
+    model = train(episodes[:10], episodes[10:], "cube-double", net_config=config,
+                  train_config=TrainConfig(steps=4, batch=8, val_every=4, val_batch=16, threads=1))
+    assert not any("grid" in k for k in model.net.state_dict())
+    starts, targets = episodes[:3, 0], episodes[:3, -1]
+    plans = sample(model, starts, targets, [0.0, 1.0, 2.0], rng=np.random.default_rng(1), limit=0.05)
+    assert plans.shape == (3, model.horizon + 1, 6) and np.allclose(plans[:, 0], starts)
+    assert np.abs(np.diff(plans, axis=1)).max() <= 0.05 + 1e-5               # the speed bound, per axis
+    history = episodes[:3, :15]
+    stitched = sample(model, history[:, -1], targets, 1.0, rng=np.random.default_rng(1), history=history)
+    assert stitched.shape == plans.shape
+    save_checkpoint(model, tmp_path / "c.pt")
+    back = load_checkpoint(tmp_path / "c.pt", "cube-double")
+    assert back.config == config
+    assert np.array_equal(sample(back, starts, targets, 1.0, rng=np.random.default_rng(2)),
+                          sample(model, starts, targets, 1.0, rng=np.random.default_rng(2)))
+
+
 def test_jumpy_schedule_skips_levels():
     full = DDIMSchedule(20).levels
     jumpy = DDIMSchedule(20, jump=4).levels
