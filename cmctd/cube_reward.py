@@ -1,0 +1,129 @@
+"""The cube plan reward (paper, appendix on robot arm manipulation; after MCTD): a plan of cube positions
+is physically implausible, reward 0, if it
+
+1. moves several cubes at once,
+2. leaves a cube in mid-air: at rest, not on the table nor on another cube, and not the cube that moved
+   last (which is in the gripper until it moves again or another cube does),
+3. makes two cubes overlap (a collision), or
+4. moves a cube that has another cube on top of it (a grasp of an obstructed cube);
+
+judged from the plan's own states alone ([T, cubes, 3] world xyz in metres), so a planner needs nothing
+but what it planned. Otherwise the reward is (H - t) / H at the first step t at which the target cube is
+within `tolerance` of its goal (OGBench counts a cube placed within 0.04 m), 0 if it never gets there.
+Scores come back as `cmctd.reward.PlanScores`, the record the search tree ranks candidates by.
+
+"Moving" is net displacement over a short window, not a single step, so the few-millimetre jitter of a
+sampled plan's resting cubes does not count as motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.reward import PlanScores
+
+#: OGBench's cubes: 4 cm on a side, resting on the table at z = 0.02.
+CUBE_SIZE = 0.04
+TABLE_Z = 0.02
+#: OGBench's success distance of a cube to its goal.
+GOAL_TOLERANCE = 0.04
+
+
+@dataclass(frozen=True)
+class CubeRules:
+    """Thresholds of the four tests, in metres. move: net displacement over `window` steps above which a
+    cube is moving; several: the displacement each of two cubes must exceed to count as moved together
+    (the gripper's fingers nudge a neighbouring cube by 1-1.5 cm when they close beside it: measured on
+    the oracle's play data); rest: how far off a support height a resting cube may sit; overlap: centre distance
+    under which two cubes collide; stack_xy: horizontal offset within which a cube stands on another."""
+
+    move: float = 0.01
+    several: float = 0.025
+    window: int = 10
+    rest: float = 0.012
+    overlap: float = 0.8 * CUBE_SIZE
+    stack_xy: float = 0.5 * CUBE_SIZE
+
+
+def moving(plans: np.ndarray, rules: CubeRules = CubeRules(), threshold: float | None = None) -> np.ndarray:
+    """[B, T, cubes]: whether each cube is moving at each step: its displacement over the window around
+    the step exceeds `threshold` (default `rules.move`)."""
+    t = plans.shape[1]
+    w = min(rules.window, t - 1)
+    ahead = np.minimum(np.arange(t) + w // 2 + w % 2, t - 1)
+    behind = np.maximum(np.arange(t) - w // 2, 0)
+    shift = np.linalg.norm(plans[:, ahead] - plans[:, behind], axis=-1)
+    return shift > (rules.move if threshold is None else threshold)
+
+
+def supported(states: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[..., cubes]: whether each cube rests on the table or on another cube (states [..., cubes, 3])."""
+    z = states[..., 2]
+    on_table = np.abs(z - TABLE_Z) <= rules.rest
+    xy = states[..., :2]
+    near = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1) <= rules.stack_xy   # [..., i, j]
+    above = np.abs((z[..., :, None] - z[..., None, :]) - CUBE_SIZE) <= rules.rest                  # i on j
+    n = states.shape[-2]
+    on_cube = (near & above & ~np.eye(n, dtype=bool)).any(axis=-1)
+    return on_table | on_cube
+
+
+def _covered(states: np.ndarray, rules: CubeRules) -> np.ndarray:
+    """[..., cubes]: whether another cube stands on each cube."""
+    z = states[..., 2]
+    xy = states[..., :2]
+    near = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1) <= rules.stack_xy
+    below = np.abs((z[..., None, :] - z[..., :, None]) - CUBE_SIZE) <= rules.rest                  # j on i
+    n = states.shape[-2]
+    return (near & below & ~np.eye(n, dtype=bool)).any(axis=-1)
+
+
+def held(move: np.ndarray) -> np.ndarray:
+    """[B, T, cubes]: the cube that moved most recently (at or before each step) — the one the gripper
+    may be holding."""
+    b, t, n = move.shape
+    last = np.full((b, t), -1)
+    current = np.full(b, -1)
+    for k in range(t):
+        any_move = move[:, k].any(axis=1)
+        current = np.where(any_move, move[:, k].argmax(axis=1), current)
+        last[:, k] = current
+    return last[..., None] == np.arange(n)
+
+
+def implausible(plans: np.ndarray, rules: CubeRules = CubeRules()) -> dict[str, np.ndarray]:
+    """Each test's verdict per plan step ([B, T] booleans): several_moving, mid_air, collision, obstructed."""
+    plans = np.asarray(plans, dtype=np.float64)
+    move = moving(plans, rules)                                                       # [B, T, n]
+    n = plans.shape[2]
+    dist = np.linalg.norm(plans[:, :, :, None] - plans[:, :, None, :], axis=-1)      # [B, T, n, n]
+    dist = np.where(np.eye(n, dtype=bool), np.inf, dist)
+    started = move & ~np.concatenate([np.zeros_like(move[:, :1]), move[:, :-1]], axis=1)
+    return {
+        "several_moving": moving(plans, rules, rules.several).sum(axis=-1) > 1,
+        "mid_air": (~move & ~held(move) & ~supported(plans, rules)).any(axis=-1),
+        "collision": (dist < rules.overlap).any(axis=(-1, -2)),
+        "obstructed": (started & _covered(plans, rules)).any(axis=-1),
+    }
+
+
+def score_cube_plans(plans: np.ndarray, cube: int, goal_xyz, *, tolerance: float = GOAL_TOLERANCE,
+                     horizon: int | None = None, rules: CubeRules = CubeRules()) -> PlanScores:
+    """Scores of plans [B, T, cubes, 3] (start first) that move cube `cube` toward `goal_xyz` [3]. A plan
+    is judged up to and including its arrival (where it would be cut); distances are the target cube's
+    straight-line distance to its goal."""
+    plans = np.asarray(plans, dtype=np.float64)
+    b, t = plans.shape[:2]
+    horizon = t - 1 if horizon is None else horizon
+    dist = np.linalg.norm(plans[:, :, cube] - np.asarray(goal_xyz, dtype=np.float64), axis=-1)     # [B, T]
+    reached = dist <= tolerance
+    arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
+    upto = np.where(arrival >= 0, arrival, t - 1)
+    bad = np.zeros((b, t), dtype=bool)
+    for verdict in implausible(plans, rules).values():
+        bad |= verdict
+    valid = ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
+    reward = np.where(valid & (arrival >= 0), (horizon - arrival) / horizon, 0.0)
+    return PlanScores(reward, valid, arrival, dist[:, -1], dist.min(axis=1))
