@@ -8,7 +8,9 @@ target until the full-plan horizon or no progress) and backs the reward up (max,
 
 The tree knows nothing of where the denoiser runs (`Sampler`) nor what the target means: `SearchSpec`
 names the target, the guidance kind and the limits, so the same tree serves the task goal (Online and
-Distributed Composer), a waypoint (Preplan graph edges) and any origin.
+Distributed Composer), a waypoint (Preplan graph edges) and any origin; the world's knowledge turns
+the spec into an `Objective` (`cmctd.objective`: candidate requests, scores, progress), so the same
+tree serves every world.
 """
 
 from __future__ import annotations
@@ -21,8 +23,7 @@ import numpy as np
 
 from cmctd.knowledge import Knowledge
 from cmctd.maze import GOAL_TOLERANCE
-from cmctd.reward import score_plans
-from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS
 from cmctd.sampler import SampleCall, Sampler
 
 UCT_C = math.sqrt(2.0)
@@ -81,7 +82,7 @@ class SearchSpec:
 
 @dataclass(eq=False)
 class Node:
-    """One plan in the tree. segment: [T, 2] world frames, its first frame the parent's last."""
+    """One plan in the tree. segment: [T, D] world frames, its first frame the parent's last."""
 
     parent: int
     segment: np.ndarray
@@ -121,19 +122,20 @@ class SearchResult:
 
 class SearchTree:
     """A tree rooted at `origin` (optionally with a history of frames that led there); what it knows of
-    the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`."""
+    the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`,
+    which makes the tree's `Objective` from the spec."""
 
     def __init__(self, knowledge: Knowledge, origin, spec: SearchSpec, *, history=None):
         self.knowledge = knowledge
         self.spec = spec
-        self.target = np.asarray(spec.target, dtype=np.float64)
         if spec.progress not in PROGRESS:
             raise ValueError(f"unknown progress measure {spec.progress!r}; choose one of: {', '.join(PROGRESS)}")
-        self.distance = (knowledge.distance(self.target, spec.tolerance) if spec.progress == "free"
-                         else lambda xy: np.linalg.norm(np.asarray(xy) - self.target, axis=-1))
-        origin = np.asarray(origin, dtype=np.float64).reshape(1, 2)
-        root = np.asarray(history, dtype=np.float64).reshape(-1, 2) if history is not None else origin
-        self.nodes: list[Node] = [Node(-1, root, 0, reached=self._reaches(root))]
+        self.objective = knowledge.objective(spec)
+        self.distance = self.objective.distance
+        dim = self.objective.dim
+        origin = np.asarray(origin, dtype=np.float64).reshape(1, dim)
+        root = np.asarray(history, dtype=np.float64).reshape(-1, dim) if history is not None else origin
+        self.nodes: list[Node] = [Node(-1, root, 0, reached=self.objective.reaches(root))]
         self.expansions = 0
         self.sampler_calls = 0
         self.samples = 0
@@ -161,9 +163,6 @@ class SearchTree:
             out.append(index)
             index = self.nodes[index].parent
         return out[::-1]
-
-    def _reaches(self, frames: np.ndarray) -> bool:
-        return bool((np.linalg.norm(frames - self.target, axis=-1) <= self.spec.tolerance).any())
 
     # ---- the four steps --------------------------------------------------------------------
     def expandable(self, index: int) -> bool:
@@ -202,12 +201,11 @@ class SearchTree:
         slots = min(spec.children - len(parent.children), spec.children + RETRIES - parent.attempts,
                     max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
-        request = candidates_request(history, self.target, spec.guidance, spec.samples, spec.kind,
-                                     self.knowledge.step_limit)
+        request = self.objective.request(history, spec.samples)
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
         kids = []
         for plans in batches:
-            scores = score_plans(self.knowledge, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
+            scores = self.objective.score(plans)
             greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
             best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
@@ -242,12 +240,11 @@ class SearchTree:
                 frames = self.plan(index)[-(sampler.frame_stack + 1):]
                 active.append(_Rollout(slot, index, frames, float(self.distance(frames[-1])), used))
         while active:
-            requests = [candidates_request(r.frames, self.target, spec.guidance, spec.sim_samples, spec.kind,
-                                           self.knowledge.step_limit) for r in active]
+            requests = [self.objective.request(r.frames, spec.sim_samples) for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
             still = []
             for r, plans in zip(active, batches):
-                scores = score_plans(self.knowledge, plans, self.target, tolerance=spec.tolerance, distance=self.distance)
+                scores = self.objective.score(plans)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
                     rewards[r.slot] = self._progress_reward(r.frames[-1])

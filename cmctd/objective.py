@@ -1,0 +1,64 @@
+"""What a search tree searches toward, as the world defines it: the seam between the tree and a world.
+
+The tree (`cmctd.tree`) is the same for every world; what differs is how candidate plans are asked for,
+how they are scored and what "closer" means. An `Objective` answers those four questions for one
+tree's target; a world's knowledge makes it (`Knowledge.objective(spec)` for PointMaze). Plans and
+states have the world's state dimension D (PointMaze: xy).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol
+
+import numpy as np
+
+from cmctd.request import SampleRequest, candidates_request
+from cmctd.reward import PlanScores, score_plans
+
+
+class Objective(Protocol):
+    #: numbers per state
+    dim: int
+
+    def request(self, history: np.ndarray, n: int) -> SampleRequest:
+        """`n` candidate plans from the last of `history` [m, D] (the frames that led there)."""
+        ...
+
+    def score(self, plans: np.ndarray) -> PlanScores:
+        """Scores of candidate plans [B, T, D] (start first)."""
+        ...
+
+    def distance(self, states: np.ndarray) -> np.ndarray:
+        """How far states [..., D] are from the target, on the scale progress is judged by."""
+        ...
+
+    def reaches(self, frames: np.ndarray) -> bool:
+        """Whether some frame of [T, D] is at the target."""
+        ...
+
+
+class TargetObjective:
+    """A target point in the plane (PointMaze): candidates guided toward it over the spec's guidance set,
+    the plausibility reward of `cmctd.reward` under the planner's knowledge, progress by `distance`
+    (through known free space, or the straight line)."""
+
+    dim = 2
+
+    def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray]):
+        self.knowledge = knowledge
+        self.spec = spec
+        self.target = np.asarray(spec.target, dtype=np.float64)
+        self._distance = distance
+
+    def request(self, history: np.ndarray, n: int) -> SampleRequest:
+        return candidates_request(history, self.target, self.spec.guidance, n, self.spec.kind,
+                                  self.knowledge.step_limit)
+
+    def score(self, plans: np.ndarray) -> PlanScores:
+        return score_plans(self.knowledge, plans, self.target, tolerance=self.spec.tolerance, distance=self._distance)
+
+    def distance(self, states: np.ndarray) -> np.ndarray:
+        return self._distance(states)
+
+    def reaches(self, frames: np.ndarray) -> bool:
+        return bool((np.linalg.norm(frames - self.target, axis=-1) <= self.spec.tolerance).any())
