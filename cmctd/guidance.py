@@ -16,9 +16,14 @@ from cmctd.request import GOAL
 SOFTMIN_TEMPERATURE = 1.0
 
 
-def ascent_direction(frames: torch.Tensor, targets: torch.Tensor, kinds: torch.Tensor) -> torch.Tensor:
-    """∇J at world-coordinate frames [B, T, 2] toward targets [B, 2]; the objective per row by `kinds`."""
+def ascent_direction(frames: torch.Tensor, targets: torch.Tensor, kinds: torch.Tensor,
+                     mask: torch.Tensor | None = None) -> torch.Tensor:
+    """∇J at world-coordinate frames [B, T, D] toward targets [B, D]; the objective per row by `kinds`;
+    `mask` [B, D] keeps the numbers guidance pulls on (object-wise guidance: one cube's position), the
+    distance being measured over those alone."""
     diff = targets.unsqueeze(1) - frames
+    if mask is not None:
+        diff = diff * mask.unsqueeze(1)
     dist = diff.norm(dim=-1, keepdim=True).clamp_min(1e-6)
     unit = diff / dist
     d = dist.squeeze(-1)

@@ -36,7 +36,8 @@ class SampleRequest:
     """One batch of rows to sample. Shapes: starts, targets [B, D]; scales [B]; history [B, k, D] world
     frames ending at the start (or None); `has_history` [B] says which rows' history is real; `limits`
     [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
-    planner's knowledge sets it from the dataset, `cmctd.knowledge`)."""
+    planner's knowledge sets it from the dataset, `cmctd.knowledge`); `mask` [B, D] which numbers of a
+    state guidance pulls on (None: all; object-wise guidance pulls one cube's position only)."""
 
     starts: np.ndarray
     targets: np.ndarray
@@ -45,13 +46,14 @@ class SampleRequest:
     history: np.ndarray | None = None
     has_history: np.ndarray | None = None
     limits: np.ndarray | None = None
+    mask: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.starts)
 
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
-                 limit: float | None = None, dim: int = 2) -> SampleRequest:
+                 limit: float | None = None, dim: int = 2, mask=None) -> SampleRequest:
     """Check and normalise the arguments of one request of `dim`-number states (broadcasting a scalar
     scale or kind); `limit` is the per-axis step bound of every row (None: no projection)."""
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, dim)
@@ -65,19 +67,22 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
             raise ValueError(f"history must be [B, k, {dim}] with B = {b}, got {history.shape}")
         has_history = np.ones(b, bool) if has_history is None else np.asarray(has_history, bool)
     limits = np.full(b, np.inf if limit is None else float(limit))
-    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits)
+    if mask is not None:
+        mask = np.broadcast_to(np.asarray(mask, dtype=np.float64), (b, dim)).copy()
+    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask)
 
 
-def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None) -> SampleRequest:
+def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None,
+                       mask=None) -> SampleRequest:
     """`n` candidates from one state toward one target, their scales spread over `guidance`.
     `history` [m, D] is the world frames ending at that state (m = 1: a root with no past); `limit` the
-    per-axis step bound (None: none)."""
+    per-axis step bound (None: none); `mask` the guided numbers of a state (None: all)."""
     history = np.asarray(history, dtype=np.float64)
     history = history.reshape(-1, history.shape[-1] if history.ndim > 1 else 2)
     scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
     return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
                         history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
-                        limit=limit, dim=history.shape[-1])
+                        limit=limit, dim=history.shape[-1], mask=mask)
 
 
 
@@ -96,9 +101,13 @@ def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest
                 h = np.concatenate([np.repeat(h[:, :1], frames - h.shape[1], axis=1), h], axis=1)
             hist.append(h)
             has.append(r.has_history)
+    masks = None
+    if any(r.mask is not None for r in requests):
+        masks = np.concatenate([np.ones(r.starts.shape) if r.mask is None else r.mask for r in requests])
     return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
                          np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
-                         np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]))
+                         np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]),
+                         masks)
 
 
 def row_limits(request: SampleRequest) -> np.ndarray:

@@ -61,6 +61,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     hist_level = torch.where(has_hist, 0, NUM_LEVELS - 1).view(-1, 1)
     targets = torch.as_tensor(request.targets, dtype=torch.float32)
     kinds = torch.as_tensor(request.kinds, dtype=torch.long)
+    mask = None if request.mask is None else torch.as_tensor(request.mask, dtype=torch.float32)
     push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL / len(schedule.levels)).view(-1, 1, 1)
     guided = bool((push != 0).any())
     # the speed limit the planner's knowledge took from the data: every predicted clean plan's per-step
@@ -80,7 +81,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         x0 = model.net(tokens, lv, start_in, world)[:, 1:]
         if guided:
             frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
-            frames = frames + push * ramp * ascent_direction(frames, targets, kinds)
+            frames = frames + push * ramp * ascent_direction(frames, targets, kinds, mask)
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
         if bound is not None:
             inc = x0.reshape(b, c.horizon, dim)

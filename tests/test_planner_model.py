@@ -86,6 +86,26 @@ def test_states_of_any_dimension_train_sample_and_round_trip(tmp_path):
                           sample(model, starts, targets, 1.0, rng=np.random.default_rng(2)))
 
 
+def test_object_wise_guidance_pulls_only_the_masked_numbers():
+    from cmctd.guidance import ascent_direction
+    from cmctd.request import concat_requests, make_request
+
+    frames = torch.randn(3, 7, 6)
+    targets = torch.randn(3, 6)
+    mask = torch.zeros(3, 6)
+    mask[:, 3:] = 1.0                                            # the second "cube" only
+    kinds = torch.zeros(3, dtype=torch.long)
+    d = ascent_direction(frames, targets, kinds, mask)
+    assert torch.all(d[..., :3] == 0)
+    assert torch.allclose(d[..., 3:].norm(dim=-1), torch.ones(3, 7))
+    assert torch.allclose(ascent_direction(frames, targets, kinds, torch.ones(3, 6)), ascent_direction(frames, targets, kinds))
+    masked = make_request(np.zeros((2, 6)), np.ones(6), 1.0, dim=6, mask=[0, 0, 0, 1, 1, 1])
+    plain = make_request(np.zeros((1, 6)), np.ones(6), 1.0, dim=6)
+    both = concat_requests([plain, masked], frames=11)
+    assert both.mask.tolist() == [[1] * 6, [0, 0, 0, 1, 1, 1], [0, 0, 0, 1, 1, 1]]
+    assert concat_requests([plain, plain], frames=11).mask is None
+
+
 def test_jumpy_schedule_skips_levels():
     full = DDIMSchedule(20).levels
     jumpy = DDIMSchedule(20, jump=4).levels
