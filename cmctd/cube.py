@@ -25,6 +25,8 @@ PROPRIO_DIMS = 19
 CUBE_DIMS = 9
 EFFECTOR = slice(12, 15)
 GRIPPER_OPENING = 17
+#: OGBench's observation scaling of the gripper opening (0 open .. 1 closed, times 3).
+GRIPPER_SCALE = 3.0
 
 #: Play-data stacking probability per episode, drawn uniformly from this range (OGBench's play protocol).
 STACK_PROBABILITY = {1: (0.0, 0.0), 2: (0.0, 0.25), 3: (0.05, 0.35), 4: (0.1, 0.5)}
@@ -63,6 +65,24 @@ class CubeWorld:
     def effector_position(self, obs: np.ndarray) -> np.ndarray:
         """World xyz of the gripper's pinch point, [..., 3]."""
         return world_xyz(np.asarray(obs)[..., EFFECTOR])
+
+    @property
+    def state_dim(self) -> int:
+        """Numbers in a planned state (`plan_states`): effector xyz, gripper opening, each cube's xyz."""
+        return 4 + 3 * self.cubes
+
+    def cube_dims(self, i: int) -> slice:
+        """Where cube `i`'s xyz sits in a planned state."""
+        return slice(4 + 3 * i, 7 + 3 * i)
+
+    def plan_states(self, obs: np.ndarray) -> np.ndarray:
+        """The states the planner models, from observations [..., obs_dim]: the effector's xyz and the
+        gripper's opening (so a plan says where the arm goes to move a cube), then every cube's xyz;
+        positions in world metres. Orientations and velocities are left to the controller."""
+        obs = np.asarray(obs)
+        cubes = self.cube_positions(obs).reshape(obs.shape[:-1] + (3 * self.cubes,))
+        return np.concatenate([self.effector_position(obs), obs[..., GRIPPER_OPENING:GRIPPER_OPENING + 1]
+                               / GRIPPER_SCALE, cubes], axis=-1)
 
     def make_env(self, **kwargs):
         """A fresh real OGBench env of this world (MuJoCo, headless)."""
