@@ -1,14 +1,10 @@
-"""A trained planner model: network + normalisation + maze id, and its checkpoint file.
-
-Checkpoints are plain tensors and JSON strings written with `torch.save` and read back with
-`torch.load(weights_only=True)`: no arbitrary object is ever unpickled. The `content_hash` is a SHA-256
-over the config and every tensor; loading recomputes it, so a damaged file is caught, and later files
-(plan graphs) name the model they were built with by this hash.
+"""A trained planner model: network + normalisation + world id, and its checkpoint file
+(`cmctd.checkpoint_file`: tensors and JSON only, read with `weights_only`, content-hashed over the
+config and every tensor).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cmctd.checkpoint_file import content_hash, read_payload, write_payload
 from cmctd.errors import UserError
 from cmctd.network import Denoiser, NetConfig
 
@@ -98,35 +95,23 @@ class PlannerModel:
 
 
 def _hash(payload: dict) -> str:
-    h = hashlib.sha256()
-    h.update(f"{payload['format_version']}|{payload['maze']}|{payload['config']}".encode())
-    for group in ("norm", "state"):
-        for k in sorted(payload[group]):
-            h.update(k.encode())
-            h.update(payload[group][k].detach().cpu().contiguous().numpy().tobytes())
-    return h.hexdigest()
+    return content_hash(f"{payload['format_version']}|{payload['maze']}|{payload['config']}",
+                        (payload["norm"], payload["state"]))
 
 
 def save_checkpoint(model: PlannerModel, path: Path) -> str:
     """Write `model` to `path` (atomically); returns and records its content hash."""
     payload = model.payload()
     model.content_hash = payload["hash"] = _hash(payload)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    tmp.replace(path)
+    write_payload(path, payload)
     return model.content_hash
 
 
 def load_checkpoint(path: Path, maze: str | None = None) -> PlannerModel:
     """Read a checkpoint; a missing, corrupt or other-maze file raises `UserError` with what to do."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"checkpoint {path} does not exist; train one with "
-                        f"`cmctd-cluster train --maze {maze or 'MAZE'}`")
+    payload = read_payload(path, f"train one with `cmctd-cluster train --maze {maze or 'MAZE'}`")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
         if payload.get("format_version") != FORMAT_VERSION:
             raise UserError(f"checkpoint {path} has format {payload.get('format_version')!r}, "
                             f"this cmctd reads {FORMAT_VERSION}")
