@@ -1,0 +1,53 @@
+"""The cube controller: trains on hindsight goals, round-trips its checkpoint, is judged in MuJoCo from
+restored data states (the data's own actions reproduce the data: the judge is exact)."""
+
+import numpy as np
+import pytest
+
+from cmctd import play_data
+from cmctd.cube import load_cube_world
+from cmctd.cube_controller import (ControllerTraining, evaluate_controller, hindsight_examples, load_controller,
+                                   save_controller, train_controller)
+from cmctd.errors import UserError
+
+
+@pytest.fixture(scope="module")
+def single():
+    world = load_cube_world("cube-single")
+    data = play_data.play_episodes(world, seed=0, split="val", first=0, count=2)
+    return world, data
+
+
+def _episodes(data, key):
+    return data[key].reshape(-1, play_data.EPISODE_STEPS, data[key].shape[-1])
+
+
+def test_hindsight_goals_are_the_states_reached_later(single):
+    world, data = single
+    obs, goals, acts = hindsight_examples(world, _episodes(data, "observations"), _episodes(data, "actions"), 10)
+    assert len(obs) == len(goals) == len(acts) == 2 * (play_data.EPISODE_STEPS - 10)
+    assert np.allclose(goals[0], world.plan_states(data["observations"][10]))
+    assert np.array_equal(acts[0], data["actions"][0])
+
+
+def test_controller_trains_round_trips_and_is_judged(single, tmp_path):
+    world, data = single
+    eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
+    c = train_controller(world, eps[:1], acts[:1], eps[1:], acts[1:],
+                         training=ControllerTraining(steps=30, batch=64, threads=1))
+    assert len(c.info["val_loss"]) == 10 and np.isfinite(c.info["final_val_loss"])
+    a = c.act(data["observations"][:4], world.plan_states(data["observations"][10:14]))
+    assert a.shape == (4, 5) and np.abs(a).max() <= 1.0
+    path = tmp_path / "c.pt"
+    save_controller(c, path)
+    back = load_controller(path, world)
+    assert np.array_equal(back.act(data["observations"][:4], world.plan_states(data["observations"][10:14])), a)
+    replay = evaluate_controller(c, data, starts=6, policy="replay")
+    assert replay["success_pct"] == 100.0 and replay["effector_error_median_m"] < 1e-3
+    still = evaluate_controller(c, data, starts=6, policy="still")
+    assert still["effector_error_median_m"] > replay["effector_error_median_m"]
+    with pytest.raises(UserError, match="not 'cube-double'"):
+        load_controller(path, load_cube_world("cube-double"))
+    (tmp_path / "bad.pt").write_bytes(path.read_bytes()[:200])
+    with pytest.raises(UserError, match="damaged"):
+        load_controller(tmp_path / "bad.pt", world)
