@@ -51,3 +51,13 @@ def test_controller_trains_round_trips_and_is_judged(single, tmp_path):
     (tmp_path / "bad.pt").write_bytes(path.read_bytes()[:200])
     with pytest.raises(UserError, match="damaged"):
         load_controller(tmp_path / "bad.pt", world)
+
+
+def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
+    from cmctd.cluster.cli import main
+
+    assert main(["train-controller", "--env", "cube-nine"]) == 2
+    assert main(["train-controller", "--env", "cube-single", "--dataset", str(tmp_path / "none.npz")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("error: unknown env 'cube-nine'")
+    assert err[1].startswith("error: dataset file") and "cmctd-cluster dataset --env cube-single" in err[1]

@@ -1,0 +1,81 @@
+"""`cmctd-cluster train-controller`: train a cube world's low-level controller on its play data and judge
+it in MuJoCo on held-out episodes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cmctd import dataset as ds
+from cmctd import play_data
+from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.cube import CUBE_ENVS, load_cube_world
+from cmctd.cube_controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
+                                   train_controller)
+from cmctd.errors import UserError
+
+
+def add_parser(sub) -> None:
+    d = ControllerTraining()
+    p = sub.add_parser("train-controller", help="train a cube env's low-level controller on its play data",
+                       description="Train the goal-conditioned controller of a cube env (behaviour cloning "
+                                   "on hindsight subgoals 10 steps ahead) on its play dataset, then judge "
+                                   "it in MuJoCo from held-out validation states against the data's own "
+                                   "actions and standing still. Prints JSON lines.")
+    p.add_argument("--env", required=True, metavar="{" + ",".join(CUBE_ENVS) + "}", help="cube manipulation env")
+    p.add_argument("--dataset", type=Path, default=None,
+                   help="training .npz (default: the cache's ENV-play-v0.npz; `cmctd-cluster dataset --env`)")
+    p.add_argument("--steps", type=at_most(10_000_000, "about 150 steps/s on a CPU"), default=d.steps,
+                   help=f"gradient steps (default {d.steps})")
+    p.add_argument("--batch", type=at_most(65536, "a batch must fit in memory"), default=d.batch,
+                   help=f"batch size (default {d.batch})")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=d.threads,
+                   help=f"torch threads (default {d.threads})")
+    p.add_argument("--eval-starts", type=at_most(100_000, "each start is 10 env steps"), default=200,
+                   help="held-out states the controller is judged from (default 200)")
+    p.add_argument("--evaluate", type=Path, default=None, metavar="CHECKPOINT",
+                   help="only judge this controller checkpoint")
+    p.add_argument("--out", type=Path, default=None,
+                   help="checkpoint file (default: CMCTD_HOME/checkpoints/ENV-controller.pt)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    world = load_cube_world(args.env)
+    path = args.dataset or play_data.default_path(world)
+    val = ds.load_dataset(ds.val_path(path), world.name, extra=())
+    if args.evaluate is not None:
+        controller = load_controller(args.evaluate, world)
+    else:
+        out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
+        train = ds.load_dataset(path, world.name, extra=())
+        for name, d in (("training", train), ("validation", val)):
+            if d["observations"].shape[1:] != (world.obs_dim,):
+                raise UserError(f"the {name} file's observations have {d['observations'].shape[1:]} numbers; "
+                                f"{world.name} has {world.obs_dim}")
+        episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
+        training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
+        t0 = time.perf_counter()
+        with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
+            def on_step(step: int, loss: float, v: float | None) -> None:
+                if v is not None:
+                    bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
+                bar.update(1)
+
+            controller = train_controller(world, episodes(train, "observations"), episodes(train, "actions"),
+                                          episodes(val, "observations"), episodes(val, "actions"),
+                                          training=training, on_step=on_step)
+        controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
+                                      f"--batch {args.batch} --seed {args.seed}")
+        digest = save_controller(controller, out)
+        print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
+              f"loss {controller.info['final_val_loss']:.4f}")
+    for policy in ("learned", "replay", "still"):
+        row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy)
+        print(json.dumps({"env": world.name, **row}), flush=True)
+    return 0
