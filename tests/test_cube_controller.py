@@ -4,6 +4,7 @@ restored data states (the data's own actions reproduce the data: the judge is ex
 import numpy as np
 import pytest
 
+from cmctd import dataset as ds
 from cmctd import play_data
 from cmctd.cube import load_cube_world
 from cmctd.cube_controller import (ControllerTraining, evaluate_controller, hindsight_examples, load_controller,
@@ -61,3 +62,22 @@ def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[0].startswith("error: unknown env 'cube-nine'")
     assert err[1].startswith("error: dataset file") and "cmctd-cluster dataset --env cube-single" in err[1]
+
+
+def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys):
+    """`train --env`: the diffusion planner over planned cube states (effector, gripper, cubes)."""
+    from cmctd.cluster.cli import main
+    from cmctd.model import load_checkpoint
+
+    world, data = single
+    path = tmp_path / f"{world.dataset_name}.npz"
+    ds.save_dataset(path, data, world.name)
+    ds.save_dataset(ds.val_path(path), data, world.name)
+    out = tmp_path / "planner.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
+                 "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(out)]) == 0
+    model = load_checkpoint(out, world.name)
+    assert model.config.state_dim == world.state_dim == 7 and model.horizon == 200
+    assert model.info["command"].startswith("cmctd-cluster train --env cube-single --horizon 200")
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--horizon", "15"]) == 2
+    assert "multiple of 10" in capsys.readouterr().err

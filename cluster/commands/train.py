@@ -1,4 +1,5 @@
-"""`cmctd-cluster train`: train the diffusion planner of one maze on its stitch dataset."""
+"""`cmctd-cluster train`: train the diffusion planner of one maze on its stitch dataset (`--maze`), or of
+a cube env on its play dataset (`--env`: plans of `CubeWorld.plan_states`)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from tqdm import tqdm
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file, positive_int
 from cmctd import dataset as ds
+from cmctd import play_data
+from cmctd.cube import CUBE_ENVS, load_cube_world
 from cmctd.errors import UserError
 from cmctd.model import save_checkpoint, shipped_checkpoint
 from cmctd.network import NetConfig
@@ -20,10 +23,14 @@ from cmctd.worlds import load_world
 def add_parser(sub) -> None:
     defaults = TrainConfig()
     net = NetConfig()
-    p = sub.add_parser("train", help="train the diffusion planner on a stitch dataset",
+    p = sub.add_parser("train", help="train the diffusion planner on a stitch or play dataset",
                        description="Train the Diffusion Forcing planner of one maze on its stitch dataset "
-                                   "(generated first if missing). Writes a checkpoint with EMA weights.")
-    add_maze(p)
+                                   "(generated first if missing), or of a cube env on its play dataset "
+                                   "(--env). Writes a checkpoint with EMA weights.")
+    add_maze(p, required=False)
+    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS) + "}", default=None, help="cube manipulation env")
+    p.add_argument("--horizon", type=at_most(2000, "a plan is one transformer input"), default=None,
+                   help=f"cube envs: env steps per plan, a multiple of 10 (default {CUBE_HORIZON})")
     p.add_argument("--dataset", type=Path, default=None,
                    help="training .npz (default: the cache; generated if missing)")
     p.add_argument("--steps", type=at_most(10_000_000, "about 10 steps/s on a CPU"), default=defaults.steps, help=f"gradient steps (default {defaults.steps})")
@@ -39,17 +46,30 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
+#: Env steps per cube plan (the paper: 200 single, 500 multi-cube; here 200 for all, composed by the search).
+CUBE_HORIZON = 200
+#: Longest Fourier period of the cube planner's position features: the arm's workspace, in metres.
+CUBE_PERIOD = 1.0
+
+
 def run(args: argparse.Namespace) -> int:
-    world = load_world(args.maze)
+    if (args.maze is None) == (args.env is None):
+        raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
     if args.lr <= 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
+    if args.env:
+        return run_cube(args)
+    if args.horizon is not None:
+        raise UserError("--horizon is for cube envs; PointMaze plans are 100 steps")
+    world = load_world(args.maze)
     out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or ds.default_dataset_path(world.name)
     if args.dataset is None and not (path.exists() and ds.val_path(path).exists()):
         from cmctd.cluster.commands import dataset as dataset_cmd
         print(f"no dataset in {path.parent}; generating it first")
-        dataset_cmd.run(argparse.Namespace(maze=world.name, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
-                                           val_episodes=ds.VAL_EPISODES, force=False, stats=False))
+        dataset_cmd.run(argparse.Namespace(maze=world.name, env=None, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
+                                           val_episodes=ds.VAL_EPISODES, workers=None, force=False,
+                                           stats=False))
     data = {}
     for split, p in (("train", path), ("val", ds.val_path(path))):
         d = ds.load_dataset(p, world.name)
@@ -61,10 +81,36 @@ def run(args: argparse.Namespace) -> int:
     lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers,
                            extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+    return _train_and_save(args, world.name, data, net_config, out, f"--maze {world.name}",
+                           shipped_checkpoint(world.name))
+
+
+def run_cube(args: argparse.Namespace) -> int:
+    world = load_cube_world(args.env)
+    horizon = args.horizon or CUBE_HORIZON
+    if horizon % 10:
+        raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
+    path = args.dataset or play_data.default_path(world)
+    data = {}
+    for split, p in (("train", path), ("val", ds.val_path(path))):
+        d = ds.load_dataset(p, world.name, extra=())
+        if d["observations"].shape[1:] != (world.obs_dim,):
+            raise UserError(f"dataset file {p} has {d['observations'].shape[1:]} observations; "
+                            f"{world.name} has {world.obs_dim}")
+        obs = d["observations"].reshape(-1, play_data.EPISODE_STEPS, world.obs_dim)
+        data[split] = world.plan_states(obs)
+    net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=world.state_dim, grid_dim=0,
+                           plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD)
+    return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}", None)
+
+
+def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config: NetConfig, out: Path,
+                    world_flags: str, shipped: Path | None) -> int:
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
                                threads=args.threads, val_every=min(args.val_every, args.steps))
     t0 = time.perf_counter()
-    with tqdm(total=args.steps, desc=f"train {world.name}", unit="step") as bar:
+    with tqdm(total=args.steps, desc=f"train {name}", unit="step") as bar:
         last_val = [float("nan")]
 
         def on_step(step: int, loss: float, val: float | None) -> None:
@@ -74,13 +120,13 @@ def run(args: argparse.Namespace) -> int:
                 bar.set_postfix(loss=f"{loss:.4f}", val=f"{last_val[0]:.4f}")
             bar.update(1)
 
-        model = train(data["train"], data["val"], world.name, net_config=net_config,
+        model = train(data["train"], data["val"], name, net_config=net_config,
                       train_config=train_config, on_step=on_step)
-    model.info["command"] = (f"cmctd-cluster train --maze {world.name} --steps {args.steps} --batch {args.batch} "
+    model.info["command"] = (f"cmctd-cluster train {world_flags} --steps {args.steps} --batch {args.batch} "
                              f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}")
     digest = save_checkpoint(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
           f"final validation loss {model.info['final_val_loss']:.4f}")
-    if out.resolve() != shipped_checkpoint(world.name):
-        print(f"to ship it with the package: cp {out} {shipped_checkpoint(world.name)}")
+    if shipped is not None and out.resolve() != shipped:
+        print(f"to ship it with the package: cp {out} {shipped}")
     return 0
