@@ -24,8 +24,9 @@ class Objective(Protocol):
         """`n` candidate plans from the last of `history` [m, D] (the frames that led there)."""
         ...
 
-    def score(self, plans: np.ndarray) -> PlanScores:
-        """Scores of candidate plans [B, T, D] (start first)."""
+    def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
+        """Scores of candidate plans [B, T, D] (start first), sampled for `request` (row by row: what
+        each row was guided toward)."""
         ...
 
     def distance(self, states: np.ndarray) -> np.ndarray:
@@ -54,7 +55,7 @@ class TargetObjective:
         return candidates_request(history, self.target, self.spec.guidance, n, self.spec.kind,
                                   self.knowledge.step_limit)
 
-    def score(self, plans: np.ndarray) -> PlanScores:
+    def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         return score_plans(self.knowledge, plans, self.target, tolerance=self.spec.tolerance, distance=self._distance)
 
     def distance(self, states: np.ndarray) -> np.ndarray:

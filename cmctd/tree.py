@@ -205,7 +205,7 @@ class SearchTree:
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
         kids = []
         for plans in batches:
-            scores = self.objective.score(plans)
+            scores = self.objective.score(plans, request)
             greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
             best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
@@ -243,8 +243,8 @@ class SearchTree:
             requests = [self.objective.request(r.frames, spec.sim_samples) for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
             still = []
-            for r, plans in zip(active, batches):
-                scores = self.objective.score(plans)
+            for r, request, plans in zip(active, requests, batches):
+                scores = self.objective.score(plans, request)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
                     rewards[r.slot] = self._progress_reward(r.frames[-1])

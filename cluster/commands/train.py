@@ -13,6 +13,7 @@ from cmctd.cluster.commands.options import add_maze, at_most, output_file, posit
 from cmctd import dataset as ds
 from cmctd import play_data
 from cmctd.cube import CUBE_ENVS, load_cube_world
+from cmctd.cube_knowledge import data_speed
 from cmctd.errors import UserError
 from cmctd.model import save_checkpoint, shipped_checkpoint
 from cmctd.network import NetConfig
@@ -102,11 +103,14 @@ def run_cube(args: argparse.Namespace) -> int:
         data[split] = world.plan_states(obs)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=world.state_dim, grid_dim=0,
                            plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD)
-    return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}", None)
+    return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}", None,
+                           {"speed": data_speed(data["train"], world)})
 
 
 def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config: NetConfig, out: Path,
-                    world_flags: str, shipped: Path | None) -> int:
+                    world_flags: str, shipped: Path | None, extra_info: dict | None = None) -> int:
+    """Train, record the command (and `extra_info`: what the planner learned of its world beside the
+    network) in the checkpoint, save it."""
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
                                threads=args.threads, val_every=min(args.val_every, args.steps))
     t0 = time.perf_counter()
@@ -122,6 +126,7 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
 
         model = train(data["train"], data["val"], name, net_config=net_config,
                       train_config=train_config, on_step=on_step)
+    model.info.update(extra_info or {})
     model.info["command"] = (f"cmctd-cluster train {world_flags} --steps {args.steps} --batch {args.batch} "
                              f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}")
     digest = save_checkpoint(model, out)
