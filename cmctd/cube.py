@@ -85,10 +85,11 @@ class CubeWorld:
                                / GRIPPER_SCALE, cubes], axis=-1)
 
     def make_env(self, **kwargs):
-        """A fresh real OGBench env of this world (MuJoCo, headless)."""
+        """A fresh real OGBench env of this world (MuJoCo, headless). Gymnasium's passive checker is off:
+        OGBench's float64 bounds trip its float32 warning on every first reset."""
         from cmctd.worlds import make_env
 
-        return make_env(self.env_id, **kwargs)
+        return make_env(self.env_id, disable_env_checker=True, **kwargs)
 
 
 def world_xyz(scaled: np.ndarray) -> np.ndarray:
