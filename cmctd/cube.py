@@ -92,6 +92,16 @@ class CubeWorld:
         return make_env(self.env_id, disable_env_checker=True, **kwargs)
 
 
+def quiet_reset(env, **kwargs):
+    """`env.reset(**kwargs)` without the float32-bounds warning OGBench's manipulation envs raise as they
+    rebuild their spaces on reset."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return env.reset(**kwargs)
+
+
 def world_xyz(scaled: np.ndarray) -> np.ndarray:
     """Observation positions back to world metres."""
     return np.asarray(scaled, dtype=np.float64) / XYZ_SCALE + XYZ_CENTER

@@ -21,7 +21,7 @@ import torch
 from torch import nn
 
 from cmctd.checkpoint_file import content_hash, read_payload, write_payload
-from cmctd.cube import CubeWorld
+from cmctd.cube import CubeWorld, quiet_reset
 from cmctd.errors import UserError
 
 FORMAT = "cmctd-cube-controller"
@@ -204,7 +204,7 @@ def evaluate_controller(controller: CubeController, data: dict[str, np.ndarray],
     starts_of = np.r_[0, ends[:-1] + 1]
     rng = np.random.default_rng(seed)
     env = world.make_env(terminate_at_goal=False, mode="data_collection", max_episode_steps=10_000)
-    env.reset(seed=seed)
+    quiet_reset(env, seed=seed)
     u = env.unwrapped
     eff_err, cube_err, moves = [], [], []
     for _ in range(starts):

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from cmctd.cube import CubeWorld
+from cmctd.cube import CubeWorld, quiet_reset
 from cmctd.cube_controller import CubeController
 from cmctd.errors import UserError
 from cmctd.execution import FollowResult
@@ -38,7 +38,7 @@ class CubeEpisode:
         self.controller = controller
         self.max_steps = max_steps or STEP_LIMITS[world.cubes]
         self.env = world.make_env(max_episode_steps=self.max_steps + 1)
-        ob, info = self.env.reset(seed=seed, options=dict(task_id=task_id))
+        ob, info = quiet_reset(self.env, seed=seed, options=dict(task_id=task_id))
         self.ob = ob
         self.goal_cubes = world.cube_positions(info["goal"])                  # [cubes, 3] from the goal image
         self.start_state = world.plan_states(ob)

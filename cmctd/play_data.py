@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.cube import STACK_PROBABILITY, CubeWorld, load_cube_world
+from cmctd.cube import STACK_PROBABILITY, CubeWorld, load_cube_world, quiet_reset
 from cmctd.dataset import FIELDS, cache_dir, load_dataset, save_dataset, val_path
 
 EPISODE_STEPS = 1001
@@ -56,7 +56,7 @@ def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: in
         for index in range(first, first + count):
             s = episode_seed(seed, split, index)
             np.random.seed(s)
-            ob, info = env.reset(seed=s)
+            ob, info = quiet_reset(env, seed=s)
             p_stack = np.random.uniform(*STACK_PROBABILITY[world.cubes])
             oracle.reset(ob, info)
             done = False
