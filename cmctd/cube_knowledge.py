@@ -72,6 +72,10 @@ class CubeKnowledge:
         return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
                 "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6)}
 
+    def shortcut(self, plan: np.ndarray) -> np.ndarray:
+        """The plan to execute: as planned (a cube plan's timing is the controller's schedule)."""
+        return np.asarray(plan, dtype=np.float64)
+
     def objective(self, spec) -> "CubeObjective":
         return CubeObjective(self, spec)
 

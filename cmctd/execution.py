@@ -58,6 +58,20 @@ class Episode:
     def xy(self) -> np.ndarray:
         return self.path[-1].copy()
 
+    # what planners read of any world's episode (a cube episode has the same three)
+    @property
+    def start_state(self) -> np.ndarray:
+        return self.start_xy
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.goal_xy
+
+    @property
+    def states(self) -> list[np.ndarray]:
+        """The states the agent has been in so far (here: its positions)."""
+        return self.path
+
     @property
     def steps_left(self) -> int:
         return self.max_steps - self.steps

@@ -30,8 +30,8 @@ class OnlineComposer(Planner):
         self.shortcut = shortcut
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
-        spec = replace(self.spec, target=tuple(map(float, episode.goal_xy)))
-        tree = SearchTree(self.knowledge, episode.start_xy, spec)
+        spec = replace(self.spec, target=tuple(map(float, episode.target)))
+        tree = SearchTree(self.knowledge, episode.start_state, spec)
         tree.grow(self.sampler, rng)
         result = tree.result()
         plan = result.plan if result.success else tree.plan(tree.best_node())

@@ -13,11 +13,13 @@ import numpy as np
 from cmctd.execution import Episode
 from cmctd.guidance import guidance_set
 from cmctd.knowledge import Knowledge
+from cmctd.maze import GOAL_TOLERANCE
 from cmctd.model import PlannerModel
 from cmctd.planner import Planner, Solution
-from cmctd.reward import best_of, score_plans
-from cmctd.request import DEFAULT_STEPS, candidates_request
+from cmctd.reward import best_of
+from cmctd.request import DEFAULT_STEPS
 from cmctd.sampling import denoise, draw_noise
+from cmctd.tree import SearchSpec
 
 EXECUTE_STEPS = 50
 
@@ -28,13 +30,15 @@ class ReplanPlanner(Planner):
     name = "replan"
 
     def __init__(self, model: PlannerModel, knowledge: Knowledge, *, samples: int = 1, steps: int = DEFAULT_STEPS,
-                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True):
+                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True,
+                 tolerance: float = GOAL_TOLERANCE):
         self.knowledge = knowledge
         self.shortcut = shortcut
         self.model = model
         self.samples = samples
         self.steps = steps
         self.execute = execute
+        self.tolerance = tolerance
         self.scales = scales if scales is not None else guidance_set(model.maze)
 
     def _scales(self) -> tuple[float, ...]:
@@ -43,13 +47,16 @@ class ReplanPlanner(Planner):
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         knowledge = self.knowledge
+        # what the world's knowledge makes of the goal: candidate requests and scores (no search: the
+        # straight line breaks ties between plans that do not arrive, as MCTD's replanning does)
+        objective = knowledge.objective(SearchSpec(target=tuple(map(float, episode.target)), guidance=self._scales(),
+                                                   tolerance=self.tolerance, progress="straight"))
         rounds = 0
         while not episode.done:
-            history = np.array(episode.path[-(self.model.config.frame_stack + 1):])
-            request = candidates_request(history, episode.goal_xy, self._scales(), self.samples,
-                                         limit=knowledge.step_limit)
+            history = np.array(episode.states[-(self.model.config.frame_stack + 1):])
+            request = objective.request(history, self.samples)
             plans = denoise(self.model, request, draw_noise(self.model, self.samples, rng), self.steps)
-            best = plans[best_of(score_plans(knowledge, plans, episode.goal_xy))]
+            best = plans[best_of(objective.score(plans, request))]
             if self.shortcut:
                 best = knowledge.shortcut(best)
             rounds += 1
