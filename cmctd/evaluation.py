@@ -118,3 +118,23 @@ def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: It
             if on_run is not None:
                 on_run(run)
     return results
+
+
+def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, *,
+                  max_steps: int | None = None) -> Run:
+    """Run `planner` on OGBench's cube task `task_id` with one seed, plans tracked by `controller`
+    (`cmctd.cube_execution`). The record is `RunResult`'s (no physical minimum: 0)."""
+    from cmctd.cube_execution import CubeEpisode
+
+    episode = CubeEpisode(world, task_id, controller, max_steps=max_steps, seed=seed)
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    try:
+        solution = planner.solve(episode, rng)
+    finally:
+        episode.close()
+    total = time.perf_counter() - t0
+    result = RunResult(world.name, planner.name, f"task{task_id}", seed, episode.success, episode.steps, 0,
+                       total - episode.exec_time, episode.exec_time, episode.start_state.tolist(),
+                       episode.target.tolist(), solution.stats, knowledge_mode(planner))
+    return Run(result, episode, solution.trace)

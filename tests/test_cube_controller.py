@@ -141,3 +141,37 @@ def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_pla
         ep.close()
     with pytest.raises(UserError, match="out of range"):
         CubeEpisode(world, 6, c)
+
+
+def test_online_composer_and_replan_run_a_cube_task_end_to_end(single):
+    """One planning call end to end on a tiny cube model: the Online Composer's tree and the Replan
+    baseline over the object-wise objective, executed by the controller in MuJoCo."""
+    from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
+    from cmctd.evaluation import run_cube_task
+    from cmctd.model_server import ModelServer
+    from cmctd.network import NetConfig
+    from cmctd.online import OnlineComposer
+    from cmctd.replan import ReplanPlanner
+    from cmctd.training import TrainConfig, train
+    from cmctd.tree import SearchSpec
+
+    world, data = single
+    eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
+    states = world.plan_states(eps)
+    model = train(states[:1], states[1:], world.name,
+                  net_config=NetConfig(state_dim=world.state_dim, grid_dim=0, fourier_period=1.0, plan_tokens=5,
+                                       layers=1, d_model=32, ffn=64),
+                  train_config=TrainConfig(steps=2, batch=8, val_every=2, val_batch=16, threads=1))
+    model.info["speed"] = data_speed(states, world)
+    knowledge = CubeKnowledge.from_model(world, model)
+    controller = train_controller(world, eps[:1], acts[:1], eps[1:], acts[1:],
+                                  training=ControllerTraining(steps=5, batch=32, threads=1))
+    spec = SearchSpec(target=(0.0, 0.0, 0.0), guidance=CUBE_GUIDANCE, tolerance=0.04, budget=2, samples=6,
+                      sim_samples=3, max_concat=2, full_horizon=100)
+    online = OnlineComposer(ModelServer(model), spec, knowledge)
+    run = run_cube_task(world, 2, online, controller, seed=0, max_steps=60)
+    assert run.result.planner == "online" and run.result.stats["expansions"] == 2
+    assert 0 < run.result.steps <= 60 and run.result.physical_min == 0
+    replan = ReplanPlanner(model, knowledge, samples=3, scales=CUBE_GUIDANCE, tolerance=0.04, execute=20)
+    run = run_cube_task(world, 2, replan, controller, seed=0, max_steps=40)
+    assert run.result.steps == 40 and run.result.stats["rounds"] == 2
