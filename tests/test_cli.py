@@ -56,7 +56,7 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["build-graph", "--maze", "medium", "--knowledge", "x"], "unknown knowledge mode"),
     (["plan", "--maze", "medium", "--composer", "online", "--knowledge-file", "/nonexistent/k.npz"], "does not exist"),
     (["eval", "--maze", "large", "--planner", "online", "--knowledge-file", str(shipped_path("medium"))],
-     "is for 'medium', not 'large'"),
+     "is for maze 'medium', not 'large'"),
     (["knowledge", "--maze", "medium", "--dataset", "/nonexistent/d.npz"], "no dataset"),
     (["plan", "--maze", "medium", "--composer", "online", "--samples", "100000000"], "is more than 4,096"),
     (["eval", "--maze", "medium", "--seeds", "0-99999999"], "names more than 10,000 values"),
