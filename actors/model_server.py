@@ -1,13 +1,15 @@
 """The model-server actor: one denoiser shared by every tree, batching their calls.
 
 An async actor around a `Sampler` (a `cmctd.model_server.ModelServer` in production) and the
-`cmctd.runtime.batching.RequestBatcher` queue: each `sample` call is one whole sampling request, and calls that
-arrive together share one forward pass. Built from a picklable factory, so a restarted server rebuilds
+`cmctd.runtime.batching.RequestBatcher` queue: each call is one whole sampling request (`sample_many`
+carries a tree's calls that are in flight together in one round trip), and calls that arrive together
+share one forward pass. Built from a picklable factory, so a restarted server rebuilds
 the same model and the trees' retried calls complete.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
 from typing import Callable
 
@@ -31,6 +33,10 @@ class ModelServerActor:
 
     async def sample(self, call):
         return await self.batcher.sample(call)
+
+    async def sample_many(self, calls: list) -> list:
+        """Several calls of one caller in one round trip; each is queued (and batched) on its own."""
+        return list(await asyncio.gather(*(self.batcher.sample(c) for c in calls)))
 
     async def cancel(self, run: int) -> int:
         """Drop the queued calls of a stopped run; returns the rows dropped."""

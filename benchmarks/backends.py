@@ -8,8 +8,8 @@ run on this machine: planning time (start-up excluded: `prepare` runs first), wh
 gave the same executed plan (they must, up to float32 rounding of differently composed forward passes:
 the search reads reports in canonical order; the largest difference is printed), and the model
 servers' work per query: forward passes, rows (samples) computed, rows the search read (its own
-`samples`), and wasted rows (computed, never read: rounds started ahead of the search, calls in flight
-at the stop). Prints a table of medians and the Ray / in-process ratio; JSON to --out.
+`samples`), wasted rows (computed, never read: rounds started ahead of the search, calls in flight
+at the stop), and the share of planning time the model server spent in forward passes. Prints a table of medians and the Ray / in-process ratio; JSON to --out.
 """
 
 from __future__ import annotations
@@ -30,10 +30,11 @@ from cmctd.runtime.trees import LOOKAHEAD
 from cmctd.worlds import load_world, task_query
 
 
-def server_totals(planner) -> tuple[int, int]:
-    """(forward passes, rows) the planner's model servers have run so far."""
+def server_totals(planner) -> tuple[int, int, float]:
+    """(forward passes, rows, busy seconds) the planner's model servers have run so far."""
     stats = planner.runtime_summary().get("model_servers", [])
-    return sum(s["forward_passes"] for s in stats), sum(s["samples"] for s in stats)
+    return (sum(s["forward_passes"] for s in stats), sum(s["samples"] for s in stats),
+            sum(s["busy_s"] for s in stats))
 
 
 def run_backend(maze: str, name: str, backend: str, tasks: list[int], seed: int, lookahead: int) -> list[dict]:
@@ -44,14 +45,15 @@ def run_backend(maze: str, name: str, backend: str, tasks: list[int], seed: int,
     try:
         planner.prepare()
         for task in tasks:
-            passes0, samples0 = server_totals(planner)
+            passes0, samples0, busy0 = server_totals(planner)
             run = run_query(world, task_query(world, task), planner, seed)
-            passes1, samples1 = server_totals(planner)
+            passes1, samples1, busy1 = server_totals(planner)
             read = int(run.result.stats.get("samples", 0))
             rows.append({"planner": name, "backend": backend, "task": task, "success": run.result.success,
                          "planning_s": run.result.planning_time, "plan": run.episode.plans[0],
                          "forward_passes": passes1 - passes0, "rows": samples1 - samples0, "rows_read": read,
-                         "wasted_rows": max(0, samples1 - samples0 - read)})
+                         "wasted_rows": max(0, samples1 - samples0 - read),
+                         "server_busy_s": round(busy1 - busy0, 3)})
             print(json.dumps({k: v for k, v in rows[-1].items() if k != "plan"}), flush=True)
     finally:
         planner.close()
@@ -89,16 +91,19 @@ def main() -> int:
                       "success": [sum(r["success"] for r in local), sum(r["success"] for r in remote)],
                       "ray_forward_passes": sum(r["forward_passes"] for r in remote), "ray_rows": rows,
                       "ray_rows_read": sum(r["rows_read"] for r in remote), "ray_wasted_rows": wasted,
-                      "ray_wasted_pct": round(100 * wasted / rows, 1) if rows else 0.0})
+                      "ray_wasted_pct": round(100 * wasted / rows, 1) if rows else 0.0,
+                      **{f"{b}_server_busy_pct": round(100 * sum(r["server_busy_s"] for r in rs)
+                                                       / max(1e-9, sum(r["planning_s"] for r in rs)), 1)
+                         for b, rs in (("inprocess", local), ("ray", remote))}})
         record += [{k: v for k, v in r.items() if k != "plan"} for r in local + remote]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"summary": table, "queries": record}, indent=1))
     print(f"\n{'planner':<12} {'in-process s':>12} {'Ray s':>8} {'ratio':>6} {'same plans':>10} "
-          f"{'passes':>7} {'rows':>8} {'read':>8} {'wasted':>7}")
+          f"{'passes':>7} {'rows':>8} {'read':>8} {'wasted':>7} {'server busy (in-process / Ray)':>31}")
     for t in table:
         print(f"{t['planner']:<12} {t['inprocess_median_s']:>12.2f} {t['ray_median_s']:>8.2f} {t['ratio']:>6.2f} "
               f"{str(t['same_plans']):>10} {t['ray_forward_passes']:>7} {t['ray_rows']:>8} {t['ray_rows_read']:>8} "
-              f"{t['ray_wasted_pct']:>6.1f}%")
+              f"{t['ray_wasted_pct']:>6.1f}% {t['inprocess_server_busy_pct']:>14.1f}% / {t['ray_server_busy_pct']:.1f}%")
     print(f"(medians over {len(args.tasks)} tasks of {args.maze}, seed {args.seed}; JSON in {args.out})")
     return 0
 

@@ -6,9 +6,8 @@ order run as remote calls, and the model server serves their calls in that order
 (`SampleCall.priority`); a tree whose actor is gone for good reports `dead` and the search goes on
 without it. `stop` reaches
 the trees (their running calls return at once) and the model servers (the run's queued calls are
-dropped). `RemoteSampler` is the `Sampler` a tree actor uses: each call of a
-`sample_many` goes to the model server at once, so a tree's calls are in flight side by side and the
-server merges them with other trees' calls. This module takes actor handles; it never creates actors
+dropped). `RemoteSampler` is the `Sampler` a tree actor uses: a `sample_many` goes to the model server
+in one round trip, its calls queued side by side and merged with other trees' calls. This module takes actor handles; it never creates actors
 (the Ray back end in `cluster/` does).
 """
 
@@ -28,7 +27,8 @@ from cmctd.runtime.trees import LOOKAHEAD
 
 
 class RemoteSampler:
-    """A `Sampler` over a model-server actor handle."""
+    """A `Sampler` over a model-server actor handle: the calls of one `sample_many` travel in one round
+    trip (a tree's expansion slots, its rollouts' next plans) and are queued and batched one by one."""
 
     def __init__(self, server):
         self.server = server
@@ -37,7 +37,7 @@ class RemoteSampler:
         self.frame_stack = info["frame_stack"]
 
     def sample_many(self, calls: list[SampleCall]) -> list[np.ndarray]:
-        return ray.get([self.server.sample.remote(c) for c in calls])
+        return ray.get(self.server.sample_many.remote(calls))
 
 
 class RayTrees:
