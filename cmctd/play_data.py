@@ -133,9 +133,16 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
+#: Windows the plausibility statistic judges: a 200-step plan's length, every 100 steps.
+JUDGE_WINDOW, JUDGE_STRIDE = 200, 100
+
+
 def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float]:
     """What shows a play dataset follows the protocol: episode shape, action use, how much the cubes
-    move, how often one is lifted or stacked (from the observations; qpos agrees)."""
+    move, how often one is lifted or stacked (from the observations; qpos agrees); and how often the cube
+    reward (`cmctd.cube_reward`) would call a stretch of this real, physical data implausible, per test
+    (its thresholds' false alarms: ideally 0)."""
+    from cmctd.cube_reward import implausible
     obs = data["observations"]
     ends = np.flatnonzero(data["terminals"])
     cubes = world.cube_positions(obs)                                    # [N, cubes, 3]
@@ -151,6 +158,14 @@ def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float
             if i != j:
                 stacked |= (np.linalg.norm(xy[:, i] - xy[:, j], axis=-1) < 0.02) & (cubes[:, i, 2] - cubes[:, j, 2] > 0.03)
     lengths = np.diff(np.r_[-1, ends])
+    judged = {}
+    if len(ends) and np.all(lengths == lengths[0]) and lengths[0] > JUDGE_WINDOW:
+        per_episode = cubes.reshape(len(ends), lengths[0], world.cubes, 3)
+        windows = np.concatenate([per_episode[:, t: t + JUDGE_WINDOW]
+                                  for t in range(0, lengths[0] - JUDGE_WINDOW, JUDGE_STRIDE)])
+        verdicts = implausible(windows)
+        judged = {f"judged_{k}_pct": float(100 * v.any(axis=1).mean()) for k, v in verdicts.items()}
+        judged["judged_windows"] = int(len(windows))
     return {
         "episodes": int(len(ends)),
         "episode_length": float(np.median(lengths)) if len(ends) else 0.0,
@@ -162,4 +177,5 @@ def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float
         "several_cubes_moving_fraction": float((moving.sum(axis=1) > 1).mean()),
         "cube_lifted_fraction": float(lifted.any(axis=1).mean()),
         "stacked_fraction": float(stacked.mean()),
+        **judged,
     }
