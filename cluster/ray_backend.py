@@ -64,12 +64,14 @@ class RayBackend:
         if self.with_coordinator:
             self.coordinator = CoordinatorActor.options(**placement.coordinator).remote(self.trees, self.servers,
                                                                                      self.lookahead)
-        ray.get([s.info.remote() for s in self.servers])
-        servers_up = time.perf_counter() - t0
-        pending, trees_up = [t.where.remote() for t in self.trees], []
+        servers = {s.info.remote() for s in self.servers}
+        pending, servers_up, trees_up = list(servers) + [t.where.remote() for t in self.trees], 0.0, []
         while pending:                                     # all up before the first query is timed
             ready, pending = ray.wait(pending, num_returns=1)
-            trees_up.append(time.perf_counter() - t0)
+            if ready[0] in servers:
+                servers_up = time.perf_counter() - t0
+            else:
+                trees_up.append(time.perf_counter() - t0)
         self.startup = StartupTimes(connected, servers_up, tuple(trees_up))
         self.started = True
         started = ", coordinator" if self.with_coordinator else ""
