@@ -83,17 +83,22 @@ class Run:
     trace: SearchTrace
 
 
-def run_query(world: World, query: Query, planner: Planner, seed: int, *,
-              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False) -> Run:
-    """Run `planner` on one query with one seed."""
-    episode = Episode(world, query, max_steps=max_steps, noisy=noisy, seed=seed)
+def _solve(planner: Planner, episode, seed: int):
+    """The planner's solution of a fresh episode (closed afterwards) and the wall time it took."""
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     try:
         solution = planner.solve(episode, rng)
     finally:
         episode.close()
-    total = time.perf_counter() - t0
+    return solution, time.perf_counter() - t0
+
+
+def run_query(world: World, query: Query, planner: Planner, seed: int, *,
+              max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False) -> Run:
+    """Run `planner` on one query with one seed."""
+    episode = Episode(world, query, max_steps=max_steps, noisy=noisy, seed=seed)
+    solution, total = _solve(planner, episode, seed)
     physical = world.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, world.goal_tolerance)
     result = RunResult(world.name, planner.name, query.label, seed, episode.success, episode.steps,
                        physical, total - episode.exec_time, episode.exec_time,
@@ -127,13 +132,7 @@ def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, 
     from cmctd.cube_execution import CubeEpisode
 
     episode = CubeEpisode(world, task_id, controller, max_steps=max_steps, seed=seed)
-    rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    try:
-        solution = planner.solve(episode, rng)
-    finally:
-        episode.close()
-    total = time.perf_counter() - t0
+    solution, total = _solve(planner, episode, seed)
     result = RunResult(world.name, planner.name, f"task{task_id}", seed, episode.success, episode.steps, 0,
                        total - episode.exec_time, episode.exec_time, episode.start_state.tolist(),
                        episode.target.tolist(), solution.stats, knowledge_mode(planner))
