@@ -21,14 +21,13 @@ import numpy as np
 from cmctd.cube import CubeWorld
 from cmctd.cube_reward import CubeRules, implausible
 from cmctd.knowledge import content_key
-from cmctd.request import SampleRequest, make_request
+from cmctd.request import GUIDE_TOTAL, SampleRequest, make_request
 from cmctd.reward import PlanScores
-from cmctd.sampling import GUIDE_TOTAL
 
 #: The paper's object-wise guidance set.
 CUBE_GUIDANCE = (1.0, 2.0, 4.0)
 #: At guidance scale 1 a plan's last frame is pushed this far (metres) toward the guided cube's goal over
-#: one sampling pass (the request's scales are in `cmctd.sampling.GUIDE_TOTAL` units, PointMaze's).
+#: one sampling pass (the request's scales are in `cmctd.request.GUIDE_TOTAL` units, PointMaze's).
 CUBE_PUSH = 0.1
 #: A step of the effector or a cube above this many times the data's top speed is a warp.
 WARP_SLACK = 1.25

@@ -58,26 +58,19 @@ def moving(plans: np.ndarray, rules: CubeRules = CubeRules(), threshold: float |
     return shift > (rules.move if threshold is None else threshold)
 
 
-def supported(states: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
-    """[..., cubes]: whether each cube rests on the table or on another cube (states [..., cubes, 3])."""
-    z = states[..., 2]
-    on_table = np.abs(z - TABLE_Z) <= rules.rest
-    xy = states[..., :2]
-    near = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1) <= rules.stack_xy   # [..., i, j]
-    above = np.abs((z[..., :, None] - z[..., None, :]) - CUBE_SIZE) <= rules.rest                  # i on j
-    n = states.shape[-2]
-    on_cube = (near & above & ~np.eye(n, dtype=bool)).any(axis=-1)
-    return on_table | on_cube
-
-
-def _covered(states: np.ndarray, rules: CubeRules) -> np.ndarray:
-    """[..., cubes]: whether another cube stands on each cube."""
+def stands_on(states: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[..., i, j]: whether cube i stands on cube j (states [..., cubes, 3])."""
     z = states[..., 2]
     xy = states[..., :2]
     near = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1) <= rules.stack_xy
-    below = np.abs((z[..., None, :] - z[..., :, None]) - CUBE_SIZE) <= rules.rest                  # j on i
-    n = states.shape[-2]
-    return (near & below & ~np.eye(n, dtype=bool)).any(axis=-1)
+    above = np.abs((z[..., :, None] - z[..., None, :]) - CUBE_SIZE) <= rules.rest
+    return near & above & ~np.eye(states.shape[-2], dtype=bool)
+
+
+def supported(states: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[..., cubes]: whether each cube rests on the table or on another cube (states [..., cubes, 3])."""
+    on_table = np.abs(states[..., 2] - TABLE_Z) <= rules.rest
+    return on_table | stands_on(states, rules).any(axis=-1)
 
 
 def held(move: np.ndarray) -> np.ndarray:
@@ -105,7 +98,7 @@ def implausible(plans: np.ndarray, rules: CubeRules = CubeRules()) -> dict[str, 
         "several_moving": moving(plans, rules, rules.several).sum(axis=-1) > 1,
         "mid_air": (~move & ~held(move) & ~supported(plans, rules)).any(axis=-1),
         "collision": (dist < rules.overlap).any(axis=(-1, -2)),
-        "obstructed": (started & _covered(plans, rules)).any(axis=-1),
+        "obstructed": (started & stands_on(plans, rules).any(axis=-2)).any(axis=-1),
     }
 
 

@@ -39,6 +39,18 @@ def default_path(world: CubeWorld) -> Path:
     return cache_dir() / "datasets" / f"{world.dataset_name}.npz"
 
 
+def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:
+    """One split of `world`'s play data, checked (`cmctd.dataset.load_dataset`, and observations of the
+    world's size)."""
+    data = load_dataset(path, world.name, extra=())
+    if data["observations"].shape[1:] != (world.obs_dim,):
+        from cmctd.errors import UserError
+
+        raise UserError(f"dataset file {path} has {data['observations'].shape[1:]} observations; "
+                        f"{world.name} has {world.obs_dim}")
+    return data
+
+
 def episode_seed(seed: int, split: str, index: int) -> int:
     """The seed of one episode: the env's reset and the oracle's (global numpy) draws."""
     return int(np.random.SeedSequence([seed, SPLITS[split], index]).generate_state(1)[0])

@@ -10,6 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Guidance strength: at scale 1 the predicted clean plan's last frame is pushed this many world units
+#: along the guidance gradient over one whole pass (split evenly over the DDIM steps; earlier frames get
+#: a share growing linearly along the plan). Chosen on the medium model so that the paper's guidance set
+#: {0, 0.1, 0.5, 1, 2} spans unguided plans to about half of one-horizon goals reached. Here, torch-free,
+#: because requests are built where no model is loaded (the tree actors).
+GUIDE_TOTAL = 20.0
+
 #: Default DDIM steps for a full plan, and the jump of fast (jumpy) sampling (every 2nd level: 5).
 DEFAULT_STEPS = 10
 DEFAULT_JUMP = 2

@@ -14,15 +14,10 @@ import torch
 
 from cmctd.guidance import ascent_direction
 from cmctd.model import PlannerModel
-from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, SampleRequest, make_request, row_limits
+from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, GUIDE_TOTAL, SampleRequest, make_request, row_limits
 from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
 
 __all__ = ["DEFAULT_JUMP", "DEFAULT_STEPS", "denoise", "draw_noise", "history_frames", "sample"]
-#: Guidance strength: at scale 1 the predicted clean plan's last frame is pushed this many world units
-#: along the guidance gradient over one whole pass (split evenly over the DDIM steps; earlier frames get
-#: a share growing linearly along the plan). Chosen on the medium model so that the paper's guidance set
-#: {0, 0.1, 0.5, 1, 2} spans unguided plans to about half of one-horizon goals reached.
-GUIDE_TOTAL = 20.0
 
 _ABAR = alpha_bars(NUM_LEVELS)
 

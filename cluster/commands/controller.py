@@ -16,7 +16,6 @@ from cmctd.cluster.commands.options import at_most, output_file
 from cmctd.cube import CUBE_ENVS, load_cube_world
 from cmctd.cube_controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
                                    train_controller)
-from cmctd.errors import UserError
 
 
 def add_parser(sub) -> None:
@@ -48,16 +47,12 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     world = load_cube_world(args.env)
     path = args.dataset or play_data.default_path(world)
-    val = ds.load_dataset(ds.val_path(path), world.name, extra=())
+    val = play_data.load_play(ds.val_path(path), world)
     if args.evaluate is not None:
         controller = load_controller(args.evaluate, world)
     else:
         out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
-        train = ds.load_dataset(path, world.name, extra=())
-        for name, d in (("training", train), ("validation", val)):
-            if d["observations"].shape[1:] != (world.obs_dim,):
-                raise UserError(f"the {name} file's observations have {d['observations'].shape[1:]} numbers; "
-                                f"{world.name} has {world.obs_dim}")
+        train = play_data.load_play(path, world)
         episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
         training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
         t0 = time.perf_counter()

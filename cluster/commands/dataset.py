@@ -61,6 +61,15 @@ def _files(args: argparse.Namespace, default: Path) -> tuple[Path, Path]:
     return train, ds.val_path(train)
 
 
+def _kept(args: argparse.Namespace, train: Path, val: Path) -> bool:
+    """Checks the output folder; True (and says so) when both files exist and --force is not given."""
+    output_file(train)
+    if train.exists() and val.exists() and not args.force:
+        print(f"{train} exists (use --force to regenerate, --stats to inspect)")
+        return True
+    return False
+
+
 def run_stitch(args: argparse.Namespace) -> int:
     world = load_world(args.maze)
     train, val = _files(args, ds.default_dataset_path(world.name))
@@ -70,9 +79,7 @@ def run_stitch(args: argparse.Namespace) -> int:
             ds.check_positions(world, data, path)
             print(json.dumps({"file": str(path), **ds.dataset_stats(world, data)}))
         return 0
-    output_file(train)
-    if train.exists() and val.exists() and not args.force:
-        print(f"{train} exists (use --force to regenerate, --stats to inspect)")
+    if _kept(args, train, val):
         return 0
     episodes = args.episodes or ds.TRAIN_EPISODES
     val_episodes = args.val_episodes or ds.VAL_EPISODES
@@ -92,15 +99,10 @@ def run_play(args: argparse.Namespace) -> int:
     train, val = _files(args, play_data.default_path(world))
     if args.stats:
         for path in (train, val):
-            data = ds.load_dataset(path, world.name, extra=())
-            if data["observations"].shape[1:] != (world.obs_dim,):
-                raise UserError(f"dataset file {path} has {data['observations'].shape[1:]} observations; "
-                                f"{world.name} has {world.obs_dim}")
+            data = play_data.load_play(path, world)
             print(json.dumps({"file": str(path), **play_data.play_stats(world, data)}))
         return 0
-    output_file(train)
-    if train.exists() and val.exists() and not args.force:
-        print(f"{train} exists (use --force to regenerate, --stats to inspect)")
+    if _kept(args, train, val):
         return 0
     episodes = args.episodes or PLAY_EPISODES[world.name]
     val_episodes = args.val_episodes or max(1, episodes // 10)

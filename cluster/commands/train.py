@@ -95,11 +95,7 @@ def run_cube(args: argparse.Namespace) -> int:
     path = args.dataset or play_data.default_path(world)
     data = {}
     for split, p in (("train", path), ("val", ds.val_path(path))):
-        d = ds.load_dataset(p, world.name, extra=())
-        if d["observations"].shape[1:] != (world.obs_dim,):
-            raise UserError(f"dataset file {p} has {d['observations'].shape[1:]} observations; "
-                            f"{world.name} has {world.obs_dim}")
-        obs = d["observations"].reshape(-1, play_data.EPISODE_STEPS, world.obs_dim)
+        obs = play_data.load_play(p, world)["observations"].reshape(-1, play_data.EPISODE_STEPS, world.obs_dim)
         data[split] = world.plan_states(obs)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=world.state_dim, grid_dim=0,
                            plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD)
