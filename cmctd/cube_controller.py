@@ -1,9 +1,12 @@
 """The cube worlds' low-level controller, learned from the play data: a goal-conditioned policy that
-drives the arm toward a planned state `horizon` (10) env steps ahead.
+drives the arm toward a planned state up to `horizon` (10) env steps ahead, in a given number of steps.
 
 Trained by behaviour cloning with hindsight goals: every (observation o_t, action a_t) of the dataset
-is labelled with the planned state the data actually reached `horizon` steps later, s(o_{t+horizon})
-(`CubeWorld.plan_states`: effector, gripper, cubes), so the policy learns a = pi(o_t, s_goal - s(o_t)).
+is labelled with the planned state the data actually reached k steps later, s(o_{t+k})
+(`CubeWorld.plan_states`: effector, gripper, cubes), k drawn from 1..horizon afresh every
+`ControllerTraining.redraw` steps, so the policy learns a = pi(o_t, s_goal - s(o_t), k). The steps to go
+matter: conditioned on the offset alone (version 1), the policy took every offset for a 10-step move and
+undershot a fixed subgoal as its time ran out (4 cm short after 10 steps).
 The paper uses a value-based policy (Diffusion-QL) with the same subgoal interval; this is the simpler
 learned controller the issue allows, judged by `evaluate_controller` on held-out episodes in MuJoCo.
 """
@@ -25,7 +28,7 @@ from cmctd.cube import CubeWorld, quiet_reset
 from cmctd.errors import UserError
 
 FORMAT = "cmctd-cube-controller"
-VERSION = 1
+VERSION = 2
 ACTION_DIM = 5
 
 
@@ -42,18 +45,18 @@ class ControllerConfig:
 
 
 class GoalPolicy(nn.Module):
-    """MLP: (normalised observation, normalised goal offset) -> action in [-1, 1]."""
+    """MLP: (normalised observation, normalised goal offset, steps to go / horizon) -> action in [-1, 1]."""
 
     def __init__(self, config: ControllerConfig):
         super().__init__()
-        sizes = [config.obs_dim + config.state_dim] + [config.hidden] * config.layers
+        sizes = [config.obs_dim + config.state_dim + 1] + [config.hidden] * config.layers
         layers: list[nn.Module] = []
         for a, b in zip(sizes[:-1], sizes[1:]):
             layers += [nn.Linear(a, b), nn.GELU()]
         self.body = nn.Sequential(*layers, nn.Linear(sizes[-1], ACTION_DIM))
 
-    def forward(self, obs: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.body(torch.cat([obs, offset], dim=-1)))
+    def forward(self, obs: torch.Tensor, offset: torch.Tensor, togo: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.body(torch.cat([obs, offset, togo], dim=-1)))
 
 
 @dataclass
@@ -67,28 +70,33 @@ class CubeController:
     info: dict = field(default_factory=dict)
     content_hash: str = ""
 
-    def inputs(self, obs: np.ndarray, goal_states: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    def inputs(self, obs: np.ndarray, goal_states: np.ndarray, steps) -> tuple[torch.Tensor, ...]:
         obs = np.asarray(obs, dtype=np.float64)
         offset = np.asarray(goal_states, dtype=np.float64) - self.world.plan_states(obs)
         o = (obs - self.norm["obs_mean"]) / self.norm["obs_std"]
         d = offset / self.norm["offset_std"]
-        return torch.as_tensor(o, dtype=torch.float32), torch.as_tensor(d, dtype=torch.float32)
+        k = np.broadcast_to(np.asarray(steps, dtype=np.float64), obs.shape[:-1])[..., None] / self.config.horizon
+        return tuple(torch.as_tensor(x, dtype=torch.float32) for x in (o, d, k))
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray, goal_states: np.ndarray) -> np.ndarray:
-        """Actions [..., 5] that drive observations [..., obs_dim] toward planned states [..., state_dim]."""
-        return self.net(*self.inputs(obs, goal_states)).double().numpy()
+    def act(self, obs: np.ndarray, goal_states: np.ndarray, steps=None) -> np.ndarray:
+        """Actions [..., 5] that drive observations [..., obs_dim] toward planned states [..., state_dim]
+        in `steps` env steps (1..horizon; default horizon)."""
+        steps = self.config.horizon if steps is None else np.clip(steps, 1, self.config.horizon)
+        return self.net(*self.inputs(obs, goal_states, steps)).double().numpy()
 
 
-def hindsight_examples(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, horizon: int
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """From episodes [E, L, obs_dim] and their actions [E, L, 5]: every (o_t, s(o_{t+h}), a_t) with
-    t + h inside the episode, flattened."""
+def hindsight_examples(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, horizon: int,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """From episodes [E, L, obs_dim] and their actions [E, L, 5]: every (o_t, s(o_{t+k}), a_t, k) with
+    t + horizon inside the episode, k drawn from 1..horizon for each, flattened."""
     states = world.plan_states(episodes)
+    e, length = episodes.shape[:2]
+    steps = rng.integers(1, horizon + 1, size=(e, length - horizon))
+    goals = np.take_along_axis(states, (np.arange(length - horizon)[None] + steps)[..., None], axis=1)
     obs = episodes[:, :-horizon].reshape(-1, episodes.shape[-1])
-    goals = states[:, horizon:].reshape(-1, states.shape[-1])
     acts = actions[:, :-horizon].reshape(-1, actions.shape[-1])
-    return obs, goals, acts
+    return obs, goals.reshape(-1, states.shape[-1]), acts, steps.reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -99,25 +107,29 @@ class ControllerTraining:
     weight_decay: float = 1e-5
     seed: int = 0
     threads: int = 2
+    redraw: int = 1000          # steps between fresh draws of the hindsight goals' steps to go
 
 
 def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, val_episodes: np.ndarray,
                      val_actions: np.ndarray, config: ControllerConfig | None = None,
                      training: ControllerTraining = ControllerTraining(),
                      on_step: Callable[[int, float, float | None], None] | None = None) -> CubeController:
-    """Behaviour cloning on hindsight goals; validation loss (action MSE) on the held-out episodes."""
+    """Behaviour cloning on hindsight goals; validation loss (action MSE) on the held-out episodes (their
+    steps to go drawn once, seed-fixed)."""
     t0 = time.perf_counter()
     torch.set_num_threads(training.threads)
     torch.manual_seed(training.seed)
     config = config or ControllerConfig(world.obs_dim, world.state_dim)
-    obs, goals, acts = hindsight_examples(world, episodes, actions, config.horizon)
+    rng = np.random.default_rng(training.seed)
+    obs, goals, acts, steps = hindsight_examples(world, episodes, actions, config.horizon, rng)
     offsets = goals - world.plan_states(obs)
     norm = {"obs_mean": obs.mean(0), "obs_std": obs.std(0) + 1e-6, "offset_std": offsets.std(0) + 1e-6}
     controller = CubeController(world, config, GoalPolicy(config), norm)
-    o, d = controller.inputs(obs, goals)
+    x = controller.inputs(obs, goals, steps)
     a = torch.as_tensor(acts, dtype=torch.float32)
-    v_obs, v_goals, v_acts = hindsight_examples(world, val_episodes, val_actions, config.horizon)
-    vo, vd = controller.inputs(v_obs, v_goals)
+    v_obs, v_goals, v_acts, v_steps = hindsight_examples(world, val_episodes, val_actions, config.horizon,
+                                                         np.random.default_rng(training.seed + 1))
+    vx = controller.inputs(v_obs, v_goals, v_steps)
     va = torch.as_tensor(v_acts, dtype=torch.float32)
     opt = torch.optim.AdamW(controller.net.parameters(), lr=training.lr, weight_decay=training.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, training.steps)
@@ -125,9 +137,12 @@ def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray
     history = []
     val_every = max(1, training.steps // 10)
     for step in range(1, training.steps + 1):
-        idx = torch.randint(len(o), (training.batch,), generator=gen)
+        if step % training.redraw == 0:
+            _, goals, _, steps = hindsight_examples(world, episodes, actions, config.horizon, rng)
+            x = controller.inputs(obs, goals, steps)
+        idx = torch.randint(len(a), (training.batch,), generator=gen)
         controller.net.train()
-        loss = ((controller.net(o[idx], d[idx]) - a[idx]) ** 2).mean()
+        loss = ((controller.net(*(t[idx] for t in x)) - a[idx]) ** 2).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -136,13 +151,13 @@ def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray
         if step % val_every == 0 or step == training.steps:
             controller.net.eval()
             with torch.no_grad():
-                val = float(((controller.net(vo, vd) - va) ** 2).mean())
+                val = float(((controller.net(*vx) - va) ** 2).mean())
             history.append([step, val])
         if on_step:
-            on_step(step, float(loss), val)
+            on_step(step, loss.item(), val)
     controller.net.eval()
     controller.info = {"train_steps": training.steps, "batch": training.batch, "seed": training.seed,
-                       "episodes": int(len(episodes)), "examples": int(len(o)), "val_loss": history,
+                       "episodes": int(len(episodes)), "examples": int(len(a)), "val_loss": history,
                        "final_val_loss": history[-1][1], "train_seconds": round(time.perf_counter() - t0, 1)}
     return controller
 
@@ -190,36 +205,50 @@ def load_controller(path: Path, world: CubeWorld) -> CubeController:
     return CubeController(world, config, net, norm, json.loads(payload["info"]), recorded)
 
 
+def subgoal(taken: int, plan_states: int, horizon: int) -> tuple[int, int]:
+    """The tracking rule: at env step `taken` of a plan of `plan_states` states, the planned state the
+    controller drives toward (`horizon` ahead; the last one near the end) and the steps it has to get
+    there (at least 1)."""
+    ahead = min(taken + horizon, plan_states - 1)
+    return ahead, max(1, ahead - taken)
+
+
 def evaluate_controller(controller: CubeController, data: dict[str, np.ndarray], starts: int = 200,
-                        seed: int = 0, tolerance: float = 0.02,
-                        policy: str = "learned") -> dict[str, float]:
-    """From `starts` random states of held-out episodes (restored in MuJoCo from their qpos / qvel), run
-    `horizon` steps toward the state the data reached `horizon` steps later, and measure how close the
-    effector and the cubes get (success: both within `tolerance`; `moving_*`: the starts at which a
-    cube moves more than `tolerance` in the window, the part a planner needs the controller for). policy: 'learned' (the controller), 'replay' (the data's own actions:
-    what an exact tracker would do) or 'still' (zero actions: the floor)."""
+                        seed: int = 0, tolerance: float = 0.02, policy: str = "learned",
+                        window: int | None = None) -> dict[str, float]:
+    """From `starts` random states of held-out episodes (restored in MuJoCo from their qpos / qvel), track
+    the states the data went through over the next `window` steps (default: the controller's horizon,
+    one subgoal) by the tracking rule `subgoal`, and measure how close the effector and the cubes end to
+    where the data ended (success: both within `tolerance`; `moving_*`: the starts at which a cube moves
+    more than `tolerance` in the window, the part a planner needs the controller for). A long window
+    (200: a plan) judges what execution asks of the controller. policy: 'learned' (the controller),
+    'replay' (the data's own actions: what an exact tracker would do) or 'still' (zero actions: the floor)."""
     world = controller.world
     h = controller.config.horizon
+    window = window or h
     obs, qpos, qvel, acts = data["observations"], data["qpos"], data["qvel"], data["actions"]
     ends = np.flatnonzero(data["terminals"])
     starts_of = np.r_[0, ends[:-1] + 1]
+    if (ends - starts_of).min() <= window:
+        raise UserError(f"a window of {window} steps is longer than the held-out episodes")
     rng = np.random.default_rng(seed)
-    env = world.make_env(terminate_at_goal=False, mode="data_collection", max_episode_steps=10_000)
+    env = world.make_env(terminate_at_goal=False, mode="data_collection", max_episode_steps=100_000)
     quiet_reset(env, seed=seed)
     u = env.unwrapped
     eff_err, cube_err, moves = [], [], []
     for _ in range(starts):
         e = rng.integers(len(ends))
-        t = int(rng.integers(starts_of[e], ends[e] - h))
+        t = int(rng.integers(starts_of[e], ends[e] - window))
         u.set_state(qpos[t].astype(np.float64), qvel[t].astype(np.float64))
         ob = u.compute_observation()
-        goal = world.plan_states(obs[t + h])
-        start_state = world.plan_states(obs[t])
-        moves.append(max(float(np.linalg.norm(goal[world.cube_dims(i)] - start_state[world.cube_dims(i)]))
+        plan = world.plan_states(obs[t: t + window + 1])
+        goal = plan[-1]
+        moves.append(max(float(np.linalg.norm(goal[world.cube_dims(i)] - plan[0][world.cube_dims(i)]))
                          for i in range(world.cubes)) > tolerance)
-        for k in range(h):
+        for k in range(window):
             if policy == "learned":
-                a = controller.act(ob[None], goal[None])[0]
+                ahead, togo = subgoal(k, len(plan), h)
+                a = controller.act(ob[None], plan[ahead][None], togo)[0]
             elif policy == "replay":
                 a = acts[t + k]
             else:
@@ -232,7 +261,7 @@ def evaluate_controller(controller: CubeController, data: dict[str, np.ndarray],
     env.close()
     eff, cube, moves = np.array(eff_err), np.array(cube_err), np.array(moves)
     ok = (eff <= tolerance) & (cube <= tolerance)
-    return {"policy": policy, "starts": starts, "horizon": h, "tolerance_m": tolerance,
+    return {"policy": policy, "starts": starts, "horizon": h, "window": window, "tolerance_m": tolerance,
             "effector_error_median_m": float(np.median(eff)), "cube_error_median_m": float(np.median(cube)),
             "success_pct": float(100 * ok.mean()),
             "moving_starts": int(moves.sum()),

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from cmctd.cube import CubeWorld, quiet_reset
-from cmctd.cube_controller import CubeController
+from cmctd.cube_controller import CubeController, subgoal
 from cmctd.errors import UserError
 from cmctd.execution import FollowResult
 
@@ -59,7 +59,8 @@ class CubeEpisode:
 
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: at env step k of the plan the controller drives toward the planned state
-        `SUBGOAL_STEPS` ahead (the last one once the plan runs out, for `SETTLE_STEPS` more steps).
+        `SUBGOAL_STEPS` ahead, to be there in that many steps (the last one once the plan runs out, in the
+        steps the plan has left; then for `SETTLE_STEPS` more steps, in one).
         Stops at success, at the episode limit, or after the plan."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
@@ -68,8 +69,8 @@ class CubeEpisode:
         length = len(plan) - 1 + SETTLE_STEPS
         taken = 0
         while taken < min(budget, length) and not self.success:
-            goal = plan[min(taken + SUBGOAL_STEPS, len(plan) - 1)]
-            action = self.controller.act(self.ob[None], goal[None])[0]
+            ahead, togo = subgoal(taken, len(plan), SUBGOAL_STEPS)
+            action = self.controller.act(self.ob[None], plan[ahead][None], togo)[0]
             self.ob, _, terminated, truncated, info = self.env.step(np.clip(action, -1.0, 1.0))
             self.states.append(self.world.plan_states(self.ob))
             taken += 1

@@ -21,6 +21,7 @@ import numpy as np
 from cmctd.cube import CubeWorld
 from cmctd.cube_reward import CubeRules, implausible
 from cmctd.knowledge import content_key
+from cmctd.plan_cache import PlanCache
 from cmctd.request import GUIDE_TOTAL, SampleRequest, make_request
 from cmctd.reward import PlanScores
 
@@ -76,7 +77,7 @@ class CubeKnowledge:
         return np.asarray(plan, dtype=np.float64)
 
     def objective(self, spec) -> "CubeObjective":
-        return CubeObjective(self, spec)
+        return CubeObjective(self, spec, PlanCache() if spec.plan_cache else None)
 
 
 def data_speed(states: np.ndarray, world: CubeWorld) -> float:
@@ -90,10 +91,11 @@ class CubeObjective:
     """The goal: every cube at its position in `spec.target` (3 numbers per cube). Candidates move one
     unsolved cube each; a plan is valid when it passes the four cube tests and never warps; it arrives
     when all cubes are within `spec.tolerance` of their goals; progress is the cubes' summed distance to
-    their goals."""
+    their goals. With a `cache`, successful one-cube moves are stored and reused (`cmctd.plan_cache`)."""
 
-    def __init__(self, knowledge: CubeKnowledge, spec):
+    def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
         self.knowledge = knowledge
+        self.cache = cache
         self.world = knowledge.world
         self.spec = spec
         self.dim = self.world.state_dim
@@ -149,3 +151,32 @@ class CubeObjective:
     def reaches(self, frames: np.ndarray) -> bool:
         cubes = self.cubes_of(np.asarray(frames).reshape(-1, self.dim))
         return bool((np.linalg.norm(cubes - self.goal, axis=-1) <= self.tolerance).all(axis=-1).any())
+
+    def recall(self, history: np.ndarray) -> np.ndarray | None:
+        """A stored move from the last of `history` (of the first unsolved cube that has one), shifted
+        onto that state with every other cube held where it is; None without a cache or a match."""
+        if self.cache is None:
+            return None
+        state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
+        for i in self.unsolved(state):
+            move = self.cache.find(i, state, self.goal[i])
+            if move is not None:
+                self.cache.hits += 1
+                plan = move.plan + (state - move.start)
+                for j in range(self.world.cubes):
+                    if j != i:
+                        plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+                return plan
+        return None
+
+    def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
+        """Store every valid candidate whose guided cube ends at its goal."""
+        if self.cache is None or request.mask is None:
+            return
+        for row in np.flatnonzero(scores.valid):
+            i = (int(np.flatnonzero(request.mask[row])[0]) - 4) // 3
+            if np.linalg.norm(plans[row, -1, self.world.cube_dims(i)] - self.goal[i]) <= self.tolerance:
+                self.cache.add(i, plans[row], self.goal[i])
+
+    def stats(self) -> dict:
+        return self.cache.stats() if self.cache is not None else {}

@@ -125,6 +125,19 @@ def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: It
     return results
 
 
+def evaluate_cube(world, planner: Planner, controller, tasks: Iterable[int], seeds: Iterable[int], *,
+                  max_steps: int | None = None, on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
+    """Every cube task with every seed (`run_cube_task`); `on_run` sees each run as it finishes."""
+    results = []
+    for task in tasks:
+        for seed in seeds:
+            run = run_cube_task(world, task, planner, controller, seed, max_steps=max_steps)
+            results.append(run.result)
+            if on_run is not None:
+                on_run(run)
+    return results
+
+
 def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, *,
                   max_steps: int | None = None) -> Run:
     """Run `planner` on OGBench's cube task `task_id` with one seed, plans tracked by `controller`

@@ -1,7 +1,8 @@
 """What a search tree searches toward, as the world defines it: the seam between the tree and a world.
 
 The tree (`cmctd.tree`) is the same for every world; what differs is how candidate plans are asked for,
-how they are scored and what "closer" means. An `Objective` answers those four questions for one
+how they are scored and what "closer" means, and whether a plan found once can stand in for a denoising
+call (the cube world's plan cache, `cmctd.plan_cache`). An `Objective` answers those questions for one
 tree's target; a world's knowledge makes it (`Knowledge.objective(spec)` for PointMaze). Plans and
 states have the world's state dimension D (PointMaze: xy).
 """
@@ -37,6 +38,18 @@ class Objective(Protocol):
         """Whether some frame of [T, D] is at the target."""
         ...
 
+    def recall(self, history: np.ndarray) -> np.ndarray | None:
+        """A plan [T, D] found before that answers a call from the last of `history` (None: sample)."""
+        ...
+
+    def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
+        """See the scored candidates of a call (for `recall`)."""
+        ...
+
+    def stats(self) -> dict:
+        """Counters of the objective's own (added to the search's statistics)."""
+        ...
+
 
 class TargetObjective:
     """A target point in the plane (PointMaze): candidates guided toward it over the spec's guidance set,
@@ -63,3 +76,12 @@ class TargetObjective:
 
     def reaches(self, frames: np.ndarray) -> bool:
         return bool((np.linalg.norm(frames - self.target, axis=-1) <= self.spec.tolerance).any())
+
+    def recall(self, history: np.ndarray) -> None:
+        return None                   # no plan cache in the maze: every call is sampled
+
+    def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
+        pass
+
+    def stats(self) -> dict:
+        return {}

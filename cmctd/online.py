@@ -41,5 +41,5 @@ class OnlineComposer(Planner):
         stats = {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
                  "sampler_calls": result.sampler_calls, "samples": result.samples,
                  "search_seconds": round(result.seconds, 3), "nodes": result.nodes,
-                 "plan_steps": int(len(plan) - 1)}
+                 "plan_steps": int(len(plan) - 1), **tree.objective.stats()}
         return Solution(stats, SearchTrace(tuple(tree.plans())))

@@ -44,6 +44,7 @@ class PlannerSettings:
     shortcut: bool = True
     knowledge: str = DEFAULT_MODE
     knowledge_file: Path | None = None
+    plan_cache: bool = True            # cube envs: reuse successful moves (`cmctd.plan_cache`)
 
 
 def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:

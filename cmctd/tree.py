@@ -78,6 +78,7 @@ class SearchSpec:
     progress_reward: float = 1.0
     progress: str = "free"
     uct_c: float = UCT_C
+    plan_cache: bool = False
 
 
 @dataclass(eq=False)
@@ -91,6 +92,7 @@ class Node:
     value: float = 0.0
     reached: bool = False
     attempts: int = 0
+    recalled: bool = False
     children: list[int] = field(default_factory=list)
 
 
@@ -202,10 +204,13 @@ class SearchTree:
                     max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
         request = self.objective.request(history, spec.samples)
-        batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1)
+        recalled = None if parent.recalled else self.objective.recall(history)
+        parent.recalled |= recalled is not None
+        batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1, [recalled])
         kids = []
         for plans in batches:
             scores = self.objective.score(plans, request)
+            self.objective.remember(plans, request, scores)
             greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
             best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
@@ -241,10 +246,12 @@ class SearchTree:
                 active.append(_Rollout(slot, index, frames, float(self.distance(frames[-1])), used))
         while active:
             requests = [self.objective.request(r.frames, spec.sim_samples) for r in active]
-            batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump)
+            batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump,
+                                   [self.objective.recall(r.frames) for r in active])
             still = []
             for r, request, plans in zip(active, requests, batches):
                 scores = self.objective.score(plans, request)
+                self.objective.remember(plans, request, scores)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
                     rewards[r.slot] = self._progress_reward(r.frames[-1])
@@ -295,11 +302,17 @@ class SearchTree:
             index = node.parent
 
     def _sample(self, sampler: Sampler, requests: list, rng: np.random.Generator, steps: int,
-                jump: int) -> list[np.ndarray]:
+                jump: int, recalled: list | None = None) -> list[np.ndarray]:
+        """Candidates [B, T, D] per request: sampled, or the one plan the objective recalled for it
+        (`recalled[i]`, [T, D]). Every request draws its seed, so the rng stream (and every sampled
+        plan) is the same whatever the cache holds."""
         calls = [SampleCall(r, int(rng.integers(2**63 - 1)), steps, jump) for r in requests]
-        self.sampler_calls += len(calls)
-        self.samples += sum(len(r) for r in requests)
-        return sampler.sample_many(calls)
+        recalled = list(recalled or []) + [None] * (len(calls) - len(recalled or []))
+        todo = [c for c, p in zip(calls, recalled) if p is None]
+        self.sampler_calls += len(todo)
+        self.samples += sum(len(c.request) for c in todo)
+        sampled = iter(sampler.sample_many(todo) if todo else [])
+        return [next(sampled) if p is None else p[None] for p in recalled]
 
     # ---- driving ---------------------------------------------------------------------------
     @property

@@ -25,9 +25,15 @@ def _episodes(data, key):
 
 def test_hindsight_goals_are_the_states_reached_later(single):
     world, data = single
-    obs, goals, acts = hindsight_examples(world, _episodes(data, "observations"), _episodes(data, "actions"), 10)
-    assert len(obs) == len(goals) == len(acts) == 2 * (play_data.EPISODE_STEPS - 10)
-    assert np.allclose(goals[0], world.plan_states(data["observations"][10]))
+    obs, goals, acts, steps = hindsight_examples(world, _episodes(data, "observations"), _episodes(data, "actions"),
+                                                 10, np.random.default_rng(0))
+    assert len(obs) == len(goals) == len(acts) == len(steps) == 2 * (play_data.EPISODE_STEPS - 10)
+    assert steps.min() == 1 and steps.max() == 10
+    for i in (0, 1, 500, len(obs) - 1):
+        e, t = divmod(i, play_data.EPISODE_STEPS - 10)
+        reached = data["observations"][e * play_data.EPISODE_STEPS + t + steps[i]]
+        assert np.allclose(goals[i], world.plan_states(reached))
+        assert np.array_equal(obs[i], data["observations"][e * play_data.EPISODE_STEPS + t])
     assert np.array_equal(acts[0], data["actions"][0])
 
 
@@ -39,6 +45,8 @@ def test_controller_trains_round_trips_and_is_judged(single, tmp_path):
     assert len(c.info["val_loss"]) == 10 and np.isfinite(c.info["final_val_loss"])
     a = c.act(data["observations"][:4], world.plan_states(data["observations"][10:14]))
     assert a.shape == (4, 5) and np.abs(a).max() <= 1.0
+    # the steps to go are an input: the same subgoal in 1 step asks for another action than in 10
+    assert not np.allclose(c.act(data["observations"][:4], world.plan_states(data["observations"][10:14]), 1), a)
     path = tmp_path / "c.pt"
     save_controller(c, path)
     back = load_controller(path, world)
@@ -175,3 +183,47 @@ def test_online_composer_and_replan_run_a_cube_task_end_to_end(single):
     replan = ReplanPlanner(model, knowledge, samples=3, scales=CUBE_GUIDANCE, tolerance=0.04, execute=20)
     run = run_cube_task(world, 2, replan, controller, seed=0, max_steps=40)
     assert run.result.steps == 40 and run.result.stats["rounds"] == 2
+
+
+def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
+    """`eval --env` and `plan --env` on tiny trained files: the table, results.json's schema, a PNG per
+    run, and bad input as one line."""
+    import json
+
+    from cmctd.cluster.cli import main
+
+    world, data = single
+    path = tmp_path / f"{world.dataset_name}.npz"
+    ds.save_dataset(path, data, world.name)
+    ds.save_dataset(ds.val_path(path), data, world.name)
+    planner, controller = tmp_path / "planner.pt", tmp_path / "controller.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
+                 "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(planner)]) == 0
+    assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5", "--batch", "32",
+                 "--threads", "1", "--eval-starts", "2", "--out", str(controller)]) == 0
+    files = ["--checkpoint", str(planner), "--controller", str(controller)]
+    out = tmp_path / "eval"
+    assert main(["eval", "--env", world.name, "--planner", "online,replan,df", "--tasks", "2", "--seeds", "0",
+                 "--budget", "2", "--samples", "6", "--max-steps", "30", "--out", str(out), *files]) == 0
+    text = capsys.readouterr().out
+    assert "cube-single" in text and "online" in text and "df" in text
+    results = json.loads((out / "results.json").read_text())
+    assert [s["planner"] for s in results["summaries"]] == ["online", "replan", "df"]
+    assert all(0 <= s["success_pct"] <= 100 for s in results["summaries"])
+    assert [r["query"] for r in results["runs"]] == ["task2"] * 3
+    assert all(0 < r["steps"] <= 30 and isinstance(r["success"], bool) for r in results["runs"])
+    assert "cache_hits" in results["runs"][0]["stats"]
+    assert sorted(p.name for p in out.glob("*.png")) == [f"cube-single-{n}-task2-s0.png" for n in ("df", "online", "replan")]
+    plan_out = tmp_path / "plan"
+    assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--out", str(plan_out), *files]) in (0, 1)
+    record = json.loads((plan_out / "cube-single-df-task2-s0.json").read_text())
+    assert len(record["executed"]) == record["steps"] + 1 and (plan_out / "cube-single-df-task2-s0.png").is_file()
+    capsys.readouterr()
+    assert main(["eval", "--env", world.name, "--tasks", "7", *files]) == 2
+    assert main(["eval", "--env", world.name, "--planner", "distributed", *files]) == 2
+    assert main(["eval", "--env", world.name, "--controller", str(planner), "--checkpoint", str(planner)]) == 2
+    assert main(["plan", "--env", "cube-nine"]) == 2
+    assert main(["eval", "--maze", "medium", "--env", world.name]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 5 and all(line.startswith("error: ") for line in err)
+    assert "1-5" in err[0] and "distributed" in err[1] and "not a cube controller" in err[2]

@@ -13,6 +13,7 @@ from tqdm import tqdm
 from cmctd import dataset as ds
 from cmctd import play_data
 from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.errors import UserError
 from cmctd.cube import CUBE_ENVS, load_cube_world
 from cmctd.cube_controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
                                    train_controller)
@@ -37,6 +38,11 @@ def add_parser(sub) -> None:
                    help=f"torch threads (default {d.threads})")
     p.add_argument("--eval-starts", type=at_most(100_000, "each start is 10 env steps"), default=200,
                    help="held-out states the controller is judged from (default 200)")
+    p.add_argument("--eval-window", type=at_most(1000, "longer than a play episode"), default=None, metavar="STEPS",
+                   help="judge by tracking the data's states over this many steps (default: one subgoal, "
+                        "10; 200 judges what executing a plan asks of the controller)")
+    p.add_argument("--eval-tolerance", type=float, default=0.02, metavar="M",
+                   help="success radius of the judge in metres (default 0.02; OGBench's task success: 0.04)")
     p.add_argument("--evaluate", type=Path, default=None, metavar="CHECKPOINT",
                    help="only judge this controller checkpoint")
     p.add_argument("--out", type=Path, default=None,
@@ -45,6 +51,8 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.eval_tolerance > 0:
+        raise UserError(f"--eval-tolerance must be a positive distance in metres, got {args.eval_tolerance}")
     world = load_cube_world(args.env)
     path = args.dataset or play_data.default_path(world)
     val = play_data.load_play(ds.val_path(path), world)
@@ -71,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
               f"loss {controller.info['final_val_loss']:.4f}")
     for policy in ("learned", "replay", "still"):
-        row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy)
+        row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy,
+                                  window=args.eval_window, tolerance=args.eval_tolerance)
         print(json.dumps({"env": world.name, **row}), flush=True)
     return 0

@@ -13,7 +13,12 @@ from cmctd.cluster.commands.options import (add_planner_options, add_query, add_
                                       runtime_from_args, settings_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
-from cmctd.evaluation import Run, RunResult, Summary, evaluate
+from cmctd.cube import CUBE_ENVS
+from cmctd.cube_execution import TASKS
+from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
+from cmctd.cube_plotting import save_cube_episode
+from cmctd.errors import UserError
+from cmctd.evaluation import Run, RunResult, Summary, evaluate, evaluate_cube
 from cmctd.execution import MAX_EPISODE_STEPS
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
@@ -21,12 +26,17 @@ from cmctd.worlds import MAZES, check_maze, load_world
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("eval", help="evaluate planners on PointMaze tasks",
+    p = sub.add_parser("eval", help="evaluate planners on PointMaze or cube tasks",
                        description="Run planners on tasks x seeds, executed in the real MuJoCo env. "
                                    "Prints a table, writes results.json and a PNG per run.")
-    p.add_argument("--maze", required=True, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
-    p.add_argument("--planner", default="oracle",
-                   help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle)")
+    p.add_argument("--maze", default=None, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
+    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS) + "}",
+                   help="cube manipulation env instead of a maze (planners: " + ", ".join(CUBE_PLANNERS) + ")")
+    p.add_argument("--planner", default=None,
+                   help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle; cube envs: "
+                        f"{', '.join(CUBE_PLANNERS)}, default online)")
+    p.add_argument("--controller", type=Path, default=None,
+                   help="cube envs: controller checkpoint (default: the one train-controller wrote, else the shipped one)")
     add_query(p, many=True)
     p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
     p.add_argument("--max-steps", type=at_most(100_000, "every step is executed in MuJoCo"), default=MAX_EPISODE_STEPS,
@@ -41,21 +51,25 @@ def add_parser(sub) -> None:
 
 
 def format_table(summaries: list[Summary]) -> str:
-    head = (f"{'maze':<7} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
+    head = (f"{'world':<14} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
             f"{'steps/min':>9} {'plan s (median)':>15}")
     rows = [head, "-" * len(head)]
     for s in summaries:
         ratio = f"{s.mean_steps_ratio:.3f}" if s.mean_steps_ratio is not None else "-"
-        rows.append(f"{s.maze:<7} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
+        rows.append(f"{s.maze:<14} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
                     f"{s.mean_steps:>7.1f} {ratio:>9} {s.median_planning_time:>15.3f}")
     notes = sorted({mode_label(s.knowledge) for s in summaries})
     return "\n".join(rows + ["knowledge " + n for n in notes])
 
 
 def run(args: argparse.Namespace) -> int:
+    if (args.maze is None) == (args.env is None):
+        raise UserError("name one world: --maze MAZE[,MAZE...] (PointMaze) or --env ENV (cube manipulation)")
+    if args.env is not None:
+        return run_cube(args)
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
     out = output_folder(args.out)
-    planner_names = [check_planner_name(p.strip()) for p in args.planner.split(",")]
+    planner_names = [check_planner_name(p.strip()) for p in (args.planner or "oracle").split(",")]
     settings = settings_from_args(args)
     runtime = runtime_from_args(args)
     worlds = {m: load_world(m) for m in mazes}
@@ -95,6 +109,46 @@ def run(args: argparse.Namespace) -> int:
                     planner.close()
                 summaries.append(Summary.of(results))
     _write_json(out / "results.json", all_results, summaries)
+    print(format_table(summaries))
+    print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
+    return 0
+
+
+def run_cube(args: argparse.Namespace) -> int:
+    """`eval --env`: cube planners on OGBench's tasks x seeds, tracked by the learned controller."""
+    for flag, given in (("--start-cell/--goal-cell", args.start_cell or args.goal_cell),
+                        ("--random-pairs", args.random_pairs), ("--noisy", args.noisy)):
+        if given:
+            raise UserError(f"{flag} is for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--tasks)")
+    tasks = args.tasks or list(range(1, TASKS + 1))
+    if any(not 1 <= t <= TASKS for t in tasks):
+        raise UserError(f"cube tasks are 1-{TASKS}, got {','.join(map(str, tasks))}")
+    out = output_folder(args.out)
+    names = [n.strip() for n in (args.planner or "online").split(",")]
+    settings = settings_from_args(args)
+    setup = load_cube_setup(args.env, args.checkpoint, args.controller)
+    planners = [make_cube_planner(n, setup, settings) for n in names]      # bad names fail before any work
+    max_steps = None if args.max_steps == MAX_EPISODE_STEPS else args.max_steps
+    total = len(tasks) * len(planners) * len(args.seeds)
+    results: list[RunResult] = []
+    summaries: list[Summary] = []
+    t0 = time.perf_counter()
+    with tqdm(total=total, desc="eval", unit="run") as bar:
+        def on_run(run: Run) -> None:
+            r = run.result
+            results.append(r)
+            _write_json(out / "results.json", results, summaries)
+            if not args.no_png:
+                save_cube_episode(out / f"{r.maze}-{r.planner}-{r.query}-s{r.seed}.png", run.episode,
+                                  f"{r.maze} {r.planner} {r.query} seed {r.seed}: "
+                                  f"{'success' if r.success else 'failure'}, {r.steps} steps")
+            bar.set_postfix(success=f"{100 * sum(x.success for x in results) / len(results):.0f}%")
+            bar.update(1)
+
+        for planner in planners:
+            summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
+                                                      max_steps=max_steps, on_run=on_run)))
+    _write_json(out / "results.json", results, summaries)
     print(format_table(summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
     return 0

@@ -6,11 +6,18 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
                                       output_folder, runtime_from_args, settings_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, make_composer
-from cmctd.evaluation import run_query
+from cmctd.cube import CUBE_ENVS
+from cmctd.cube_execution import TASKS
+from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
+from cmctd.cube_plotting import save_cube_episode
+from cmctd.errors import UserError
+from cmctd.evaluation import run_cube_task, run_query
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
 from cmctd.worlds import load_world
@@ -21,10 +28,15 @@ def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="plan one query with a composer and execute it",
                        description="Plan a start/goal query with a composer, execute the plan in the real "
                                    "MuJoCo env, print a summary, and write plan.json and plan.png.")
-    add_maze(p)
+    add_maze(p, required=False)
+    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS) + "}",
+                   help="cube manipulation env instead of a maze (composers: " + ", ".join(CUBE_PLANNERS) + ")")
     add_query(p, many=False)
-    p.add_argument("--composer", default="distributed",
-                   help=f"one of: {', '.join(COMPOSER_NAMES)} (default distributed)")
+    p.add_argument("--composer", default=None,
+                   help=f"one of: {', '.join(COMPOSER_NAMES)} (default distributed; cube envs: "
+                        f"{', '.join(CUBE_PLANNERS)}, default online)")
+    p.add_argument("--controller", type=Path, default=None,
+                   help="cube envs: controller checkpoint (default: the one train-controller wrote, else the shipped one)")
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     add_planner_options(p)
     add_runtime_options(p)
@@ -33,6 +45,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if (args.maze is None) == (args.env is None):
+        raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
+    if args.env is not None:
+        return run_cube(args)
+    args.composer = args.composer or "distributed"
     world = load_world(args.maze)
     out = output_folder(args.out)
     tasks = [args.task] if args.task is not None else None
@@ -73,5 +90,32 @@ def run(args: argparse.Namespace) -> int:
               + (f", mean queue wait {s['mean_wait_ms']} ms" if "mean_wait_ms" in s else "")
               + (f"; the search read {read} of them (the rest: rounds computed ahead, never read)"
                  if read is not None and len(extra["model_servers"]) == 1 else ""))
+    print(f"wrote {out / (name + '.json')} and {name}.png")
+    return 0 if result.success else 1
+
+
+def run_cube(args: argparse.Namespace) -> int:
+    """`plan --env`: one cube task planned and executed; summary, JSON (plans, executed states) and PNG."""
+    if args.start_cell or args.goal_cell:
+        raise UserError(f"--start-cell/--goal-cell are for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--task)")
+    task = args.task or 1
+    if not 1 <= task <= TASKS:
+        raise UserError(f"cube tasks are 1-{TASKS}, got {task}")
+    out = output_folder(args.out)
+    setup = load_cube_setup(args.env, args.checkpoint, args.controller)
+    planner = make_cube_planner(args.composer or "online", setup, settings_from_args(args))
+    run = run_cube_task(setup.world, task, planner, setup.controller, args.seed)
+    result, episode = run.result, run.episode
+    name = f"{result.maze}-{result.planner}-{result.query}-s{args.seed}"
+    record = {**result.to_json(), "knowledge_detail": setup.knowledge.describe(),
+              "plan": [p.tolist() for p in episode.plans], "executed": np.asarray(episode.states).tolist()}
+    (out / f"{name}.json").write_text(json.dumps(record))
+    save_cube_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, "
+                      f"{result.steps} steps")
+    print(f"{result.maze} {result.query} {result.planner} [knowledge {setup.knowledge.label}]: "
+          f"{'SUCCESS' if result.success else 'FAILURE'}; executed {result.steps} of {episode.max_steps} steps; "
+          f"planning {result.planning_time:.2f} s")
+    if result.stats:
+        print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items()))
     print(f"wrote {out / (name + '.json')} and {name}.png")
     return 0 if result.success else 1
