@@ -89,9 +89,9 @@ def data_speed(states: np.ndarray, world: CubeWorld) -> float:
 
 class CubeObjective:
     """The goal: every cube at its position in `spec.target` (3 numbers per cube). Candidates move one
-    unsolved cube each; a plan is valid when it passes the four cube tests and never warps; it arrives
+    unsolved cube each; a plan is valid when it passes the five cube tests and never warps; it arrives
     when all cubes are within `spec.tolerance` of their goals; progress is the cubes' summed distance to
-    their goals. With a `cache`, successful one-cube moves are stored and reused (`cmctd.plan_cache`)."""
+    their goals plus the effector's distance to the nearest cube still away from its goal. With a `cache`, successful one-cube moves are stored and reused (`cmctd.plan_cache`)."""
 
     def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
         self.knowledge = knowledge
@@ -136,17 +136,28 @@ class CubeObjective:
         arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
         upto = np.where(arrival >= 0, arrival, t - 1)
         bad = np.zeros((b, t), dtype=bool)
-        for verdict in implausible(cubes, self.knowledge.rules).values():
+        for verdict in implausible(cubes, self.knowledge.rules, effector=plans[..., :3]).values():
             bad |= verdict
         positions = np.concatenate([plans[..., :3], plans[..., 4:]], axis=-1)
         bad[:, 1:] |= np.abs(np.diff(positions, axis=1)).max(axis=-1) > self.knowledge.warp
         valid = ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
         reward = np.where(valid & (arrival >= 0), (t - 1 - arrival) / (t - 1), 0.0)
-        total = dist.sum(axis=-1)
+        total = self._remaining(plans[..., :3], cubes, dist)
         return PlanScores(reward, valid, arrival, total[:, -1], total.min(axis=1))
 
+    def _remaining(self, effector: np.ndarray, cubes: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """[...]: what is left to do: the cubes' summed distance to their goals, plus the effector's
+        distance to the nearest cube not at its goal (a cube moves only in the gripper: the arm's way to
+        the next cube is progress too); effector [..., 3], cubes [..., n, 3], dist [..., n]."""
+        reach = np.linalg.norm(cubes - effector[..., None, :], axis=-1)
+        open_ = dist > self.tolerance
+        nearest = np.where(open_, reach, np.inf).min(axis=-1)
+        return dist.sum(axis=-1) + np.where(open_.any(axis=-1), nearest, 0.0)
+
     def distance(self, states: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(self.cubes_of(states) - self.goal, axis=-1).sum(axis=-1)
+        states = np.asarray(states, dtype=np.float64)
+        cubes = self.cubes_of(states)
+        return self._remaining(states[..., :3], cubes, np.linalg.norm(cubes - self.goal, axis=-1))
 
     def reaches(self, frames: np.ndarray) -> bool:
         cubes = self.cubes_of(np.asarray(frames).reshape(-1, self.dim))

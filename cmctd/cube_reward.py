@@ -4,11 +4,14 @@ is physically implausible, reward 0, if it
 1. moves several cubes at once,
 2. leaves a cube in mid-air: at rest, not on the table nor on another cube, and not the cube that moved
    last (which is in the gripper until it moves again or another cube does),
-3. makes two cubes overlap (a collision), or
-4. moves a cube that has another cube on top of it (a grasp of an obstructed cube);
+3. makes two cubes overlap (a collision),
+4. moves a cube that has another cube on top of it (a grasp of an obstructed cube), or
+5. (when the plan has the effector's positions) moves a cube while the effector stays away from it for
+   `CubeRules.window` steps (a cube cannot move by itself: without this test a guided plan drags the
+   cube to its goal and leaves the arm behind, which no controller can execute);
 
-judged from the plan's own states alone ([T, cubes, 3] world xyz in metres), so a planner needs nothing
-but what it planned. Otherwise the reward is (H - t) / H at the first step t at which the target cube is
+judged from the plan's own states alone ([T, cubes, 3] world xyz in metres, and the effector's [T, 3]),
+so a planner needs nothing but what it planned. Otherwise the reward is (H - t) / H at the first step t at which the target cube is
 within `tolerance` of its goal (OGBench counts a cube placed within 0.04 m), 0 if it never gets there.
 Scores come back as `cmctd.reward.PlanScores`, the record the search tree ranks candidates by.
 
@@ -37,7 +40,12 @@ class CubeRules:
     cube is moving; several: the displacement each of two cubes must exceed to count as moved together
     (the gripper's fingers nudge a neighbouring cube by 1-1.5 cm when they close beside it: measured on
     the oracle's play data); rest: how far off a support height a resting cube may sit; overlap: centre distance
-    under which two cubes collide; stack_xy: horizontal offset within which a cube stands on another."""
+    under which two cubes collide; stack_xy: horizontal offset within which a cube stands on another;
+    reach: how far from the effector a cube may move (for `window` steps in a row), counting only steps at
+    which it also travels faster than `slide` per step (over two steps; a released cube's last
+    centimetre as it settles is slower): on the oracle's play data a moving cube is within 1.4 / 6.2 cm
+    of the effector 99 % of the time on single / double, and this test flags 0 / 0.11 % of its 200-step
+    windows (0.06 / 2.8 % without the speed condition)."""
 
     move: float = 0.01
     several: float = 0.025
@@ -45,6 +53,8 @@ class CubeRules:
     rest: float = 0.012
     overlap: float = 0.8 * CUBE_SIZE
     stack_xy: float = 0.5 * CUBE_SIZE
+    reach: float = 0.05
+    slide: float = 0.003
 
 
 def moving(plans: np.ndarray, rules: CubeRules = CubeRules(), threshold: float | None = None) -> np.ndarray:
@@ -86,20 +96,40 @@ def held(move: np.ndarray) -> np.ndarray:
     return last[..., None] == np.arange(n)
 
 
-def implausible(plans: np.ndarray, rules: CubeRules = CubeRules()) -> dict[str, np.ndarray]:
-    """Each test's verdict per plan step ([B, T] booleans): several_moving, mid_air, collision, obstructed."""
+def sustained(flags: np.ndarray, steps: int) -> np.ndarray:
+    """[B, T, ...]: whether `flags` holds for `steps` steps in a row from each step on."""
+    t = flags.shape[1]
+    if steps > t:
+        return np.zeros_like(flags)
+    runs = np.cumsum(np.concatenate([np.zeros_like(flags[:, :1], dtype=int), flags.astype(int)], axis=1), axis=1)
+    out = np.zeros_like(flags)
+    out[:, : t - steps + 1] = (runs[:, steps:] - runs[:, : t - steps + 1]) == steps
+    return out
+
+
+def implausible(plans: np.ndarray, rules: CubeRules = CubeRules(),
+                effector: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Each test's verdict per plan step ([B, T] booleans): several_moving, mid_air, collision,
+    obstructed, and untouched when `effector` [B, T, 3] is given (marked where the stretch starts)."""
     plans = np.asarray(plans, dtype=np.float64)
     move = moving(plans, rules)                                                       # [B, T, n]
     n = plans.shape[2]
     dist = np.linalg.norm(plans[:, :, :, None] - plans[:, :, None, :], axis=-1)      # [B, T, n, n]
     dist = np.where(np.eye(n, dtype=bool), np.inf, dist)
     started = move & ~np.concatenate([np.zeros_like(move[:, :1]), move[:, :-1]], axis=1)
-    return {
+    verdicts = {
         "several_moving": moving(plans, rules, rules.several).sum(axis=-1) > 1,
         "mid_air": (~move & ~held(move) & ~supported(plans, rules)).any(axis=-1),
         "collision": (dist < rules.overlap).any(axis=(-1, -2)),
         "obstructed": (started & stands_on(plans, rules).any(axis=-2)).any(axis=-1),
     }
+    if effector is not None:
+        away = np.linalg.norm(plans - np.asarray(effector, dtype=np.float64)[:, :, None], axis=-1) > rules.reach
+        t = plans.shape[1]
+        ahead, behind = np.minimum(np.arange(t) + 1, t - 1), np.maximum(np.arange(t) - 1, 0)
+        fast = np.linalg.norm(plans[:, ahead] - plans[:, behind], axis=-1) > 2 * rules.slide
+        verdicts["untouched"] = sustained(move & fast & away, rules.window).any(axis=-1)
+    return verdicts
 
 
 def score_cube_plans(plans: np.ndarray, cube: int, goal_xyz, *, tolerance: float = GOAL_TOLERANCE,

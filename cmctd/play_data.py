@@ -173,9 +173,10 @@ def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float
     judged = {}
     if len(ends) and np.all(lengths == lengths[0]) and lengths[0] > JUDGE_WINDOW:
         per_episode = cubes.reshape(len(ends), lengths[0], world.cubes, 3)
-        windows = np.concatenate([per_episode[:, t: t + JUDGE_WINDOW]
-                                  for t in range(0, lengths[0] - JUDGE_WINDOW, JUDGE_STRIDE)])
-        verdicts = implausible(windows)
+        effector = world.plan_states(obs)[:, :3].reshape(len(ends), lengths[0], 3)
+        starts = range(0, lengths[0] - JUDGE_WINDOW, JUDGE_STRIDE)
+        windows = np.concatenate([per_episode[:, t: t + JUDGE_WINDOW] for t in starts])
+        verdicts = implausible(windows, effector=np.concatenate([effector[:, t: t + JUDGE_WINDOW] for t in starts]))
         judged = {f"judged_{k}_pct": float(100 * v.any(axis=1).mean()) for k, v in verdicts.items()}
         judged["judged_windows"] = int(len(windows))
     return {

@@ -1,4 +1,4 @@
-"""The cube reward zeroes each of the four implausible plans, rewards a plausible arriving one, and judges
+"""The cube reward zeroes each of the five implausible plans, rewards a plausible arriving one, and judges
 the oracle's real play data plausible."""
 
 import numpy as np
@@ -59,6 +59,19 @@ def test_each_implausible_plan_gets_zero():
         assert not s.valid[0] and s.reward[0] == 0.0, name
 
 
+def test_a_cube_moving_without_the_effector_is_untouched_and_implausible():
+    plan = carry(still((0.4, -0.1), (0.3, 0.2)), 0, GOAL)
+    holding = plan[:, 0] + (0.0, 0.0, 0.01)                 # the effector 1 cm above the cube it carries
+    assert not implausible(plan[None], effector=holding[None])["untouched"].any()
+    parked = np.repeat(np.array([[0.45, 0.3, 0.25]]), T, axis=0)     # the arm stays away while the cube travels
+    verdicts = implausible(plan[None], effector=parked[None])
+    assert verdicts["untouched"][0, 10:45].any() and not verdicts["untouched"][0, :5].any()
+    late = holding.copy()
+    late[10:18] = parked[10:18]                              # away for 8 steps only: below the 10-step window
+    assert not implausible(plan[None], effector=late[None])["untouched"].any()
+    assert "untouched" not in implausible(plan[None])             # no effector given: four tests
+
+
 def test_a_held_cube_may_pause_in_the_air():
     plan = carry(still((0.4, -0.1), (0.3, 0.2)), 0, GOAL)
     plan[30:42, 0] = plan[30, 0]                         # held still 5+ cm up for 12 steps
@@ -72,8 +85,10 @@ def test_the_oracles_play_data_is_judged_plausible():
     world = load_cube_world("cube-double")
     d = play_data.play_episodes(world, seed=0, split="train", first=0, count=1)
     states = world.cube_positions(d["observations"])                # [1001, 2, 3]
+    effector = world.plan_states(d["observations"])[:, :3]
     windows = np.stack([states[t: t + 100] for t in range(0, 900, 25)])
-    verdicts = implausible(windows)
+    verdicts = implausible(windows, effector=np.stack([effector[t: t + 100] for t in range(0, 900, 25)]))
+    assert "untouched" in verdicts
     bad = np.zeros(len(windows), bool)
     for v in verdicts.values():
         bad |= v.any(axis=1)

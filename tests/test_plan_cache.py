@@ -83,6 +83,8 @@ def test_the_other_cubes_are_held_where_they_are():
     plan = np.repeat(start[None], 21, axis=0)
     plan[:, 4:7] += np.linspace(0, 1, 21)[:, None] * np.r_[0.10, 0.0, 0.0]      # cube 0 slides 10 cm
     plan[:, 7:10] += np.linspace(0, 1, 21)[:, None] * np.r_[0.0, 0.002, 0.0]    # cube 1 nudged 2 mm
+    plan[:, :3] = plan[:, 4:7] + np.r_[0.0, 0.0, 0.01]                           # in the gripper
+    start = plan[0]
     objective = knowledge.objective(_spec(np.r_[plan[-1, 4:7], 0.6, -0.1, 0.02], cache=True))
     request = objective.request(start[None], 2)
     rows = np.repeat(plan[None], 2, axis=0)
