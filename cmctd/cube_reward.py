@@ -44,8 +44,8 @@ class CubeRules:
     reach: how far from the effector a cube may move (for `window` steps in a row), counting only steps at
     which it also travels faster than `slide` per step (over two steps; a released cube's last
     centimetre as it settles is slower): on the oracle's play data a moving cube is within 1.4 / 6.2 cm
-    of the effector 99 % of the time on single / double, and this test flags 0 / 0.11 % of its 200-step
-    windows (0.06 / 2.8 % without the speed condition)."""
+    of the effector 99 % of the time on single / double, and this test flags 0 / 0.09 % of its 200-step
+    windows (`cmctd-cluster dataset --env ENV --stats`; 0.06 / 2.8 % without the speed condition)."""
 
     move: float = 0.01
     several: float = 0.025

@@ -83,7 +83,7 @@ class Trainer:
     """Holds the network, its EMA copy and the optimiser; `step()` is one gradient step."""
 
     def __init__(self, episodes: np.ndarray, val_episodes: np.ndarray, net_config: NetConfig,
-                 train_config: TrainConfig, maze: str):
+                 train_config: TrainConfig, maze: str, init: PlannerModel | None = None):
         torch.set_num_threads(train_config.threads)
         torch.manual_seed(train_config.seed)
         self.cfg = train_config
@@ -94,6 +94,11 @@ class Trainer:
         self.norm = fit_normalizer(episodes)
         self.sampler = WindowSampler(episodes, net_config)
         self.net = Denoiser(net_config)
+        if init is not None:              # go on from a trained model (same network, same data's normaliser)
+            if init.config != net_config:
+                raise ValueError(f"the initial model's network {init.config} is not {net_config}")
+            self.net.load_state_dict(init.net.state_dict())
+            self.norm = init.norm
         self.ema = copy.deepcopy(self.net).eval()
         self.opt = torch.optim.AdamW(self.net.parameters(), lr=train_config.lr,
                                      weight_decay=train_config.weight_decay)
@@ -150,11 +155,12 @@ class Trainer:
 
 
 def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_config: NetConfig = NetConfig(),
-          train_config: TrainConfig = TrainConfig(),
+          train_config: TrainConfig = TrainConfig(), init: PlannerModel | None = None,
           on_step: Callable[[int, float, float | None], None] | None = None) -> PlannerModel:
-    """Train and return the EMA model; `on_step(step, loss, val_loss_or_None)` reports progress."""
+    """Train and return the EMA model; `on_step(step, loss, val_loss_or_None)` reports progress. With
+    `init`, training starts from that model's (EMA) weights with a fresh schedule."""
     t0 = time.perf_counter()
-    trainer = Trainer(episodes, val_episodes, net_config, train_config, maze)
+    trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
     val_history = []
     for s in range(train_config.steps):
         loss = trainer.step()

@@ -89,6 +89,18 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
     assert model.info["command"].startswith("cmctd-cluster train --env cube-single --horizon 200")
     assert main(["train", "--env", world.name, "--dataset", str(path), "--horizon", "15"]) == 2
     assert "multiple of 10" in capsys.readouterr().err
+    # longer training in several runs: --init goes on from a checkpoint's weights
+    more = tmp_path / "more.pt"
+    tiny = ["--val-every", "2", "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1"]
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--init", str(out),
+                 "--out", str(more)]) == 0
+    again = load_checkpoint(more, world.name)
+    assert again.info["init"]["checkpoint"] == model.content_hash and again.info["command"].endswith(f"--init {out}")
+    assert not all(np.array_equal(a, b) for a, b in zip(again.net.state_dict().values(), model.net.state_dict().values()))
+    capsys.readouterr()
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--layers", "2",
+                 "--init", str(out)]) == 2
+    assert capsys.readouterr().err.strip().startswith("error: checkpoint")
 
 
 def test_a_cube_search_tree_runs_object_wise(single, tmp_path):

@@ -6,6 +6,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Callable
 
 from tqdm import tqdm
 
@@ -81,35 +82,26 @@ def run(args: argparse.Namespace) -> int:
     free_spaces = {(m, p.name): (p.knowledge.free if p.knowledge is not None else None)
                    for (m, _), p in planners.items()}
     total = sum(len(queries[m]) for m in mazes) * len(planner_names) * len(args.seeds)
-    all_results: list[RunResult] = []
-    summaries: list[Summary] = []
     t0 = time.perf_counter()
-    with tqdm(total=total, desc="eval", unit="run") as bar:
-        def on_run(run: Run) -> None:
-            result = run.result
-            all_results.append(result)
-            _write_json(out / "results.json", all_results, summaries)
-            if not args.no_png:
-                save_episode(out / f"{result.maze}-{result.planner}-{result.query}-s{result.seed}.png", run.episode,
-                             f"{result.maze} {result.planner} {result.query} seed {result.seed}: "
-                             f"{'success' if result.success else 'failure'}, {result.steps} steps\n"
-                             f"knowledge {mode_label(result.knowledge)}",
-                             free=free_spaces[result.maze, result.planner], trace=run.trace)
-            bar.set_postfix(success=f"{100 * sum(r.success for r in all_results) / len(all_results):.0f}%")
-            bar.update(1)
 
+    def draw(path: Path, run: Run, title: str) -> None:
+        save_episode(path, run.episode, f"{title}\nknowledge {mode_label(run.result.knowledge)}",
+                     free=free_spaces[run.result.maze, run.result.planner], trace=run.trace)
+
+    with tqdm(total=total, desc="eval", unit="run") as bar:
+        log = RunLog(out, bar, None if args.no_png else draw)
         for m in mazes:
             for name in planner_names:
                 planner = planners[m, name]
                 try:
                     planner.prepare()
                     results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
-                                       noisy=args.noisy, on_run=on_run)
+                                       noisy=args.noisy, on_run=log)
                 finally:
                     planner.close()
-                summaries.append(Summary.of(results))
-    _write_json(out / "results.json", all_results, summaries)
-    print(format_table(summaries))
+                log.summaries.append(Summary.of(results))
+    log.write()
+    print(format_table(log.summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
     return 0
 
@@ -130,28 +122,40 @@ def run_cube(args: argparse.Namespace) -> int:
     planners = [make_cube_planner(n, setup, settings) for n in names]      # bad names fail before any work
     max_steps = None if args.max_steps == MAX_EPISODE_STEPS else args.max_steps
     total = len(tasks) * len(planners) * len(args.seeds)
-    results: list[RunResult] = []
-    summaries: list[Summary] = []
     t0 = time.perf_counter()
     with tqdm(total=total, desc="eval", unit="run") as bar:
-        def on_run(run: Run) -> None:
-            r = run.result
-            results.append(r)
-            _write_json(out / "results.json", results, summaries)
-            if not args.no_png:
-                save_cube_episode(out / f"{r.maze}-{r.planner}-{r.query}-s{r.seed}.png", run.episode,
-                                  f"{r.maze} {r.planner} {r.query} seed {r.seed}: "
-                                  f"{'success' if r.success else 'failure'}, {r.steps} steps")
-            bar.set_postfix(success=f"{100 * sum(x.success for x in results) / len(results):.0f}%")
-            bar.update(1)
-
+        log = RunLog(out, bar, None if args.no_png else (lambda path, run, title: save_cube_episode(path, run.episode, title)))
         for planner in planners:
-            summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
-                                                      max_steps=max_steps, on_run=on_run)))
-    _write_json(out / "results.json", results, summaries)
-    print(format_table(summaries))
+            log.summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
+                                                          max_steps=max_steps, on_run=log)))
+    log.write()
+    print(format_table(log.summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
     return 0
+
+
+class RunLog:
+    """What eval does as each run finishes: keep its result, rewrite results.json (nothing computed is
+    lost to a later failure), draw its PNG with `draw(path, run, title)` unless None, advance the bar."""
+
+    def __init__(self, out: Path, bar, draw: Callable[[Path, Run, str], None] | None):
+        self.out, self.bar, self.draw = out, bar, draw
+        self.results: list[RunResult] = []
+        self.summaries: list[Summary] = []
+
+    def __call__(self, run: Run) -> None:
+        r = run.result
+        self.results.append(r)
+        self.write()
+        if self.draw is not None:
+            self.draw(self.out / f"{r.maze}-{r.planner}-{r.query}-s{r.seed}.png", run,
+                      f"{r.maze} {r.planner} {r.query} seed {r.seed}: {'success' if r.success else 'failure'}, "
+                      f"{r.steps} steps")
+        self.bar.set_postfix(success=f"{100 * sum(x.success for x in self.results) / len(self.results):.0f}%")
+        self.bar.update(1)
+
+    def write(self) -> None:
+        _write_json(self.out / "results.json", self.results, self.summaries)
 
 
 def _write_json(path: Path, results: list[RunResult], summaries: list[Summary]) -> None:

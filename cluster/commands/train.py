@@ -42,6 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--d-model", type=at_most(4096, "a checkpoint must stay small"), default=net.d_model, help=f"width (default {net.d_model})")
     p.add_argument("--layers", type=at_most(64, "a checkpoint must stay small"), default=net.layers, help=f"transformer layers (default {net.layers})")
     p.add_argument("--val-every", type=positive_int, default=defaults.val_every, help="validate every N steps")
+    p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
+                   help="start from this checkpoint's weights (same world and network; a fresh schedule): "
+                        "longer training in several runs")
     p.add_argument("--out", type=Path, default=None,
                    help="checkpoint file (default: CMCTD_HOME/checkpoints/MAZE.pt)")
     p.set_defaults(run=run)
@@ -109,6 +112,15 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
     network) in the checkpoint, save it."""
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
                                threads=args.threads, val_every=min(args.val_every, args.steps))
+    init = None
+    if args.init is not None:
+        from cmctd.model import load_checkpoint
+
+        init = load_checkpoint(args.init, name)
+        if init.config != net_config:
+            raise UserError(f"checkpoint {args.init} has another network ({init.config.layers} layers, width "
+                            f"{init.config.d_model}, {init.config.plan_tokens} plan tokens) than this run asks for; "
+                            f"give the same --layers / --d-model / --horizon")
     t0 = time.perf_counter()
     with tqdm(total=args.steps, desc=f"train {name}", unit="step") as bar:
         last_val = [float("nan")]
@@ -121,10 +133,14 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
             bar.update(1)
 
         model = train(data["train"], data["val"], name, net_config=net_config,
-                      train_config=train_config, on_step=on_step)
+                      train_config=train_config, init=init, on_step=on_step)
+    if init is not None:
+        model.info["init"] = {"checkpoint": init.content_hash, "train_steps": init.info.get("train_steps"),
+                              "previous": init.info.get("init")}
     model.info.update(extra_info or {})
     model.info["command"] = (f"cmctd-cluster train {world_flags} --steps {args.steps} --batch {args.batch} "
-                             f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}")
+                             f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}"
+                             + (f" --init {args.init}" if args.init is not None else ""))
     digest = save_checkpoint(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
           f"final validation loss {model.info['final_val_loss']:.4f}")
