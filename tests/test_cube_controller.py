@@ -55,6 +55,11 @@ def test_controller_trains_round_trips_and_is_judged(single, tmp_path):
     assert replay["success_pct"] == 100.0 and replay["effector_error_median_m"] < 1e-3
     still = evaluate_controller(c, data, starts=6, policy="still")
     assert still["effector_error_median_m"] > replay["effector_error_median_m"]
+    # over a whole plan's window the judge still compares with where the data went: exact for a replay
+    long = evaluate_controller(c, data, starts=3, policy="replay", window=60, tolerance=0.04)
+    assert long["window"] == 60 and long["success_pct"] == 100.0
+    with pytest.raises(UserError, match="longer than the held-out episodes"):
+        evaluate_controller(c, data, starts=1, window=5000)
     with pytest.raises(UserError, match="not 'cube-double'"):
         load_controller(path, load_cube_world("cube-double"))
     (tmp_path / "bad.pt").write_bytes(path.read_bytes()[:200])
