@@ -87,10 +87,12 @@ class CubeController:
 
 
 def hindsight_examples(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, horizon: int,
-                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                       rng: np.random.Generator, states: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """From episodes [E, L, obs_dim] and their actions [E, L, 5]: every (o_t, s(o_{t+k}), a_t, k) with
-    t + horizon inside the episode, k drawn from 1..horizon for each, flattened."""
-    states = world.plan_states(episodes)
+    t + horizon inside the episode, k drawn from 1..horizon for each, flattened (`states`: the
+    episodes' planned states, if already at hand)."""
+    states = world.plan_states(episodes) if states is None else states
     e, length = episodes.shape[:2]
     steps = rng.integers(1, horizon + 1, size=(e, length - horizon))
     goals = np.take_along_axis(states, (np.arange(length - horizon)[None] + steps)[..., None], axis=1)
@@ -121,7 +123,8 @@ def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray
     torch.manual_seed(training.seed)
     config = config or ControllerConfig(world.obs_dim, world.state_dim)
     rng = np.random.default_rng(training.seed)
-    obs, goals, acts, steps = hindsight_examples(world, episodes, actions, config.horizon, rng)
+    states = world.plan_states(episodes)
+    obs, goals, acts, steps = hindsight_examples(world, episodes, actions, config.horizon, rng, states)
     offsets = goals - world.plan_states(obs)
     norm = {"obs_mean": obs.mean(0), "obs_std": obs.std(0) + 1e-6, "offset_std": offsets.std(0) + 1e-6}
     controller = CubeController(world, config, GoalPolicy(config), norm)
@@ -138,7 +141,7 @@ def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray
     val_every = max(1, training.steps // 10)
     for step in range(1, training.steps + 1):
         if step % training.redraw == 0:
-            _, goals, _, steps = hindsight_examples(world, episodes, actions, config.horizon, rng)
+            _, goals, _, steps = hindsight_examples(world, episodes, actions, config.horizon, rng, states)
             x = controller.inputs(obs, goals, steps)
         idx = torch.randint(len(a), (training.batch,), generator=gen)
         controller.net.train()

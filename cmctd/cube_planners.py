@@ -26,6 +26,8 @@ from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge
 from cmctd.dataset import cache_dir
 from cmctd.errors import UserError
 from cmctd.model import PlannerModel, load_checkpoint, shipped_checkpoint
+from cmctd.model_server import ModelServer
+from cmctd.online import OnlineComposer
 from cmctd.planner import Planner
 from cmctd.planners import PlannerSettings
 from cmctd.replan import ReplanPlanner
@@ -83,9 +85,6 @@ class DiffusionForcingPlanner(ReplanPlanner):
 
 
 def make_cube_planner(name: str, setup: CubeSetup, s: PlannerSettings) -> Planner:
-    from cmctd.model_server import ModelServer
-    from cmctd.online import OnlineComposer
-
     if name not in CUBE_PLANNERS:
         raise UserError(f"unknown cube planner {name!r}; choose one of: {', '.join(CUBE_PLANNERS)}")
     if name == "online":

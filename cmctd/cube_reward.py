@@ -21,7 +21,7 @@ sampled plan's resting cubes does not count as motion.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -125,9 +125,7 @@ def implausible(plans: np.ndarray, rules: CubeRules = CubeRules(),
     }
     if effector is not None:
         away = np.linalg.norm(plans - np.asarray(effector, dtype=np.float64)[:, :, None], axis=-1) > rules.reach
-        t = plans.shape[1]
-        ahead, behind = np.minimum(np.arange(t) + 1, t - 1), np.maximum(np.arange(t) - 1, 0)
-        fast = np.linalg.norm(plans[:, ahead] - plans[:, behind], axis=-1) > 2 * rules.slide
+        fast = moving(plans, replace(rules, window=2), 2 * rules.slide)
         verdicts["untouched"] = sustained(move & fast & away, rules.window).any(axis=-1)
     return verdicts
 

@@ -40,8 +40,8 @@ def add_parser(sub) -> None:
                    help="cube envs: controller checkpoint (default: the one train-controller wrote, else the shipped one)")
     add_query(p, many=True)
     p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
-    p.add_argument("--max-steps", type=at_most(100_000, "every step is executed in MuJoCo"), default=MAX_EPISODE_STEPS,
-                   help=f"episode step limit (default {MAX_EPISODE_STEPS})")
+    p.add_argument("--max-steps", type=at_most(100_000, "every step is executed in MuJoCo"), default=None,
+                   help=f"episode step limit (default {MAX_EPISODE_STEPS}; cube envs: OGBench's 200 / 500 / 1000 / 1000)")
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
     add_planner_options(p)
@@ -95,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
                 planner = planners[m, name]
                 try:
                     planner.prepare()
-                    results = evaluate(worlds[m], planner, queries[m], args.seeds, max_steps=args.max_steps,
+                    results = evaluate(worlds[m], planner, queries[m], args.seeds,
+                                       max_steps=args.max_steps or MAX_EPISODE_STEPS,
                                        noisy=args.noisy, on_run=log)
                 finally:
                     planner.close()
@@ -120,14 +121,13 @@ def run_cube(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     setup = load_cube_setup(args.env, args.checkpoint, args.controller)
     planners = [make_cube_planner(n, setup, settings) for n in names]      # bad names fail before any work
-    max_steps = None if args.max_steps == MAX_EPISODE_STEPS else args.max_steps
     total = len(tasks) * len(planners) * len(args.seeds)
     t0 = time.perf_counter()
     with tqdm(total=total, desc="eval", unit="run") as bar:
         log = RunLog(out, bar, None if args.no_png else (lambda path, run, title: save_cube_episode(path, run.episode, title)))
         for planner in planners:
             log.summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
-                                                          max_steps=max_steps, on_run=log)))
+                                                          max_steps=args.max_steps, on_run=log)))
     log.write()
     print(format_table(log.summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
