@@ -9,7 +9,9 @@ guidance set, 10 DDIM steps), so the server merges up to 2T calls per forward pa
 over the window (first call sent to last returned), and the server's batch sizes. The in-process
 baseline runs `ModelServer.sample_many` on batches of the same composition (the server's mean number
 of calls per batch) in this process, with the same one torch thread. Ray and in-process runs alternate,
-`--repeats` times each; the table reports medians and their ratio. `--knowledge` sets the speed limit
+`--repeats` times each; the table reports medians and their ratio. A third column runs the same
+in-process loop inside a Ray worker process (an actor holding its own `ModelServer`, no calls through
+Ray): the part of the gap that is the worker process itself rather than the server's queue and transport. `--knowledge` sets the speed limit
 the calls' plans are projected onto (data and map: 0.2; paper: none). Writes JSON to --out.
 """
 
@@ -66,6 +68,21 @@ class Client:
         return {"samples": done, "start": t0, "end": time.perf_counter()}
 
 
+@ray.remote(num_cpus=1)
+class InWorker:
+    """The in-process baseline run inside a Ray worker process (its own server; no Ray calls)."""
+
+    def __init__(self, factory, calls):
+        import torch
+
+        torch.set_num_threads(1)
+        self.server = factory()
+        self.calls = calls
+
+    def run(self, calls_per_batch: int, seconds: float) -> dict:
+        return inprocess_run(self.server, self.calls, calls_per_batch, seconds)
+
+
 def ray_run(server, clients, seconds: float, in_flight: int) -> dict:
     ray.get(server.reset_stats.remote())
     t0 = time.perf_counter()
@@ -112,23 +129,27 @@ def main() -> None:
              log_to_driver=False, logging_level="ERROR")
     server = ModelServerActor.options(num_cpus=1).remote(partial(load_server, args.maze), 1)
     ray.get(server.info.remote())
+    in_worker = InWorker.remote(partial(load_server, args.maze), calls)
     rows = []
     for t in [int(x) for x in args.trees.split(",")]:
         clients = [Client.remote(server, calls[i::t] or calls) for i in range(t)]
         ray.get([c.run.remote(0.5, 1) for c in clients])          # warm-up: actors up, first batches
-        ray_runs, local_runs = [], []
+        ray_runs, local_runs, worker_runs = [], [], []
         for _ in range(args.repeats):
             r = ray_run(server, clients, args.seconds, args.in_flight)
             ray_runs.append(r)
             per_batch = max(1, round(r["server"]["mean_batch"] / SAMPLES))
             local_runs.append(inprocess_run(local, calls, per_batch, args.seconds))
+            worker_runs.append(ray.get(in_worker.run.remote(per_batch, args.seconds)))
         rs = statistics.median(r["samples_per_s"] for r in ray_runs)
         ls = statistics.median(r["samples_per_s"] for r in local_runs)
+        ws = statistics.median(r["samples_per_s"] for r in worker_runs)
         row = {"trees": t, "in_flight": args.in_flight, "ray_samples_per_s": round(rs, 1),
                "inprocess_samples_per_s": round(ls, 1), "ratio": round(rs / ls, 3),
+               "in_worker_samples_per_s": round(ws, 1), "in_worker_ratio": round(ws / ls, 3),
                "mean_batch_rows": statistics.median(r["server"]["mean_batch"] for r in ray_runs),
                "mean_wait_ms": statistics.median(r["server"]["mean_wait_ms"] for r in ray_runs),
-               "ray_runs": ray_runs, "inprocess_runs": local_runs}
+               "ray_runs": ray_runs, "inprocess_runs": local_runs, "in_worker_runs": worker_runs}
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if not k.endswith("_runs")}), flush=True)
         for c in clients:
@@ -137,10 +158,12 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"maze": args.maze, "knowledge": args.knowledge, "seconds": args.seconds, "repeats": args.repeats,
                                     "rows": rows}, indent=1))
-    print(f"\n{'trees':>5} {'batch rows':>10} {'Ray samples/s':>13} {'in-process':>10} {'ratio':>6}")
+    print(f"\n{'trees':>5} {'batch rows':>10} {'Ray samples/s':>13} {'in-process':>10} {'ratio':>6} "
+          f"{'in a worker':>11} {'ratio':>6}")
     for r in rows:
         print(f"{r['trees']:>5} {r['mean_batch_rows']:>10.0f} {r['ray_samples_per_s']:>13.1f} "
-              f"{r['inprocess_samples_per_s']:>10.1f} {r['ratio']:>6.3f}")
+              f"{r['inprocess_samples_per_s']:>10.1f} {r['ratio']:>6.3f} {r['in_worker_samples_per_s']:>11.1f} "
+              f"{r['in_worker_ratio']:>6.3f}")
     print(f"wrote {args.out}")
 
 

@@ -75,6 +75,14 @@ class CubeWorld:
         """Where cube `i`'s xyz sits in a planned state."""
         return slice(4 + 3 * i, 7 + 3 * i)
 
+    @property
+    def offset_pairs(self) -> tuple[tuple[int, int], ...]:
+        """The position pairs of a planned state whose offsets the planner's network sees (first dims):
+        each cube against the effector (may it move?), each cube against each later one (stacking,
+        collisions)."""
+        cubes = [self.cube_dims(i).start for i in range(self.cubes)]
+        return tuple((c, 0) for c in cubes) + tuple((a, b) for i, a in enumerate(cubes) for b in cubes[i + 1:])
+
     def plan_states(self, obs: np.ndarray) -> np.ndarray:
         """The states the planner models, from observations [..., obs_dim]: the effector's xyz and the
         gripper's opening (so a plan says where the arm goes to move a cube), then every cube's xyz;

@@ -7,7 +7,8 @@ network (`CubeKnowledge`, from the planner checkpoint). Each is the file a user 
 built under `$CMCTD_HOME/checkpoints`, else the one shipped with the package.
 
 Planners: `online` (the Online Composer: the search tree of `cmctd.tree` over the object-wise objective,
-with the plan cache of `cmctd.plan_cache` unless `PlannerSettings.plan_cache` is off),
+with the plan cache of `cmctd.plan_cache` unless `PlannerSettings.plan_cache` is off; a run that ends
+short of the goal searches again from where it stopped while the step limit allows),
 `replan` (MCTD-Replan-style closed loop: best-of-N over the
 guidance set, replanned every `execute` steps) and `df` (Diffusion Forcing with guidance 2: one guided
 plan at a time, executed whole, then the next).
@@ -89,7 +90,7 @@ def make_cube_planner(name: str, setup: CubeSetup, s: PlannerSettings) -> Planne
         raise UserError(f"unknown cube planner {name!r}; choose one of: {', '.join(CUBE_PLANNERS)}")
     if name == "online":
         return OnlineComposer(ModelServer(setup.model), cube_search_spec(setup.world, s), setup.knowledge,
-                              shortcut=False)
+                              shortcut=False, retry=True, history=setup.model.config.frame_stack + 1)
     if name == "replan":
         return ReplanPlanner(setup.model, setup.knowledge, samples=s.samples or REPLAN_SAMPLES, steps=s.ddim_steps,
                              execute=s.execute, scales=tuple(s.guidance_set or CUBE_GUIDANCE), shortcut=False,

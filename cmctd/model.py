@@ -116,7 +116,7 @@ def load_checkpoint(path: Path, maze: str | None = None) -> PlannerModel:
             raise UserError(f"checkpoint {path} has format {payload.get('format_version')!r}, "
                             f"this cmctd reads {FORMAT_VERSION}")
         raw = json.loads(payload["config"])
-        config = NetConfig(**{**raw, "extent": tuple(raw["extent"])})
+        config = NetConfig.from_dict(raw)
         recorded = payload["hash"]
         net = Denoiser(config)
         net.load_state_dict(payload["state"])

@@ -8,14 +8,17 @@ noisy plan. The absolute start, normalised, is a conditioning vector added to ev
 walls depend on where the plan is; each token also sees Fourier features of its frames' absolute
 positions and, in a maze (`grid_dim` > 0, xy states), features read (bilinearly) from a learned grid
 over the maze at `grid_cell` resolution, because walls are a high-frequency function of position that a
-small network learns slowly from coordinates alone: the grid is the network's memory of the map. The
-network predicts x0.
+small network learns slowly from coordinates alone: the grid is the network's memory of the map. With
+`offsets` (cube worlds: effector-cube and cube-cube pairs), each frame also carries the offsets between
+pairs of 3-d positions in it, raw and as Fourier features: whether a cube may move depends on where the
+gripper is relative to it, a difference of two absolute positions that a small network reads slowly
+from their separate features. The network predicts x0.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import torch
 from torch import nn
@@ -42,6 +45,11 @@ class NetConfig:
     grid_cell: float = 1.0
     #: channels of the learned map grid (0: none; a grid needs xy states)
     grid_dim: int = 8
+    #: pairs (a, b) of first dims of 3-d positions in a frame whose offset frame[a:a+3] - frame[b:b+3]
+    #: the network sees (cube worlds: each cube against the effector and against the other cubes)
+    offsets: tuple[tuple[int, int], ...] = ()
+    #: longest Fourier period of the offset features (world units)
+    offset_period: float = 0.4
 
     @property
     def horizon(self) -> int:
@@ -52,8 +60,25 @@ class NetConfig:
     def tokens(self) -> int:
         return 1 + self.plan_tokens
 
+    @property
+    def offset_features(self) -> int:
+        """Input numbers per frame from `offsets`: the offset scaled by 1 / `offset_period`, and its
+        Fourier features."""
+        return len(self.offsets) * 3 * (1 + 2 * self.fourier)
+
+    def extends(self, other: "NetConfig") -> bool:
+        """Whether this network is `other` with offset features added (a warm start copies `other`'s
+        weights and gives the new inputs zero weights, so it starts as the same function)."""
+        return not other.offsets and bool(self.offsets) and replace(self, offsets=(), offset_period=other.offset_period) == other
+
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> "NetConfig":
+        """The config a checkpoint's JSON stores (lists back to tuples; fields added since default)."""
+        return cls(**{**raw, "extent": tuple(raw["extent"]),
+                      "offsets": tuple(tuple(int(i) for i in pair) for pair in raw.get("offsets", ()))})
 
 
 def level_embedding(levels: torch.Tensor, dim: int) -> torch.Tensor:
@@ -83,7 +108,8 @@ class Denoiser(nn.Module):
             raise ValueError("a map grid needs xy states (state_dim 2)")
         width = dim * config.frame_stack
         d = config.d_model
-        self.inp = nn.Linear(width + config.frame_stack * (2 * dim * config.fourier + config.grid_dim), d)
+        self.inp = nn.Linear(width + config.frame_stack * (2 * dim * config.fourier + config.grid_dim
+                                                           + config.offset_features), d)
         if config.grid_dim:
             x_lo, y_lo, x_hi, y_hi = config.extent
             cols = int(math.ceil((x_hi - x_lo) / config.grid_cell)) + 1
@@ -111,11 +137,35 @@ class Denoiser(nn.Module):
                                           align_corners=True, padding_mode="zeros")
         return feats.squeeze(-1).permute(0, 2, 1).reshape(b, n, k * self.config.grid_dim)
 
+    def offset_features(self, world: torch.Tensor) -> torch.Tensor:
+        """Offsets between the configured position pairs at world frames [B, N, k, D] -> [B, N, k * F]."""
+        rel = torch.stack([world[..., a:a + 3] - world[..., b:b + 3] for a, b in self.config.offsets], dim=-2)
+        period = self.config.offset_period
+        feats = torch.cat([rel / period, fourier_features(rel, self.config.fourier, period)], dim=-1)
+        return feats.flatten(-3)
+
+    def load_extended(self, state: dict, old: NetConfig) -> None:
+        """Load the weights of network `old`, which this one `extends`: the new offset inputs get zero
+        weights, so the output is unchanged until training uses them."""
+        if not self.config.extends(old):
+            raise ValueError(f"network {self.config} does not extend {old}")
+        state = dict(state)
+        weight = state["inp.weight"]
+        grown = torch.zeros_like(self.inp.weight)
+        k, dim = old.frame_stack, old.state_dim
+        per_frame_old = 2 * dim * old.fourier + old.grid_dim
+        head = dim * k + k * per_frame_old          # old inputs: tokens, then each frame's features
+        grown[:, :head] = weight
+        state["inp.weight"] = grown
+        self.load_state_dict(state)
+
     def forward(self, x: torch.Tensor, levels: torch.Tensor, start: torch.Tensor,
                 world: torch.Tensor) -> torch.Tensor:
         feats = [x, fourier_features(world, self.config.fourier, self.config.fourier_period).flatten(-2)]
         if self.config.grid_dim:
             feats.append(self.map_features(world))
+        if self.config.offsets:
+            feats.append(self.offset_features(world))
         h = self.inp(torch.cat(feats, dim=-1)) + self.pos + self.level(level_embedding(levels, self.config.d_model))
         h = h + self.start(start).unsqueeze(1)
         return self.out(self.norm(self.body(h)))

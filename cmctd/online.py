@@ -2,7 +2,10 @@
 
 On failure the plan of the node that came closest is executed, so the env still gets an honest try.
 The plan is shortcut through the known free space (`Knowledge.shortcut`) before execution unless
-`shortcut=False`. What the planner knows of the world is its `knowledge`, never the episode's world.
+`shortcut=False`. With `retry` (the cube worlds, where the controller may drop a cube the plan carried),
+a run that ends short of the goal searches again from where it stopped, with the executed tail as the
+new root's history, while the episode has steps left. What the planner knows of the world is its
+`knowledge`, never the episode's world.
 """
 
 from __future__ import annotations
@@ -23,23 +26,41 @@ class OnlineComposer(Planner):
 
     name = "online"
 
-    def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: Knowledge, *, shortcut: bool = True):
+    def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: Knowledge, *, shortcut: bool = True,
+                 retry: bool = False, history: int = 11):
         self.sampler = sampler
         self.spec = spec
         self.knowledge = knowledge
         self.shortcut = shortcut
+        self.retry = retry
+        self.history = history
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         spec = replace(self.spec, target=tuple(map(float, episode.target)))
-        tree = SearchTree(self.knowledge, episode.start_state, spec)
-        tree.grow(self.sampler, rng)
-        result = tree.result()
-        plan = result.plan if result.success else tree.plan(tree.best_node())
-        if self.shortcut:
-            plan = self.knowledge.shortcut(plan)
-        episode.follow(plan)
-        stats = {"search_success": result.success, "reason": result.reason, "expansions": result.expansions,
-                 "sampler_calls": result.sampler_calls, "samples": result.samples,
-                 "search_seconds": round(result.seconds, 3), "nodes": result.nodes,
-                 "plan_steps": int(len(plan) - 1), **tree.objective.stats()}
-        return Solution(stats, SearchTrace(tuple(tree.plans())))
+        totals = {"expansions": 0, "sampler_calls": 0, "samples": 0, "search_seconds": 0.0, "nodes": 0,
+                  "plan_steps": 0}
+        plans: list[np.ndarray] = []
+        searches = 0
+        while True:
+            history = np.array(episode.states[-self.history:]) if searches else None
+            tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history)
+            tree.grow(self.sampler, rng)
+            result = tree.result()
+            plan = result.plan if result.success else tree.plan(tree.best_node())
+            if history is not None:
+                plan = plan[len(history) - 1:]                   # from the current state on
+            if self.shortcut:
+                plan = self.knowledge.shortcut(plan)
+            episode.follow(plan)
+            searches += 1
+            plans += tree.plans()
+            for key, value in (("expansions", result.expansions), ("sampler_calls", result.sampler_calls),
+                               ("samples", result.samples), ("search_seconds", result.seconds),
+                               ("nodes", result.nodes), ("plan_steps", len(plan) - 1)):
+                totals[key] += value
+            if not self.retry or episode.done or len(plan) <= 1:
+                break
+        stats = {"search_success": result.success, "reason": result.reason, **totals,
+                 "search_seconds": round(totals["search_seconds"], 3), "searches": searches,
+                 **tree.objective.stats()}
+        return Solution(stats, SearchTrace(tuple(plans)))

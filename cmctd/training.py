@@ -79,6 +79,16 @@ def _levels(rng: torch.Generator, n: int, config: NetConfig, full_history: torch
     return torch.cat([hist.unsqueeze(1), plan], dim=1)
 
 
+def init_mismatch(init: NetConfig, net: NetConfig) -> str | None:
+    """Why a model with network `init` cannot start a training of network `net` (None: it can: the same
+    network, or `net` is `init` with offset features added)."""
+    if init == net or net.extends(init):
+        return None
+    return (f"the initial model has another network ({init.layers} layers, width {init.d_model}, "
+            f"{init.plan_tokens} plan tokens, {len(init.offsets)} offset pairs) than this run's ({net.layers}, "
+            f"{net.d_model}, {net.plan_tokens}, {len(net.offsets)})")
+
+
 class Trainer:
     """Holds the network, its EMA copy and the optimiser; `step()` is one gradient step."""
 
@@ -94,10 +104,14 @@ class Trainer:
         self.norm = fit_normalizer(episodes)
         self.sampler = WindowSampler(episodes, net_config)
         self.net = Denoiser(net_config)
-        if init is not None:              # go on from a trained model (same network, same data's normaliser)
-            if init.config != net_config:
-                raise ValueError(f"the initial model's network {init.config} is not {net_config}")
-            self.net.load_state_dict(init.net.state_dict())
+        if init is not None:              # go on from a trained model (same data's normaliser)
+            reason = init_mismatch(init.config, net_config)
+            if reason:
+                raise ValueError(reason)
+            if init.config == net_config:
+                self.net.load_state_dict(init.net.state_dict())
+            else:
+                self.net.load_extended(init.net.state_dict(), init.config)
             self.norm = init.norm
         self.ema = copy.deepcopy(self.net).eval()
         self.opt = torch.optim.AdamW(self.net.parameters(), lr=train_config.lr,

@@ -43,3 +43,20 @@ def tiny_model():
                     extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
     return train(tr, va, "medium", net_config=net,
                  train_config=TrainConfig(steps=30, batch=32, warmup=5, val_every=15, val_batch=64, threads=1))
+
+
+@pytest.fixture(scope="session")
+def move():
+    """A real stretch of cube-single play data in which the cube travels 10+ cm: (world, knowledge, states)."""
+    import numpy as np
+
+    from cmctd import play_data
+    from cmctd.cube import load_cube_world
+    from cmctd.cube_knowledge import CubeKnowledge, data_speed
+
+    world = load_cube_world("cube-single")
+    data = play_data.play_episodes(world, seed=0, split="val", first=0, count=1)
+    states = world.plan_states(data["observations"])
+    cube = states[:, world.cube_dims(0)]
+    t0 = int(np.argmax(np.linalg.norm(cube[50:] - cube[:-50], axis=-1) > 0.1))
+    return world, CubeKnowledge(world, data_speed(states[None], world)), states[t0: t0 + 51]

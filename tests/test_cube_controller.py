@@ -102,6 +102,15 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
     again = load_checkpoint(more, world.name)
     assert again.info["init"]["checkpoint"] == model.content_hash and again.info["command"].endswith(f"--init {out}")
     assert not all(np.array_equal(a, b) for a, b in zip(again.net.state_dict().values(), model.net.state_dict().values()))
+    assert model.config.offsets == world.offset_pairs              # effector-cube offsets by default
+    # a checkpoint without offset features (the ablation) is extended with them by --init
+    plain, grown = tmp_path / "plain.pt", tmp_path / "grown.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--no-offsets",
+                 "--out", str(plain)]) == 0
+    assert load_checkpoint(plain, world.name).config.offsets == ()
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--init", str(plain),
+                 "--out", str(grown)]) == 0
+    assert load_checkpoint(grown, world.name).config.offsets == world.offset_pairs
     capsys.readouterr()
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--layers", "2",
                  "--init", str(out)]) == 2

@@ -3,24 +3,10 @@ from (nearly) the same start toward (nearly) the same goal, shifted onto the new
 cubes held, and a search tree takes a stored move instead of a denoising call."""
 
 import numpy as np
-import pytest
 
-from cmctd import play_data
-from cmctd.cube import load_cube_world
-from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
+from cmctd.cube_knowledge import CUBE_GUIDANCE
 from cmctd.plan_cache import PLAN_CACHE_EPSILON, PlanCache
 from cmctd.tree import SearchSpec, SearchTree
-
-
-@pytest.fixture(scope="module")
-def move():
-    """A real stretch of play data in which the cube travels 10+ cm: (world, knowledge, states)."""
-    world = load_cube_world("cube-single")
-    data = play_data.play_episodes(world, seed=0, split="val", first=0, count=1)
-    states = world.plan_states(data["observations"])
-    cube = states[:, world.cube_dims(0)]
-    t0 = int(np.argmax(np.linalg.norm(cube[50:] - cube[:-50], axis=-1) > 0.1))
-    return world, CubeKnowledge(world, data_speed(states[None], world)), states[t0: t0 + 51]
 
 
 class ReplaySampler:

@@ -86,6 +86,47 @@ def test_states_of_any_dimension_train_sample_and_round_trip(tmp_path):
                           sample(model, starts, targets, 1.0, rng=np.random.default_rng(2)))
 
 
+def test_offset_features_see_relative_positions_and_extend_a_trained_network(tmp_path):
+    """Cube networks see each cube's offset from the effector: moving both together leaves those inputs
+    unchanged, moving one changes them; a network extended with them starts as the old function, and a
+    checkpoint keeps them."""
+    from dataclasses import replace
+
+    from cmctd.cube import load_cube_world
+    from cmctd.network import Denoiser, NetConfig
+    from cmctd.training import TrainConfig, init_mismatch, train
+
+    world = load_cube_world("cube-double")
+    plain = NetConfig(state_dim=world.state_dim, grid_dim=0, fourier_period=1.0, plan_tokens=3, layers=1,
+                      d_model=32, ffn=64)
+    config = replace(plain, offsets=world.offset_pairs)
+    assert world.offset_pairs == ((4, 0), (7, 0), (4, 7))
+    net = Denoiser(config)
+    world_frames = torch.rand(2, config.tokens, config.frame_stack, world.state_dim)
+    shifted = world_frames.clone()
+    for a in (0, 4, 7):                                   # the effector and both cubes, by the same vector
+        shifted[..., a:a + 3] += torch.tensor([0.05, -0.1, 0.02])
+    assert torch.allclose(net.offset_features(world_frames), net.offset_features(shifted), atol=1e-5)
+    moved = world_frames.clone()
+    moved[..., 4:7] += 0.03                               # one cube relative to the rest
+    assert not torch.allclose(net.offset_features(world_frames), net.offset_features(moved), atol=1e-3)
+
+    old = Denoiser(plain).eval()
+    assert config.extends(plain) and not plain.extends(config) and init_mismatch(plain, config) is None
+    assert init_mismatch(plain, replace(config, layers=2)) is not None
+    net.load_extended(old.state_dict(), plain)
+    x = torch.randn(2, config.tokens, config.frame_stack * world.state_dim)
+    levels, start = torch.randint(0, 100, (2, config.tokens)), torch.randn(2, world.state_dim)
+    with torch.no_grad():
+        assert torch.allclose(net.eval()(x, levels, start, world_frames), old(x, levels, start, world_frames),
+                              atol=1e-5)
+    episodes = np.cumsum(np.random.default_rng(0).normal(0, 0.01, (4, 60, world.state_dim)), axis=1) + 0.3
+    model = train(episodes[:3], episodes[3:], world.name, net_config=config,
+                  train_config=TrainConfig(steps=2, batch=4, val_every=2, val_batch=4, threads=1))
+    save_checkpoint(model, tmp_path / "c.pt")
+    assert load_checkpoint(tmp_path / "c.pt", world.name).config.offsets == world.offset_pairs
+
+
 def test_object_wise_guidance_pulls_only_the_masked_numbers():
     from cmctd.guidance import ascent_direction
     from cmctd.request import concat_requests, make_request

@@ -17,7 +17,7 @@ from cmctd.cube_knowledge import data_speed
 from cmctd.errors import UserError
 from cmctd.model import save_checkpoint, shipped_checkpoint
 from cmctd.network import NetConfig
-from cmctd.training import TrainConfig, train
+from cmctd.training import TrainConfig, init_mismatch, train
 from cmctd.worlds import load_world
 
 
@@ -45,6 +45,9 @@ def add_parser(sub) -> None:
     p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="start from this checkpoint's weights (same world and network; a fresh schedule): "
                         "longer training in several runs")
+    p.add_argument("--no-offsets", action="store_true",
+                   help="cube envs: without the effector-cube and cube-cube offset features (the ablation; "
+                        "an --init checkpoint without them is extended by default)")
     p.add_argument("--out", type=Path, default=None,
                    help="checkpoint file (default: CMCTD_HOME/checkpoints/MAZE.pt)")
     p.set_defaults(run=run)
@@ -101,8 +104,9 @@ def run_cube(args: argparse.Namespace) -> int:
         obs = play_data.load_play(p, world)["observations"].reshape(-1, play_data.EPISODE_STEPS, world.obs_dim)
         data[split] = world.plan_states(obs)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=world.state_dim, grid_dim=0,
-                           plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD)
-    return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}", None,
+                           plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD,
+                           offsets=() if args.no_offsets else world.offset_pairs)
+    return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}" + (" --no-offsets" if args.no_offsets else ""), None,
                            {"speed": data_speed(data["train"], world)})
 
 
@@ -117,10 +121,9 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
         from cmctd.model import load_checkpoint
 
         init = load_checkpoint(args.init, name)
-        if init.config != net_config:
-            raise UserError(f"checkpoint {args.init} has another network ({init.config.layers} layers, width "
-                            f"{init.config.d_model}, {init.config.plan_tokens} plan tokens) than this run asks for; "
-                            f"give the same --layers / --d-model / --horizon")
+        reason = init_mismatch(init.config, net_config)
+        if reason:
+            raise UserError(f"checkpoint {args.init}: {reason}; give the same --layers / --d-model / --horizon")
     t0 = time.perf_counter()
     with tqdm(total=args.steps, desc=f"train {name}", unit="step") as bar:
         last_val = [float("nan")]

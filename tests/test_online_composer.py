@@ -1,0 +1,69 @@
+"""The Online Composer's closed loop on cube worlds: a run that stops short of the goal (the controller
+lost the cube) searches again from where it stopped, with the executed tail as the root's history."""
+
+import numpy as np
+
+from cmctd.cube_knowledge import CUBE_GUIDANCE
+from cmctd.online import OnlineComposer
+from cmctd.tree import SearchSpec
+
+
+class RestOfMoveSampler:
+    """Every candidate is what is left of the real move from its frame nearest the request's start (held
+    at its end), shifted onto that start: a model that knows the move."""
+
+    frame_stack = 10
+
+    def __init__(self, move):
+        self.move = move
+        self.horizon = len(move) - 1
+
+    def _plan(self, start):
+        j = int(np.argmin(np.linalg.norm(self.move - start, axis=-1)))
+        rest = np.concatenate([self.move[j:], np.repeat(self.move[-1:], j, axis=0)])
+        return start + (rest - rest[0])
+
+    def sample_many(self, calls):
+        return [np.stack([self._plan(s) for s in c.request.starts]) for c in calls]
+
+
+class StoppingEpisode:
+    """An episode whose agent follows only the first `keep` steps of each plan; success: the cube within
+    4 cm of its goal."""
+
+    def __init__(self, start, goal, max_steps: int, keep: int = 20):
+        self.start_state, self.target = start, goal
+        self.states = [start]
+        self.followed: list[np.ndarray] = []
+        self.max_steps, self.keep, self.steps, self.success = max_steps, keep, 0, False
+
+    @property
+    def done(self) -> bool:
+        return self.success or self.steps >= self.max_steps
+
+    def follow(self, plan):
+        self.followed.append(plan)
+        k = min(self.keep, len(plan) - 1, self.max_steps - self.steps)
+        self.states += list(plan[1:1 + k])
+        self.steps += k
+        self.success = bool(np.linalg.norm(self.states[-1][4:7] - self.target) <= 0.04)
+
+
+def test_the_online_composer_searches_again_from_where_a_run_stopped(move):
+    world, knowledge, real = move
+    goal = real[-1, world.cube_dims(0)]
+    spec = SearchSpec(target=tuple(goal), guidance=CUBE_GUIDANCE, tolerance=0.04, budget=2, samples=6,
+                      sim_samples=3, max_concat=3, full_horizon=150)
+    runs = {}
+    for retry in (False, True):
+        episode = StoppingEpisode(real[0], goal, max_steps=60)
+        composer = OnlineComposer(RestOfMoveSampler(real), spec, knowledge, shortcut=False, retry=retry, history=11)
+        runs[retry] = (episode, composer.solve(episode, np.random.default_rng(0)).stats)
+    once, stats = runs[False]
+    assert stats["searches"] == 1 and once.steps == 20 and not once.success
+    again, stats = runs[True]
+    assert again.success and stats["searches"] == len(again.followed) >= 2 and again.steps < 60
+    stood = np.cumsum([0] + [min(20, len(p) - 1) for p in again.followed])
+    for k, plan in enumerate(again.followed):             # each plan starts where the agent stood
+        assert np.array_equal(plan[0], again.states[stood[k]])
+    assert np.allclose(again.followed[1][:5], real[20:25])   # the second goes on with the rest of the move
