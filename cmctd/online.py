@@ -4,7 +4,8 @@ On failure the plan of the node that came closest is executed, so the env still 
 The plan is shortcut through the known free space (`Knowledge.shortcut`) before execution unless
 `shortcut=False`. With `retry` (the cube worlds, where the controller may drop a cube the plan carried),
 a run that ends short of the goal searches again from where it stopped, with the executed tail as the
-new root's history, while the episode has steps left. What the planner knows of the world is its
+new root's history, while the episode has steps left (also after a search that found no move: the next
+draws other seeds from where the arm has settled; a follow that takes no step ends the loop). What the planner knows of the world is its
 `knowledge`, never the episode's world.
 """
 
@@ -51,15 +52,15 @@ class OnlineComposer(Planner):
                 plan = plan[len(history) - 1:]                   # from the current state on
             if self.shortcut:
                 plan = self.knowledge.shortcut(plan)
-            episode.follow(plan)
+            followed = episode.follow(plan)
             searches += 1
             plans += tree.plans()
             for key, value in (("expansions", result.expansions), ("sampler_calls", result.sampler_calls),
                                ("samples", result.samples), ("search_seconds", result.seconds),
                                ("nodes", result.nodes), ("plan_steps", len(plan) - 1)):
                 totals[key] += value
-            if not self.retry or episode.done or len(plan) <= 1:
-                break
+            if not self.retry or episode.done or followed.steps == 0:
+                break                # (a search that found no move still lets the arm settle: steps pass)
         stats = {"search_success": result.success, "reason": result.reason, **totals,
                  "search_seconds": round(totals["search_seconds"], 3), "searches": searches,
                  **tree.objective.stats()}

@@ -4,7 +4,9 @@ Samples are windows of the 201-frame episodes: the history token (the `frame_sta
 state s0) and the `horizon` steps after it, encoded as increments (`Normalizer`). Noise levels: the plan tokens share one
 level half of the time and draw one each otherwise (Diffusion Forcing); the history is clean 40 % of the
 time (stitching), fully noised 30 % (a root plan with no past) and at a random level 30 %. Windows whose
-s0 lies in the first frames have no full history and always get the noised one. The loss is the MSE of
+s0 lies in the first frames have no full history and always get the noised one. A fraction
+`TrainConfig.first_frame` of the windows starts at an episode's first state (a reset): where every cube
+evaluation task starts, and otherwise one window in ~800 of a 1001-step episode. The loss is the MSE of
 the predicted clean plan tokens. AdamW with warm-up and cosine decay; the saved weights are an EMA.
 """
 
@@ -35,14 +37,17 @@ class TrainConfig:
     val_batch: int = 2048
     seed: int = 0
     threads: int = 2
+    #: fraction of training windows whose s0 is an episode's first state
+    first_frame: float = 0.0
 
 
 class WindowSampler:
     """Random training windows from episodes [E, L, D]: world frames s_{-k} .. s_h around a state s0
     (index k), whether the history is real (s0 at least k frames into its episode), and s0."""
 
-    def __init__(self, episodes: np.ndarray, config: NetConfig):
+    def __init__(self, episodes: np.ndarray, config: NetConfig, first_frame: float = 0.0):
         self.episodes = episodes.astype(np.float64)
+        self.first_frame = first_frame
         self.k = config.frame_stack
         self.h = config.horizon
         if self.episodes.shape[1] < self.h + 1:
@@ -52,6 +57,8 @@ class WindowSampler:
     def draw(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         e = rng.integers(len(self.episodes), size=n)
         t0 = rng.integers(0, self.episodes.shape[1] - self.h, size=n)          # index of s0
+        if self.first_frame:
+            t0 = np.where(rng.random(n) < self.first_frame, 0, t0)
         idx = np.clip(t0[:, None] + np.arange(-self.k, self.h + 1)[None], 0, None)
         frames = self.episodes[e[:, None], idx]                                 # [n, 1 + k + h, D]
         return frames, t0 >= self.k, frames[:, self.k]
@@ -102,7 +109,7 @@ class Trainer:
         self.rng = np.random.default_rng(train_config.seed)
         self.trng = torch.Generator().manual_seed(train_config.seed)
         self.norm = fit_normalizer(episodes)
-        self.sampler = WindowSampler(episodes, net_config)
+        self.sampler = WindowSampler(episodes, net_config, train_config.first_frame)
         self.net = Denoiser(net_config)
         if init is not None:              # go on from a trained model (same data's normaliser)
             reason = init_mismatch(init.config, net_config)

@@ -4,6 +4,7 @@ lost the cube) searches again from where it stopped, with the executed tail as t
 import numpy as np
 
 from cmctd.cube_knowledge import CUBE_GUIDANCE
+from cmctd.execution import FollowResult
 from cmctd.online import OnlineComposer
 from cmctd.tree import SearchSpec
 
@@ -47,6 +48,7 @@ class StoppingEpisode:
         self.states += list(plan[1:1 + k])
         self.steps += k
         self.success = bool(np.linalg.norm(self.states[-1][4:7] - self.target) <= 0.04)
+        return FollowResult(k, self.success)
 
 
 def test_the_online_composer_searches_again_from_where_a_run_stopped(move):

@@ -127,6 +127,19 @@ def test_offset_features_see_relative_positions_and_extend_a_trained_network(tmp
     assert load_checkpoint(tmp_path / "c.pt", world.name).config.offsets == world.offset_pairs
 
 
+def test_training_windows_start_at_resets_as_often_as_asked():
+    """`first_frame`: that fraction of windows has s0 = an episode's first state (no real history)."""
+    from cmctd.network import NetConfig
+    from cmctd.training import WindowSampler
+
+    episodes = np.random.default_rng(0).normal(size=(5, 300, 3))
+    config = NetConfig(state_dim=3, grid_dim=0, plan_tokens=5)
+    for fraction in (0.0, 0.3, 1.0):
+        frames, full, s0 = WindowSampler(episodes, config, fraction).draw(np.random.default_rng(1), 4000)
+        at_reset = (s0[:, None] == episodes[:, 0][None]).all(-1).any(-1)
+        assert abs(at_reset.mean() - fraction) < 0.03 and not full[at_reset].any()
+
+
 def test_object_wise_guidance_pulls_only_the_masked_numbers():
     from cmctd.guidance import ascent_direction
     from cmctd.request import concat_requests, make_request

@@ -45,6 +45,9 @@ def add_parser(sub) -> None:
     p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="start from this checkpoint's weights (same world and network; a fresh schedule): "
                         "longer training in several runs")
+    p.add_argument("--first-frames", type=float, default=None, metavar="FRAC",
+                   help="fraction of training windows starting at an episode's first state, where every "
+                        f"evaluation task starts (default {CUBE_FIRST_FRAMES} for cube envs, 0 for PointMaze)")
     p.add_argument("--no-offsets", action="store_true",
                    help="cube envs: without the effector-cube and cube-cube offset features (the ablation; "
                         "an --init checkpoint without them is extended by default)")
@@ -55,6 +58,9 @@ def add_parser(sub) -> None:
 
 #: Env steps per cube plan (the paper: 200 single, 500 multi-cube; here 200 for all, composed by the search).
 CUBE_HORIZON = 200
+#: Training windows starting at an episode's reset, for cube envs (every OGBench task starts at a reset;
+#: otherwise 1 window in ~800).
+CUBE_FIRST_FRAMES = 0.2
 #: Longest Fourier period of the cube planner's position features: the arm's workspace, in metres.
 CUBE_PERIOD = 1.0
 
@@ -64,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
     if args.lr <= 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
+    if args.first_frames is not None and not 0 <= args.first_frames <= 1:
+        raise UserError(f"--first-frames is a fraction in [0, 1], got {args.first_frames}")
     if args.env:
         return run_cube(args)
     if args.horizon is not None:
@@ -114,8 +122,9 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
                     world_flags: str, shipped: Path | None, extra_info: dict | None = None) -> int:
     """Train, record the command (and `extra_info`: what the planner learned of its world beside the
     network) in the checkpoint, save it."""
+    first = args.first_frames if args.first_frames is not None else (CUBE_FIRST_FRAMES if args.env else 0.0)
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
-                               threads=args.threads, val_every=min(args.val_every, args.steps))
+                               threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
     init = None
     if args.init is not None:
         from cmctd.model import load_checkpoint
@@ -143,6 +152,7 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
     model.info.update(extra_info or {})
     model.info["command"] = (f"cmctd-cluster train {world_flags} --steps {args.steps} --batch {args.batch} "
                              f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}"
+                             + (f" --first-frames {train_config.first_frame}" if train_config.first_frame else "")
                              + (f" --init {args.init}" if args.init is not None else ""))
     digest = save_checkpoint(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
