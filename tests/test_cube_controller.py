@@ -95,6 +95,8 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
     assert "--first-frames 0.2" in model.info["command"]           # windows from resets, by default
     assert main(["train", "--env", world.name, "--dataset", str(path), "--first-frames", "2"]) == 2
     assert "--first-frames" in capsys.readouterr().err
+    assert main(["train", "--maze", "medium", "--no-offsets"]) == 2
+    assert "for cube envs" in capsys.readouterr().err
     assert main(["train", "--env", world.name, "--dataset", str(path), "--horizon", "15"]) == 2
     assert "multiple of 10" in capsys.readouterr().err
     # longer training in several runs: --init goes on from a checkpoint's weights

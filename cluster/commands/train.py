@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         return run_cube(args)
     if args.horizon is not None:
         raise UserError("--horizon is for cube envs; PointMaze plans are 100 steps")
+    if args.no_offsets:
+        raise UserError("--no-offsets is for cube envs; PointMaze states have no objects to relate")
     world = load_world(args.maze)
     out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or ds.default_dataset_path(world.name)
