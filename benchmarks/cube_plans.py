@@ -1,0 +1,74 @@
+"""What a cube planner's samples are worth before any search: from OGBench's task starts, the share of
+plans that pass the cube tests, arrive, both, and that move a cube without the effector (untouched).
+
+    python benchmarks/cube_plans.py --env cube-single [--checkpoint A.pt B.pt ...] [--samples 40]
+
+For each checkpoint (default: the one `eval --env` would load), each of tasks 1-5 (seed 0) and each
+guidance level of {0, 1, 2, 4}: `--samples` plans of 10 DDIM steps from the task's start state with
+the object-wise request of the Online Composer; prints one line per checkpoint and level (means over
+the five tasks) and writes JSON to --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from cmctd.cube_execution import CubeEpisode
+from cmctd.cube_planners import cube_search_spec, load_cube_setup
+from cmctd.cube_reward import implausible
+from cmctd.planners import PlannerSettings
+from cmctd.sampling import denoise, draw_noise
+
+LEVELS = (0.0, 1.0, 2.0, 4.0)
+
+
+def measure(env: str, checkpoint: Path | None, samples: int) -> dict:
+    setup = load_cube_setup(env, checkpoint)
+    world = setup.world
+    rows = {g: [] for g in LEVELS}
+    for task in range(1, 6):
+        episode = CubeEpisode(world, task, setup.controller, seed=0)
+        for g in LEVELS:
+            spec = replace(cube_search_spec(world, PlannerSettings()), target=tuple(episode.target), guidance=(g,))
+            objective = setup.knowledge.objective(spec)
+            request = objective.request(np.array(episode.states[-1:]), samples)
+            plans = denoise(setup.model, request, draw_noise(setup.model, samples, np.random.default_rng(task)), 10)
+            scores = objective.score(plans, request)
+            verdicts = implausible(objective.cubes_of(plans), setup.knowledge.rules, effector=plans[..., :3])
+            rows[g].append([scores.valid.mean(), (scores.arrival >= 0).mean(),
+                            (scores.valid & (scores.arrival >= 0)).mean(), verdicts["untouched"].any(axis=1).mean()])
+        episode.close()
+    keys = ("valid", "arrive", "valid_and_arrive", "untouched")
+    return {"checkpoint": setup.model.content_hash[:12],
+            "levels": {str(g): dict(zip(keys, np.mean(r, axis=0).round(3).tolist())) for g, r in rows.items()}}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", default="cube-single")
+    p.add_argument("--checkpoint", type=Path, nargs="*", default=[None])
+    p.add_argument("--samples", type=int, default=40)
+    p.add_argument("--out", type=Path, default=Path("runs/bench/cube_plans.json"))
+    args = p.parse_args()
+    import torch
+
+    torch.set_num_threads(2)
+    results = []
+    for ck in args.checkpoint:
+        r = measure(args.env, ck, args.samples)
+        results.append(r)
+        for g, m in r["levels"].items():
+            print(f"{r['checkpoint']} guidance {g}: valid {m['valid']:.3f}  arrive {m['arrive']:.3f}  "
+                  f"valid & arrive {m['valid_and_arrive']:.3f}  untouched {m['untouched']:.3f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"env": args.env, "samples": args.samples, "results": results}, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
