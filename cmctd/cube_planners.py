@@ -90,7 +90,7 @@ def make_cube_planner(name: str, setup: CubeSetup, s: PlannerSettings) -> Planne
         raise UserError(f"unknown cube planner {name!r}; choose one of: {', '.join(CUBE_PLANNERS)}")
     if name == "online":
         return OnlineComposer(ModelServer(setup.model), cube_search_spec(setup.world, s), setup.knowledge,
-                              shortcut=False, retry=True, history=setup.model.config.frame_stack + 1)
+                              shortcut=False, retry=True)
     if name == "replan":
         return ReplanPlanner(setup.model, setup.knowledge, samples=s.samples or REPLAN_SAMPLES, steps=s.ddim_steps,
                              execute=s.execute, scales=tuple(s.guidance_set or CUBE_GUIDANCE), shortcut=False,

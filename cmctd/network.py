@@ -152,10 +152,7 @@ class Denoiser(nn.Module):
         state = dict(state)
         weight = state["inp.weight"]
         grown = torch.zeros_like(self.inp.weight)
-        k, dim = old.frame_stack, old.state_dim
-        per_frame_old = 2 * dim * old.fourier + old.grid_dim
-        head = dim * k + k * per_frame_old          # old inputs: tokens, then each frame's features
-        grown[:, :head] = weight
+        grown[:, :weight.shape[1]] = weight          # the offset inputs come after all the old ones
         state["inp.weight"] = grown
         self.load_state_dict(state)
 

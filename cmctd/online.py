@@ -28,13 +28,12 @@ class OnlineComposer(Planner):
     name = "online"
 
     def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: Knowledge, *, shortcut: bool = True,
-                 retry: bool = False, history: int = 11):
+                 retry: bool = False):
         self.sampler = sampler
         self.spec = spec
         self.knowledge = knowledge
         self.shortcut = shortcut
         self.retry = retry
-        self.history = history
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         spec = replace(self.spec, target=tuple(map(float, episode.target)))
@@ -43,7 +42,8 @@ class OnlineComposer(Planner):
         plans: list[np.ndarray] = []
         searches = 0
         while True:
-            history = np.array(episode.states[-self.history:]) if searches else None
+            # a history token's frames and the state they end at, as the replanning loop stitches
+            history = np.array(episode.states[-(self.sampler.frame_stack + 1):]) if searches else None
             tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history)
             tree.grow(self.sampler, rng)
             result = tree.result()

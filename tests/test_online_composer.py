@@ -59,7 +59,7 @@ def test_the_online_composer_searches_again_from_where_a_run_stopped(move):
     runs = {}
     for retry in (False, True):
         episode = StoppingEpisode(real[0], goal, max_steps=60)
-        composer = OnlineComposer(RestOfMoveSampler(real), spec, knowledge, shortcut=False, retry=retry, history=11)
+        composer = OnlineComposer(RestOfMoveSampler(real), spec, knowledge, shortcut=False, retry=retry)
         runs[retry] = (episode, composer.solve(episode, np.random.default_rng(0)).stats)
     once, stats = runs[False]
     assert stats["searches"] == 1 and once.steps == 20 and not once.success
