@@ -1,12 +1,15 @@
 """What a cube planner's samples are worth before any search: from OGBench's task starts, the share of
-plans that pass the cube tests, arrive, both, and that move a cube without the effector (untouched).
+plans that pass the cube tests, arrive, both, and that move a cube without the effector (untouched),
+and where a planned cube moves (faster than the untouched test's 3 mm per step), the share of those
+frames with the effector within 1.5 cm of it (held; the play data's: 99 %).
 
     python benchmarks/cube_plans.py --env cube-single [--checkpoint A.pt B.pt ...] [--samples 40]
 
-For each checkpoint (default: the one `eval --env` would load), each of tasks 1-5 (seed 0) and each
-guidance level of {0, 1, 2, 4}: `--samples` plans of 10 DDIM steps from the task's start state with
-the object-wise request of the Online Composer; prints one line per checkpoint and level (means over
-the five tasks) and writes JSON to --out.
+For each checkpoint (default: the one `eval --env` would load), sampled without and with the hold rule
+(`--no-hold` and the default), each of tasks 1-5 (seed 0) and each guidance level of {0, 1, 2, 4}:
+`--samples` plans of 10 DDIM steps from the task's start state with the object-wise request of the
+Online Composer; prints one line per checkpoint, hold and level (means over the five tasks) and writes
+JSON to --out.
 """
 
 from __future__ import annotations
@@ -20,15 +23,25 @@ import numpy as np
 
 from cmctd.cube_execution import CubeEpisode
 from cmctd.cube_planners import cube_search_spec, load_cube_setup
-from cmctd.cube_reward import implausible
+from cmctd.cube_reward import CubeRules, implausible, moving
 from cmctd.planners import PlannerSettings
 from cmctd.sampling import denoise, draw_noise
 
 LEVELS = (0.0, 1.0, 2.0, 4.0)
+#: How near the effector a moving cube counts as held (metres).
+HELD = 0.015
 
 
-def measure(env: str, checkpoint: Path | None, samples: int) -> dict:
-    setup = load_cube_setup(env, checkpoint)
+def held_share(cubes: np.ndarray, effector: np.ndarray, rules: CubeRules = CubeRules()) -> float:
+    """Of the frames at which a cube moves faster than `rules.slide` per step, the share with the
+    effector within `HELD` of it (cubes [B, T, n, 3], effector [B, T, 3]); nan with no such frame."""
+    fast = moving(cubes, replace(rules, window=2), 2 * rules.slide)
+    near = np.linalg.norm(cubes - effector[:, :, None], axis=-1) <= HELD
+    return float(near[fast].mean()) if fast.any() else float("nan")
+
+
+def measure(env: str, checkpoint: Path | None, samples: int, hold: bool) -> dict:
+    setup = load_cube_setup(env, checkpoint, hold=hold)
     world = setup.world
     rows = {g: [] for g in LEVELS}
     for task in range(1, 6):
@@ -39,12 +52,14 @@ def measure(env: str, checkpoint: Path | None, samples: int) -> dict:
             request = objective.request(np.array(episode.states[-1:]), samples)
             plans = denoise(setup.model, request, draw_noise(setup.model, samples, np.random.default_rng(task)), 10)
             scores = objective.score(plans, request)
-            verdicts = implausible(objective.cubes_of(plans), setup.knowledge.rules, effector=plans[..., :3])
+            cubes = objective.cubes_of(plans)
+            verdicts = implausible(cubes, setup.knowledge.rules, effector=plans[..., :3])
             rows[g].append([scores.valid.mean(), (scores.arrival >= 0).mean(),
-                            (scores.valid & (scores.arrival >= 0)).mean(), verdicts["untouched"].any(axis=1).mean()])
+                            (scores.valid & (scores.arrival >= 0)).mean(), verdicts["untouched"].any(axis=1).mean(),
+                            held_share(cubes, plans[..., :3], setup.knowledge.rules)])
         episode.close()
-    keys = ("valid", "arrive", "valid_and_arrive", "untouched")
-    return {"checkpoint": setup.model.content_hash[:12],
+    keys = ("valid", "arrive", "valid_and_arrive", "untouched", "held")
+    return {"checkpoint": setup.model.content_hash[:12], "hold": hold,
             "levels": {str(g): dict(zip(keys, np.mean(r, axis=0).round(3).tolist())) for g, r in rows.items()}}
 
 
@@ -60,11 +75,13 @@ def main() -> None:
     torch.set_num_threads(2)
     results = []
     for ck in args.checkpoint:
-        r = measure(args.env, ck, args.samples)
-        results.append(r)
-        for g, m in r["levels"].items():
-            print(f"{r['checkpoint']} guidance {g}: valid {m['valid']:.3f}  arrive {m['arrive']:.3f}  "
-                  f"valid & arrive {m['valid_and_arrive']:.3f}  untouched {m['untouched']:.3f}")
+        for hold in (False, True):
+            r = measure(args.env, ck, args.samples, hold)
+            results.append(r)
+            for g, m in r["levels"].items():
+                print(f"{r['checkpoint']} hold {'on ' if hold else 'off'} guidance {g}: valid {m['valid']:.3f}  "
+                      f"arrive {m['arrive']:.3f}  valid & arrive {m['valid_and_arrive']:.3f}  "
+                      f"untouched {m['untouched']:.3f}  held {m['held']:.3f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"env": args.env, "samples": args.samples, "results": results}, indent=1))
     print(f"wrote {args.out}")

@@ -39,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:                 # --help (0) or one `error:` line (2)
         return int(e.code or 0)
+    args.argv = ["cmctd-cluster", *(sys.argv[1:] if argv is None else argv)]   # results record their command
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     with ray_messages(log_path(args.command), args.verbose) as log:

@@ -22,7 +22,7 @@ from cmctd.cube import CubeWorld
 from cmctd.cube_reward import CubeRules, implausible
 from cmctd.knowledge import content_key
 from cmctd.plan_cache import PlanCache
-from cmctd.request import GUIDE_TOTAL, SampleRequest, make_request
+from cmctd.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
 from cmctd.reward import PlanScores
 
 #: The paper's object-wise guidance set.
@@ -37,19 +37,21 @@ WARP_SLACK = 1.25
 @dataclass(frozen=True, eq=False)
 class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
-    (metres, per axis); rules: the plausibility thresholds; key: a content hash (workers cache by it)."""
+    (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
+    hold rule (`hold_rule`; off is the ablation); key: a content hash (workers cache by it)."""
 
     world: CubeWorld
     speed: float
     rules: CubeRules = CubeRules()
+    hold: bool = True
     mode: str = "data"
     key: str = ""
     source: str = ""
 
     @classmethod
-    def from_model(cls, world: CubeWorld, model) -> "CubeKnowledge":
+    def from_model(cls, world: CubeWorld, model, hold: bool = True) -> "CubeKnowledge":
         speed = float(model.info["speed"])
-        return cls(world, speed, key=content_key("cube-knowledge", world.name, speed, model.content_hash),
+        return cls(world, speed, hold=hold, key=content_key("cube-knowledge", world.name, speed, hold, model.content_hash),
                    source=f"planner checkpoint {model.content_hash[:12]}")
 
     @property
@@ -68,9 +70,19 @@ class CubeKnowledge:
     def step_limit(self) -> float | None:
         return None            # positions and the gripper opening have different units: no projection
 
+    @property
+    def hold_rule(self) -> Hold | None:
+        """A cube moves only in the gripper: while one moves faster than the untouched test's `slide`
+        (what the data's carried cubes do), the effector is drawn onto it (`cmctd.guidance.hold_projection`).
+        None when `hold` is off."""
+        if not self.hold:
+            return None
+        cubes = tuple(self.world.cube_dims(i).start for i in range(self.world.cubes))
+        return Hold(holder=0, objects=cubes, slide=self.rules.slide)
+
     def describe(self) -> dict:
         return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
-                "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6)}
+                "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold}
 
     def shortcut(self, plan: np.ndarray) -> np.ndarray:
         """The plan to execute: as planned (a cube plan's timing is the controller's schedule)."""
@@ -125,7 +137,7 @@ class CubeObjective:
             mask[row, dims] = 1.0
         return make_request(np.repeat(state[None], n, 0), targets, scales, "goal",
                             history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
-                            limit=None, dim=self.dim, mask=mask)
+                            limit=None, dim=self.dim, mask=mask, hold=self.knowledge.hold_rule)
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         plans = np.asarray(plans, dtype=np.float64)

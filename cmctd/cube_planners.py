@@ -53,7 +53,9 @@ class CubeSetup:
     controller: CubeController
 
 
-def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None) -> CubeSetup:
+def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
+                    hold: bool = True) -> CubeSetup:
+    """The env's planner, knowledge (`hold`: sample under the hold rule) and controller."""
     world = load_cube_world(env)
     built = cache_dir() / "checkpoints"
     model_path = find_artifact(checkpoint, built / f"{world.name}.pt", shipped_checkpoint(world.name),
@@ -66,7 +68,7 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
                                  shipped_checkpoint(f"{world.name}-controller"),
                                  f"no controller for {world.name}: train one with "
                                  f"`cmctd-cluster train-controller --env {world.name}`")
-    return CubeSetup(world, model, CubeKnowledge.from_model(world, model), load_controller(control_path, world))
+    return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold), load_controller(control_path, world))
 
 
 def cube_search_spec(world: CubeWorld, s: PlannerSettings) -> SearchSpec:

@@ -45,6 +45,7 @@ class PlannerSettings:
     knowledge: str = DEFAULT_MODE
     knowledge_file: Path | None = None
     plan_cache: bool = True            # cube envs: reuse successful moves (`cmctd.plan_cache`)
+    hold: bool = True                  # cube envs: sample plans under the hold rule (`CubeKnowledge.hold_rule`)
 
 
 def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:

@@ -39,12 +39,31 @@ def kind_codes(kind, batch: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Hold:
+    """The hold rule of a world whose objects move only in a gripper (cube envs), applied to every
+    predicted clean plan while it is denoised (`cmctd.guidance.hold_projection`): wherever an object
+    moves faster than `slide` per step (world units), the holder's position is drawn onto it, from
+    `before` steps ahead of the move (the grasp) to `after` steps past it (the release), the correction
+    smoothed over time by a Gaussian of `smooth` steps so that it bends the holder's path rather than
+    making it jump. holder: the first index of the holder's xyz in a state; objects: the first index of
+    each object's xyz."""
+
+    holder: int
+    objects: tuple[int, ...]
+    slide: float
+    before: int = 5
+    after: int = 2
+    smooth: float = 5.0
+
+
+@dataclass(frozen=True)
 class SampleRequest:
     """One batch of rows to sample. Shapes: starts, targets [B, D]; scales [B]; history [B, k, D] world
     frames ending at the start (or None); `has_history` [B] says which rows' history is real; `limits`
     [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
     planner's knowledge sets it from the dataset, `cmctd.knowledge`); `mask` [B, D] which numbers of a
-    state guidance pulls on (None: all; object-wise guidance pulls one cube's position only)."""
+    state guidance pulls on (None: all; object-wise guidance pulls one cube's position only); `hold` the
+    world's hold rule (None: none), one for the whole request."""
 
     starts: np.ndarray
     targets: np.ndarray
@@ -54,13 +73,14 @@ class SampleRequest:
     has_history: np.ndarray | None = None
     limits: np.ndarray | None = None
     mask: np.ndarray | None = None
+    hold: Hold | None = None
 
     def __len__(self) -> int:
         return len(self.starts)
 
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
-                 limit: float | None = None, dim: int = 2, mask=None) -> SampleRequest:
+                 limit: float | None = None, dim: int = 2, mask=None, hold: Hold | None = None) -> SampleRequest:
     """Check and normalise the arguments of one request of `dim`-number states (broadcasting a scalar
     scale or kind); `limit` is the per-axis step bound of every row (None: no projection)."""
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, dim)
@@ -76,7 +96,7 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
     limits = np.full(b, np.inf if limit is None else float(limit))
     if mask is not None:
         mask = np.broadcast_to(np.asarray(mask, dtype=np.float64), (b, dim)).copy()
-    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask)
+    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask, hold)
 
 
 def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None,
@@ -96,7 +116,10 @@ def candidates_request(history, target, guidance, n: int, kind="goal", limit: fl
 def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest:
     """One request holding the rows of several (a model server's shared batch). Histories are cut or
     padded at the front to `frames` frames (the model reads only the last k + 1). Always a fresh copy
-    (arrays that arrive through Ray are read-only)."""
+    (arrays that arrive through Ray are read-only). The requests must share one hold rule (one world)."""
+    holds = {r.hold for r in requests}
+    if len(holds) > 1:
+        raise ValueError(f"requests of one batch have different hold rules: {holds}")
     hist, has = [], []
     for r in requests:
         if r.history is None:
@@ -114,7 +137,7 @@ def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest
     return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
                          np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
                          np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]),
-                         masks)
+                         masks, holds.pop() if holds else None)
 
 
 def row_limits(request: SampleRequest) -> np.ndarray:

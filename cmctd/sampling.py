@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from cmctd.guidance import ascent_direction
+from cmctd.guidance import ascent_direction, hold_projection
 from cmctd.model import PlannerModel
 from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, GUIDE_TOTAL, SampleRequest, make_request, row_limits
 from cmctd.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
@@ -74,9 +74,12 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         lv = torch.cat([hist_level, torch.full((b, c.plan_tokens), level, dtype=torch.long)], dim=1)
         start_in, world = norm.net_inputs(tokens, starts, c.frame_stack)
         x0 = model.net(tokens, lv, start_in, world)[:, 1:]
-        if guided:
+        if guided or request.hold is not None:
             frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
-            frames = frames + push * ramp * ascent_direction(frames, targets, kinds, mask)
+            if guided:
+                frames = frames + push * ramp * ascent_direction(frames, targets, kinds, mask)
+            if request.hold is not None:
+                frames = hold_projection(frames, starts, request.hold)
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
         if bound is not None:
             inc = x0.reshape(b, c.horizon, dim)

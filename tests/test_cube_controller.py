@@ -150,6 +150,7 @@ def test_a_cube_search_tree_runs_object_wise(single, tmp_path):
     tree = SearchTree(knowledge, real[0], spec)
     request = tree.objective.request(real[:1], 6)
     assert request.mask[:, world.cube_dims(0)].all() and not request.mask[:, :4].any()
+    assert request.hold == knowledge.hold_rule is not None          # sampled under the hold rule
     assert np.allclose(request.targets[:, world.cube_dims(0)], goal)
     scores = tree.objective.score(real[None], request)
     assert scores.valid[0] and scores.arrival[0] > 0 and scores.reward[0] > 0
@@ -222,6 +223,7 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     import json
 
     from cmctd.cluster.cli import main
+    from cmctd.model import load_checkpoint
 
     world, data = single
     path = tmp_path / f"{world.dataset_name}.npz"
@@ -244,11 +246,16 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     assert [r["query"] for r in results["runs"]] == ["task2"] * 3
     assert all(0 < r["steps"] <= 30 and isinstance(r["success"], bool) for r in results["runs"])
     assert "cache_hits" in results["runs"][0]["stats"]
+    assert results["command"].startswith("cmctd-cluster eval --env cube-single") and results["knowledge_detail"]["hold"]
+    assert results["planner_checkpoint"] == load_checkpoint(planner).content_hash
     assert sorted(p.name for p in out.glob("*.png")) == [f"cube-single-{n}-task2-s0.png" for n in ("df", "online", "replan")]
     plan_out = tmp_path / "plan"
     assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--out", str(plan_out), *files]) in (0, 1)
     record = json.loads((plan_out / "cube-single-df-task2-s0.json").read_text())
     assert len(record["executed"]) == record["steps"] + 1 and (plan_out / "cube-single-df-task2-s0.png").is_file()
+    assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--no-hold", "--out", str(plan_out),
+                 *files]) in (0, 1)
+    assert json.loads((plan_out / "cube-single-df-task2-s0.json").read_text())["knowledge_detail"]["hold"] is False
     capsys.readouterr()
     assert main(["eval", "--env", world.name, "--tasks", "7", *files]) == 2
     assert main(["eval", "--env", world.name, "--planner", "distributed", *files]) == 2

@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                      free=free_spaces[run.result.maze, run.result.planner], trace=run.trace)
 
     with tqdm(total=total, desc="eval", unit="run") as bar:
-        log = RunLog(out, bar, None if args.no_png else draw)
+        log = RunLog(out, bar, None if args.no_png else draw, {"command": " ".join(args.argv)})
         for m in mazes:
             for name in planner_names:
                 planner = planners[m, name]
@@ -119,12 +119,14 @@ def run_cube(args: argparse.Namespace) -> int:
     out = output_folder(args.out)
     names = [n.strip() for n in (args.planner or "online").split(",")]
     settings = settings_from_args(args)
-    setup = load_cube_setup(args.env, args.checkpoint, args.controller)
+    setup = load_cube_setup(args.env, args.checkpoint, args.controller, hold=settings.hold)
     planners = [make_cube_planner(n, setup, settings) for n in names]      # bad names fail before any work
     total = len(tasks) * len(planners) * len(args.seeds)
     t0 = time.perf_counter()
     with tqdm(total=total, desc="eval", unit="run") as bar:
-        log = RunLog(out, bar, None if args.no_png else (lambda path, run, title: save_cube_episode(path, run.episode, title)))
+        log = RunLog(out, bar, None if args.no_png else (lambda path, run, title: save_cube_episode(path, run.episode, title)),
+                     {"command": " ".join(args.argv), "planner_checkpoint": setup.model.content_hash,
+                      "knowledge_detail": setup.knowledge.describe()})
         for planner in planners:
             log.summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
                                                           max_steps=args.max_steps, on_run=log)))
@@ -138,8 +140,9 @@ class RunLog:
     """What eval does as each run finishes: keep its result, rewrite results.json (nothing computed is
     lost to a later failure), draw its PNG with `draw(path, run, title)` unless None, advance the bar."""
 
-    def __init__(self, out: Path, bar, draw: Callable[[Path, Run, str], None] | None):
+    def __init__(self, out: Path, bar, draw: Callable[[Path, Run, str], None] | None, about: dict | None = None):
         self.out, self.bar, self.draw = out, bar, draw
+        self.about = about or {}             # what produced these runs (command, planner files)
         self.results: list[RunResult] = []
         self.summaries: list[Summary] = []
 
@@ -155,13 +158,13 @@ class RunLog:
         self.bar.update(1)
 
     def write(self) -> None:
-        _write_json(self.out / "results.json", self.results, self.summaries)
+        _write_json(self.out / "results.json", self.results, self.summaries, self.about)
 
 
-def _write_json(path: Path, results: list[RunResult], summaries: list[Summary]) -> None:
+def _write_json(path: Path, results: list[RunResult], summaries: list[Summary], about: dict) -> None:
     from dataclasses import asdict
 
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"summaries": [asdict(s) for s in summaries],
+    tmp.write_text(json.dumps({**about, "summaries": [asdict(s) for s in summaries],
                                "runs": [r.to_json() for r in results]}, indent=1))
     tmp.replace(path)

@@ -153,6 +153,8 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-plan-cache", action="store_true",
                    help="cube envs, ablation: sample every move instead of reusing moves the search solved before")
+    p.add_argument("--no-hold", action="store_true",
+                   help="cube envs, ablation: sample plans without drawing the effector onto the cube it moves")
     p.add_argument("--no-shortcut", action="store_true",
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=1,
@@ -209,4 +211,5 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
                            progress="straight" if args.straight_progress else "free",
                            fast_replanning=not args.no_fast_replanning,
-                           shortcut=not args.no_shortcut, plan_cache=not args.no_plan_cache)
+                           shortcut=not args.no_shortcut, plan_cache=not args.no_plan_cache,
+                           hold=not args.no_hold)

@@ -102,8 +102,9 @@ def run_cube(args: argparse.Namespace) -> int:
     if not 1 <= task <= TASKS:
         raise UserError(f"cube tasks are 1-{TASKS}, got {task}")
     out = output_folder(args.out)
-    setup = load_cube_setup(args.env, args.checkpoint, args.controller)
-    planner = make_cube_planner(args.composer or "online", setup, settings_from_args(args))
+    settings = settings_from_args(args)
+    setup = load_cube_setup(args.env, args.checkpoint, args.controller, hold=settings.hold)
+    planner = make_cube_planner(args.composer or "online", setup, settings)
     run = run_cube_task(setup.world, task, planner, setup.controller, args.seed)
     result, episode = run.result, run.episode
     name = f"{result.maze}-{result.planner}-{result.query}-s{args.seed}"
