@@ -26,13 +26,19 @@ SUBGOAL_STEPS = 10
 SETTLE_STEPS = 20
 
 
+def check_tasks(tasks: list[int]) -> list[int]:
+    """`tasks` if every one is an OGBench evaluation task (1-5), else a `UserError` naming the range."""
+    if any(not 1 <= t <= TASKS for t in tasks):
+        raise UserError(f"cube tasks are 1-{TASKS}, got {','.join(map(str, tasks))}")
+    return list(tasks)
+
+
 class CubeEpisode:
     """A running cube episode; planners call `follow` with plans [T, state_dim] from the current state."""
 
     def __init__(self, world: CubeWorld, task_id: int, controller: CubeController, *, max_steps: int | None = None,
                  seed: int = 0):
-        if not 1 <= task_id <= TASKS:
-            raise UserError(f"task {task_id} is out of range for {world.name}; tasks are 1-{TASKS}")
+        check_tasks([task_id])
         self.world = world
         self.task_id = task_id
         self.controller = controller

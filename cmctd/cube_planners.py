@@ -78,7 +78,7 @@ def cube_search_spec(world: CubeWorld, s: PlannerSettings) -> SearchSpec:
     return SearchSpec(target=(0.0,) * (3 * world.cubes), guidance=levels, tolerance=CUBE_TOLERANCE,
                       budget=s.budget, max_concat=s.max_concat, full_horizon=STEP_LIMITS[world.cubes],
                       samples=s.samples or 50, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning,
-                      progress="straight", plan_cache=s.plan_cache)
+                      progress="straight", plan_cache=s.plan_cache, bounded=True)
 
 
 class DiffusionForcingPlanner(ReplanPlanner):

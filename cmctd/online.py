@@ -44,6 +44,8 @@ class OnlineComposer(Planner):
         while True:
             # a history token's frames and the state they end at, as the replanning loop stitches
             history = np.array(episode.states[-(self.sampler.frame_stack + 1):]) if searches else None
+            if self.retry:                  # a search plans the steps the episode has left
+                spec = replace(spec, full_horizon=episode.steps_left)
             tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history)
             tree.grow(self.sampler, rng)
             result = tree.result()

@@ -55,7 +55,10 @@ class SearchSpec:
     plans that do not arrive (rollout progress, their reward, best-of-N for rollouts, the best node):
     'free' = distance through the free space the planner knows (`Knowledge.distance`; our addition: a
     plan that turns away from the target to go round a wall is progress; in the paper mode, which knows
-    no free space, the straight line), 'straight' = straight-line distance (MCTD's).
+    no free space, the straight line), 'straight' = straight-line distance (MCTD's). bounded: plans
+    are executed as planned (cube envs), so no node past `full_horizon` steps is expanded and a plan
+    that arrives only after them is no goal (False: PointMaze, whose plans are shortcut at top speed
+    before execution, so their planned steps over-count).
     """
 
     target: tuple[float, float]
@@ -79,6 +82,7 @@ class SearchSpec:
     progress: str = "free"
     uct_c: float = UCT_C
     plan_cache: bool = False
+    bounded: bool = False
 
 
 @dataclass(eq=False)
@@ -170,7 +174,8 @@ class SearchTree:
     def expandable(self, index: int) -> bool:
         node = self.nodes[index]
         return (len(node.children) < self.spec.children and node.attempts < self.spec.children + RETRIES
-                and node.depth < self.spec.max_concat and not node.reached)
+                and node.depth < self.spec.max_concat and not node.reached
+                and not (self.spec.bounded and self.steps_of(index) >= self.spec.full_horizon))
 
     def select(self) -> int | None:
         """Descend from the root by UCT until a node with room for a child; None if nothing is left."""
@@ -219,6 +224,8 @@ class SearchTree:
                 continue
             segment = plans[best]
             reached = bool(scores.arrival[best] >= 0)
+            if reached and spec.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
+                reached = False            # arrives after the episode's last step: a plan like any other
             if reached:
                 segment = segment[: scores.arrival[best] + 1]
             self.nodes.append(Node(index, segment, parent.depth + 1, reached=reached))

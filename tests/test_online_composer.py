@@ -6,7 +6,7 @@ import numpy as np
 from cmctd.cube_knowledge import CUBE_GUIDANCE
 from cmctd.execution import FollowResult
 from cmctd.online import OnlineComposer
-from cmctd.tree import SearchSpec
+from cmctd.tree import SearchSpec, SearchTree
 
 
 class RestOfMoveSampler:
@@ -42,6 +42,10 @@ class StoppingEpisode:
     def done(self) -> bool:
         return self.success or self.steps >= self.max_steps
 
+    @property
+    def steps_left(self) -> int:
+        return self.max_steps - self.steps
+
     def follow(self, plan):
         self.followed.append(plan)
         k = min(self.keep, len(plan) - 1, self.max_steps - self.steps)
@@ -69,3 +73,24 @@ def test_the_online_composer_searches_again_from_where_a_run_stopped(move):
     for k, plan in enumerate(again.followed):             # each plan starts where the agent stood
         assert np.array_equal(plan[0], again.states[stood[k]])
     assert np.allclose(again.followed[1][:5], real[20:25])   # the second goes on with the rest of the move
+
+
+def test_a_bounded_tree_plans_no_further_than_the_steps_it_has(move):
+    """Cube plans execute as planned: a plan arriving after `full_horizon` steps is no goal and no node
+    past them is expanded; unbounded (PointMaze), the same plan is the goal."""
+    world, knowledge, real = move
+    goal = real[-1, world.cube_dims(0)]
+    arrival = int(np.argmax(np.linalg.norm(real[:, world.cube_dims(0)] - goal, axis=-1) <= 0.04))
+    assert arrival > 20
+    trees = {}
+    for bounded in (False, True):
+        spec = SearchSpec(target=tuple(goal), guidance=CUBE_GUIDANCE, tolerance=0.04, budget=6, samples=3,
+                          sim_samples=3, max_concat=3, full_horizon=arrival - 5, fast_replanning=False,
+                          bounded=bounded)
+        trees[bounded] = SearchTree(knowledge, real[0], spec)
+        trees[bounded].grow(RestOfMoveSampler(real), np.random.default_rng(0))
+    assert trees[False].result().success and trees[False].expansions == 2   # one round: the root's two slots
+    bounded = trees[True]
+    assert not bounded.result().success and bounded.result().reason == "no progress"
+    assert all(bounded.steps_of(i) >= arrival for i in range(1, len(bounded.nodes)))   # children: not expanded
+    assert bounded.expansions == 2                         # the root's two child slots, nothing under them

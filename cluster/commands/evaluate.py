@@ -15,7 +15,7 @@ from cmctd.cluster.commands.options import (add_planner_options, add_query, add_
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
 from cmctd.cube import CUBE_ENVS
-from cmctd.cube_execution import TASKS
+from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
 from cmctd.cube_plotting import save_cube_episode
 from cmctd.errors import UserError
@@ -113,9 +113,7 @@ def run_cube(args: argparse.Namespace) -> int:
                         ("--random-pairs", args.random_pairs), ("--noisy", args.noisy)):
         if given:
             raise UserError(f"{flag} is for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--tasks)")
-    tasks = args.tasks or list(range(1, TASKS + 1))
-    if any(not 1 <= t <= TASKS for t in tasks):
-        raise UserError(f"cube tasks are 1-{TASKS}, got {','.join(map(str, tasks))}")
+    tasks = check_tasks(args.tasks or list(range(1, TASKS + 1)))
     out = output_folder(args.out)
     names = [n.strip() for n in (args.planner or "online").split(",")]
     settings = settings_from_args(args)

@@ -13,7 +13,7 @@ from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_q
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, make_composer
 from cmctd.cube import CUBE_ENVS
-from cmctd.cube_execution import TASKS
+from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
 from cmctd.cube_plotting import save_cube_episode
 from cmctd.errors import UserError
@@ -98,9 +98,7 @@ def run_cube(args: argparse.Namespace) -> int:
     """`plan --env`: one cube task planned and executed; summary, JSON (plans, executed states) and PNG."""
     if args.start_cell or args.goal_cell:
         raise UserError(f"--start-cell/--goal-cell are for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--task)")
-    task = args.task or 1
-    if not 1 <= task <= TASKS:
-        raise UserError(f"cube tasks are 1-{TASKS}, got {task}")
+    task = check_tasks([args.task or 1])[0]
     out = output_folder(args.out)
     settings = settings_from_args(args)
     setup = load_cube_setup(args.env, args.checkpoint, args.controller, hold=settings.hold)
