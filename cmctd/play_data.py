@@ -121,13 +121,22 @@ def generate_play(world: CubeWorld, train: Path, episodes: int, val_episodes: in
     if progress:
         progress(done)
     if todo:
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_spawn()) as pool:
+        pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_spawn())
+        try:
             futures = [pool.submit(_make_part, world.name, seed, split, first, count,
                                    str(_part_path(parts, split, first, count))) for split, first, count in todo]
             for future in as_completed(futures):
                 done += future.result()
                 if progress:
                     progress(done)
+        except BaseException:
+            # Ctrl-C / SIGTERM / a failed chunk: stop now (waiting would finish every queued chunk);
+            # finished part files stay for the next run, an unfinished one was never renamed into place
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
     for split, path in (("train", train), ("val", val_path(train))):
         chunks = [load_dataset(_part_path(parts, split, first, count), world.name, extra=())
                   for first, count in plan[split]]

@@ -60,6 +60,28 @@ def test_an_interrupted_generation_reuses_its_finished_parts(tmp_path, monkeypat
     assert (ds.load_dataset(path, world.name, extra=())["actions"] == 0.5).all()
 
 
+def test_an_interrupt_stops_the_generation_at_once_and_keeps_finished_parts(tmp_path, monkeypatch):
+    """Ctrl-C (here: raised as the first chunk finishes) does not wait for the chunks still queued."""
+    import time
+
+    world = load_cube_world("cube-single")
+    monkeypatch.setattr(play_data, "CHUNK", 1)
+    path = tmp_path / f"{world.dataset_name}.npz"
+    calls, stopped = [], []
+
+    def progress(done):
+        calls.append(done)
+        if len(calls) == 2:                   # the first is the count before any work
+            stopped.append(time.perf_counter())
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        play_data.generate_play(world, path, episodes=1, val_episodes=5, seed=0, workers=1, progress=progress)
+    assert time.perf_counter() - stopped[0] < 2.0                    # one episode takes longer than this
+    parts = sorted(p.name for p in path.with_name(f".{path.stem}-seed0-parts").iterdir())
+    assert parts[0] == "train-0000000-1.npz" and len(parts) <= 2 and not path.exists()
+
+
 def test_foreign_dataset_files_are_refused(tmp_path, double_episode):
     path = tmp_path / "d.npz"
     ds.save_dataset(path, double_episode, "cube-double")
