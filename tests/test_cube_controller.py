@@ -179,7 +179,7 @@ def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_pla
         assert not ep.success
     finally:
         ep.close()
-    with pytest.raises(UserError, match="out of range"):
+    with pytest.raises(UserError, match="cube tasks are 1-5, got 6"):
         CubeEpisode(world, 6, c)
 
 
