@@ -51,8 +51,8 @@ class CubeKnowledge:
     @classmethod
     def from_model(cls, world: CubeWorld, model, hold: bool = True) -> "CubeKnowledge":
         speed = float(model.info["speed"])
-        return cls(world, speed, hold=hold, key=content_key("cube-knowledge", world.name, speed, hold, model.content_hash),
-                   source=f"planner checkpoint {model.content_hash[:12]}")
+        key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
+        return cls(world, speed, hold=hold, key=key, source=f"planner checkpoint {model.content_hash[:12]}")
 
     @property
     def label(self) -> str:

@@ -48,7 +48,7 @@ def hold_projection(frames: torch.Tensor, starts: torch.Tensor, hold: Hold) -> t
     full = torch.cat([starts.unsqueeze(1), frames], dim=1)                              # [B, T + 1, D]
     holder = full[..., hold.holder:hold.holder + 3]
     objects = torch.stack([full[..., i:i + 3] for i in hold.objects], dim=2)            # [B, T + 1, n, 3]
-    speed = torch.zeros(objects.shape[:3], dtype=frames.dtype)
+    speed = torch.zeros(objects.shape[:3], dtype=frames.dtype, device=frames.device)
     speed[:, 1:-1] = (objects[:, 2:] - objects[:, :-2]).norm(dim=-1) / 2               # central difference
     weight = ((speed - hold.slide) / hold.slide).clamp(0.0, 1.0)                        # 1 at twice `slide`
     if hold.before or hold.after:   # the grasp ahead of a move and the release after it
@@ -59,7 +59,8 @@ def hold_projection(frames: torch.Tensor, starts: torch.Tensor, hold: Hold) -> t
     shift = strongest.unsqueeze(-1) * (held - holder)                                   # [B, T + 1, 3]
     if hold.smooth > 0:
         r = int(3 * hold.smooth)
-        kernel = torch.exp(-0.5 * (torch.arange(-r, r + 1, dtype=frames.dtype) / hold.smooth) ** 2)
+        steps = torch.arange(-r, r + 1, dtype=frames.dtype, device=frames.device)
+        kernel = torch.exp(-0.5 * (steps / hold.smooth) ** 2)
         kernel = (kernel / kernel.sum()).view(1, 1, -1).repeat(3, 1, 1)
         shift = F.conv1d(F.pad(shift.transpose(1, 2), (r, r), mode="replicate"), kernel, groups=3).transpose(1, 2)
     out = frames.clone()
