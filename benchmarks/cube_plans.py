@@ -23,7 +23,7 @@ import numpy as np
 
 from cmctd.cube_execution import CubeEpisode
 from cmctd.cube_planners import cube_search_spec, load_cube_setup
-from cmctd.cube_reward import CubeRules, implausible, moving
+from cmctd.cube_reward import CubeRules, fast, implausible
 from cmctd.planners import PlannerSettings
 from cmctd.sampling import denoise, draw_noise
 
@@ -35,9 +35,9 @@ HELD = 0.015
 def held_share(cubes: np.ndarray, effector: np.ndarray, rules: CubeRules = CubeRules()) -> float:
     """Of the frames at which a cube moves faster than `rules.slide` per step, the share with the
     effector within `HELD` of it (cubes [B, T, n, 3], effector [B, T, 3]); nan with no such frame."""
-    fast = moving(cubes, replace(rules, window=2), 2 * rules.slide)
+    carried = fast(cubes, rules)
     near = np.linalg.norm(cubes - effector[:, :, None], axis=-1) <= HELD
-    return float(near[fast].mean()) if fast.any() else float("nan")
+    return float(near[carried].mean()) if carried.any() else float("nan")
 
 
 def measure(env: str, checkpoint: Path | None, samples: int, hold: bool) -> dict:

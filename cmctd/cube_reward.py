@@ -68,6 +68,12 @@ def moving(plans: np.ndarray, rules: CubeRules = CubeRules(), threshold: float |
     return shift > (rules.move if threshold is None else threshold)
 
 
+def fast(plans: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[B, T, cubes]: whether each cube travels faster than `rules.slide` per step (over two steps):
+    carried, not settling."""
+    return moving(plans, replace(rules, window=2), 2 * rules.slide)
+
+
 def stands_on(states: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
     """[..., i, j]: whether cube i stands on cube j (states [..., cubes, 3])."""
     z = states[..., 2]
@@ -125,8 +131,7 @@ def implausible(plans: np.ndarray, rules: CubeRules = CubeRules(),
     }
     if effector is not None:
         away = np.linalg.norm(plans - np.asarray(effector, dtype=np.float64)[:, :, None], axis=-1) > rules.reach
-        fast = moving(plans, replace(rules, window=2), 2 * rules.slide)
-        verdicts["untouched"] = sustained(move & fast & away, rules.window).any(axis=-1)
+        verdicts["untouched"] = sustained(move & fast(plans, rules) & away, rules.window).any(axis=-1)
     return verdicts
 
 

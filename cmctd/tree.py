@@ -87,11 +87,13 @@ class SearchSpec:
 
 @dataclass(eq=False)
 class Node:
-    """One plan in the tree. segment: [T, D] world frames, its first frame the parent's last."""
+    """One plan in the tree. segment: [T, D] world frames, its first frame the parent's last; steps: env
+    steps of the plan from the origin to the segment's end (the root: 0)."""
 
     parent: int
     segment: np.ndarray
     depth: int
+    steps: int = 0
     visits: int = 0
     value: float = 0.0
     reached: bool = False
@@ -161,14 +163,14 @@ class SearchTree:
 
     def steps_of(self, index: int) -> int:
         """Env steps the node's plan takes from the origin (the root holds 0 steps)."""
-        return sum(len(self.nodes[i].segment) - 1 for i in self._path(index) if self.nodes[i].parent >= 0)
+        return self.nodes[index].steps
 
-    def _path(self, index: int) -> list[int]:
-        out = []
-        while index >= 0:
-            out.append(index)
-            index = self.nodes[index].parent
-        return out[::-1]
+    def _attach(self, parent: int, segment: np.ndarray, reached: bool) -> int:
+        """A new child of node `parent` holding `segment`; returns its index."""
+        up = self.nodes[parent]
+        self.nodes.append(Node(parent, segment, up.depth + 1, up.steps + len(segment) - 1, reached=reached))
+        up.children.append(len(self.nodes) - 1)
+        return len(self.nodes) - 1
 
     # ---- the four steps --------------------------------------------------------------------
     def expandable(self, index: int) -> bool:
@@ -228,9 +230,7 @@ class SearchTree:
                 reached = False            # arrives after the episode's last step: a plan like any other
             if reached:
                 segment = segment[: scores.arrival[best] + 1]
-            self.nodes.append(Node(index, segment, parent.depth + 1, reached=reached))
-            parent.children.append(len(self.nodes) - 1)
-            kids.append(len(self.nodes) - 1)
+            kids.append(self._attach(index, segment, reached))
             if reached and self.goal_node is None:
                 self.goal_node = len(self.nodes) - 1
         return kids
@@ -286,10 +286,7 @@ class SearchTree:
     def _adopt(self, index: int, segments: list[np.ndarray]) -> None:
         """Hang an arriving rollout's plans under node `index` as a chain; its last node reaches."""
         for k, segment in enumerate(segments):
-            node = Node(index, segment, self.nodes[index].depth + 1, reached=k == len(segments) - 1)
-            self.nodes.append(node)
-            self.nodes[index].children.append(len(self.nodes) - 1)
-            index = len(self.nodes) - 1
+            index = self._attach(index, segment, reached=k == len(segments) - 1)
         if self.goal_node is None:
             self.goal_node = index
 
