@@ -7,18 +7,19 @@ import signal
 import sys
 import threading
 
-from cmctd.cluster.commands import build_graph, controller, dataset, evaluate, knowledge, plan, train, waypoints
+from cmctd.cluster.commands import (build_graph, controller, dataset, evaluate, knowledge, plan, train, vision,
+                                    waypoints)
 from cmctd.cluster.commands.options import OneLineParser
 from cmctd.cluster.ray_log import log_path, ray_messages
 from cmctd.errors import UserError
 
-COMMANDS = (plan, build_graph, dataset, knowledge, train, controller, evaluate, waypoints)
+COMMANDS = (plan, build_graph, dataset, knowledge, train, controller, vision, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="cmctd-cluster",
-        description="Compositional Monte Carlo Tree Diffusion on OGBench PointMaze (cube manipulation: datasets and controller so far).")
+        description="Compositional Monte Carlo Tree Diffusion on OGBench PointMaze, cube manipulation and Visual PointMaze.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)

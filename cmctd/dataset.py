@@ -49,7 +49,7 @@ def val_path(path: Path) -> Path:
     return Path(str(path).replace(".npz", "-val.npz"))
 
 
-def _next_cell_tables(world: World) -> dict[tuple[int, int], np.ndarray]:
+def next_cell_tables(world: World) -> dict[tuple[int, int], np.ndarray]:
     """For every goal cell, the BFS next cell from every cell: [rows, cols, 2]."""
     g = world.geometry
     tables = {}
@@ -61,12 +61,22 @@ def _next_cell_tables(world: World) -> dict[tuple[int, int], np.ndarray]:
     return tables
 
 
+def expert_action(world: World, table: np.ndarray, goal, xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """OGBench's noisy PointMaze expert: the unit vector toward the next BFS cell's centre on the way to
+    `goal` (`table`: its `next_cell_tables` entry) plus N(0, ACTION_NOISE^2), clipped to [-1, 1]."""
+    g = world.geometry
+    cell = tuple(g.xy_to_ij(xy))
+    sub = g.ij_to_xy(table[cell]) if g.is_free_cell(cell) else g.ij_to_xy(goal)
+    d = sub - xy
+    return np.clip(d / (np.linalg.norm(d) + 1e-6) + rng.normal(0.0, ACTION_NOISE, 2), -1.0, 1.0)
+
+
 def generate_stitch(world: World, episodes: int, seed: int,
                     progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
     """`episodes` stitch episodes of `EPISODE_STEPS` steps each, deterministic in `seed`."""
     g = world.geometry
     rng = np.random.default_rng(seed)
-    tables = _next_cell_tables(world)
+    tables = next_cell_tables(world)
     env = world.make_env(terminate_at_goal=False, max_episode_steps=EPISODE_STEPS)
     u = env.unwrapped
     n = episodes * EPISODE_STEPS
@@ -88,10 +98,7 @@ def generate_stitch(world: World, episodes: int, seed: int,
         table = tables[goal]
         for t in range(EPISODE_STEPS):
             xy = ob[:2]
-            cell = tuple(g.xy_to_ij(xy))
-            sub = g.ij_to_xy(table[cell]) if g.is_free_cell(cell) else g.ij_to_xy(goal)
-            d = sub - xy
-            action = np.clip(d / (np.linalg.norm(d) + 1e-6) + rng.normal(0.0, ACTION_NOISE, 2), -1.0, 1.0)
+            action = expert_action(world, table, goal, xy, rng)
             ob, _, terminated, truncated, info = env.step(action)
             out["observations"][k] = xy
             out["actions"][k] = action

@@ -111,31 +111,34 @@ def knowledge_mode(planner: Planner) -> str:
     return "oracle" if planner.knowledge is None else planner.knowledge.mode
 
 
-def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: Iterable[int], *,
-             max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False,
-             on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
-    """Every query with every seed; `on_run` sees each result as it finishes (progress, pictures)."""
+def evaluate_all(items: Iterable, seeds: Iterable[int], run_one: Callable[[object, int], Run],
+                 on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
+    """`run_one(item, seed)` for every item (query, task) with every seed; `on_run` sees each run as it
+    finishes (progress, pictures)."""
     results = []
-    for query in queries:
+    seeds = list(seeds)
+    for item in items:
         for seed in seeds:
-            run = run_query(world, query, planner, seed, max_steps=max_steps, noisy=noisy)
+            run = run_one(item, seed)
             results.append(run.result)
             if on_run is not None:
                 on_run(run)
     return results
+
+
+def evaluate(world: World, planner: Planner, queries: Iterable[Query], seeds: Iterable[int], *,
+             max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False,
+             on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
+    """Every query with every seed; `on_run` sees each result as it finishes (progress, pictures)."""
+    return evaluate_all(queries, seeds, lambda q, seed: run_query(world, q, planner, seed, max_steps=max_steps,
+                                                                  noisy=noisy), on_run)
 
 
 def evaluate_cube(world, planner: Planner, controller, tasks: Iterable[int], seeds: Iterable[int], *,
                   max_steps: int | None = None, on_run: Callable[[Run], None] | None = None) -> list[RunResult]:
     """Every cube task with every seed (`run_cube_task`); `on_run` sees each run as it finishes."""
-    results = []
-    for task in tasks:
-        for seed in seeds:
-            run = run_cube_task(world, task, planner, controller, seed, max_steps=max_steps)
-            results.append(run.result)
-            if on_run is not None:
-                on_run(run)
-    return results
+    return evaluate_all(tasks, seeds, lambda t, seed: run_cube_task(world, t, planner, controller, seed,
+                                                                    max_steps=max_steps), on_run)
 
 
 def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, *,
@@ -149,4 +152,20 @@ def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, 
     result = RunResult(world.name, planner.name, f"task{task_id}", seed, episode.success, episode.steps, 0,
                        total - episode.exec_time, episode.exec_time, episode.start_state.tolist(),
                        episode.target.tolist(), solution.stats, knowledge_mode(planner))
+    return Run(result, episode, solution.trace)
+
+
+def run_visual_query(world, query: Query, planner: Planner, vision, seed: int, *,
+                     max_steps: int = MAX_EPISODE_STEPS) -> Run:
+    """Run `planner` on one Visual PointMaze query with one seed (`cmctd.visual_execution`); the
+    evaluator's physical minimum and start / goal positions are the simulator's."""
+    from cmctd.visual_execution import VisualEpisode
+
+    episode = VisualEpisode(world, query, vision, max_steps=max_steps, seed=seed)
+    solution, total = _solve(planner, episode, seed)
+    maze = world.world
+    physical = maze.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, maze.goal_tolerance)
+    result = RunResult(world.name, planner.name, query.label, seed, episode.success, episode.steps, physical,
+                       total - episode.exec_time, episode.exec_time, episode.start_xy.tolist(),
+                       episode.goal_xy.tolist(), solution.stats, knowledge_mode(planner))
     return Run(result, episode, solution.trace)

@@ -75,17 +75,19 @@ def read_header(path: Path) -> dict:
     return _read(Path(path))[0]
 
 
-def read(path: Path, maze: str) -> Knowledge:
-    """The `data` knowledge in `path` for `maze`."""
+def read(path: Path, maze: str, dataset: str | None = None) -> Knowledge:
+    """The `data` knowledge in `path` for `maze` (a maze, or a visual world: `dataset` names the dataset
+    it must come from; default the maze's stitch dataset)."""
     path = Path(path)
     header, free = _read(path)
     if header["maze"] != maze:
         raise UserError(f"knowledge file {path} is for maze {header['maze']!r}, not {maze!r}")
     from cmctd.dataset import dataset_name
 
-    if not str(header["dataset"]).startswith(dataset_name(maze)):
+    dataset = dataset or dataset_name(maze)
+    if not str(header["dataset"]).startswith(dataset):
         raise UserError(f"knowledge file {path} was estimated from dataset {header['dataset']!r}, not from a "
-                        f"{dataset_name(maze)} dataset; rebuild it with `cmctd-cluster knowledge --maze {maze}`")
+                        f"{dataset} dataset; rebuild it with `cmctd-cluster knowledge --maze {maze}`")
     from cmctd.occupancy import PLAN_TOLERANCE
 
     return Knowledge(maze, "data", float(free.step), free, key=content_key(header["key"], PLAN_TOLERANCE),

@@ -8,7 +8,8 @@ noisy plan. The absolute start, normalised, is a conditioning vector added to ev
 walls depend on where the plan is; each token also sees Fourier features of its frames' absolute
 positions and, in a maze (`grid_dim` > 0, xy states), features read (bilinearly) from a learned grid
 over the maze at `grid_cell` resolution, because walls are a high-frequency function of position that a
-small network learns slowly from coordinates alone: the grid is the network's memory of the map. With
+small network learns slowly from coordinates alone: the grid is the network's memory of the map (it
+reads a state's first two numbers: the visual worlds' states start with the estimated position). With
 `offsets` (cube worlds: effector-cube and cube-cube pairs), each frame also carries the offsets between
 pairs of 3-d positions in it, raw and as Fourier features: whether a cube may move depends on where the
 gripper is relative to it, a difference of two absolute positions that a small network reads slowly
@@ -43,7 +44,8 @@ class NetConfig:
     #: world rectangle (x_lo, y_lo, x_hi, y_hi) the feature grid covers, its cell size and channels
     extent: tuple[float, float, float, float] = (-6.0, -6.0, 30.0, 30.0)
     grid_cell: float = 1.0
-    #: channels of the learned map grid (0: none; a grid needs xy states)
+    #: channels of the learned map grid (0: none); it reads a state's first two numbers as xy (PointMaze's
+    #: position, the visual worlds' estimated position)
     grid_dim: int = 8
     #: pairs (a, b) of first dims of 3-d positions in a frame whose offset frame[a:a+3] - frame[b:b+3]
     #: the network sees (cube worlds: each cube against the effector and against the other cubes)
@@ -104,8 +106,8 @@ class Denoiser(nn.Module):
         super().__init__()
         self.config = config
         dim = config.state_dim
-        if config.grid_dim and dim != 2:
-            raise ValueError("a map grid needs xy states (state_dim 2)")
+        if config.grid_dim and dim < 2:
+            raise ValueError("a map grid reads a state's first two numbers as xy (state_dim >= 2)")
         width = dim * config.frame_stack
         d = config.d_model
         self.inp = nn.Linear(width + config.frame_stack * (2 * dim * config.fourier + config.grid_dim
@@ -160,7 +162,7 @@ class Denoiser(nn.Module):
                 world: torch.Tensor) -> torch.Tensor:
         feats = [x, fourier_features(world, self.config.fourier, self.config.fourier_period).flatten(-2)]
         if self.config.grid_dim:
-            feats.append(self.map_features(world))
+            feats.append(self.map_features(world[..., :2]))
         if self.config.offsets:
             feats.append(self.offset_features(world))
         h = self.inp(torch.cat(feats, dim=-1)) + self.pos + self.level(level_embedding(levels, self.config.d_model))

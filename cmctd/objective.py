@@ -54,28 +54,36 @@ class Objective(Protocol):
 class TargetObjective:
     """A target point in the plane (PointMaze): candidates guided toward it over the spec's guidance set,
     the plausibility reward of `cmctd.reward` under the planner's knowledge, progress by `distance`
-    (through known free space, or the straight line)."""
+    (through known free space, or the straight line). With `dim` > 2 (the visual worlds: an estimated
+    position, then a latent) states carry more numbers after the position: the target is a whole state,
+    guidance pulls the position alone, everything is judged on the position, and no step bound is
+    projected (the numbers have different units)."""
 
-    dim = 2
-
-    def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray]):
+    def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2):
         self.knowledge = knowledge
         self.spec = spec
-        self.target = np.asarray(spec.target, dtype=np.float64)
+        self.dim = dim
+        self.state_target = np.asarray(spec.target, dtype=np.float64)
+        self.target = self.state_target[:2]
         self._distance = distance
 
     def request(self, history: np.ndarray, n: int) -> SampleRequest:
-        return candidates_request(history, self.target, self.spec.guidance, n, self.spec.kind,
-                                  self.knowledge.step_limit)
+        if self.dim == 2:
+            return candidates_request(history, self.target, self.spec.guidance, n, self.spec.kind,
+                                      self.knowledge.step_limit)
+        mask = np.zeros((n, self.dim))
+        mask[:, :2] = 1.0
+        return candidates_request(history, self.state_target, self.spec.guidance, n, self.spec.kind, None, mask=mask)
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
-        return score_plans(self.knowledge, plans, self.target, tolerance=self.spec.tolerance, distance=self._distance)
+        return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,
+                           distance=self._distance)
 
     def distance(self, states: np.ndarray) -> np.ndarray:
-        return self._distance(states)
+        return self._distance(np.asarray(states)[..., :2])
 
     def reaches(self, frames: np.ndarray) -> bool:
-        return bool((np.linalg.norm(frames - self.target, axis=-1) <= self.spec.tolerance).any())
+        return bool((np.linalg.norm(np.asarray(frames)[..., :2] - self.target, axis=-1) <= self.spec.tolerance).any())
 
     def recall(self, history: np.ndarray) -> None:
         return None                   # no plan cache in the maze: every call is sampled

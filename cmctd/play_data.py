@@ -9,30 +9,26 @@ with noise 0.1 and noise smoothing 0.5 acts; whenever it finishes a sub-task the
 recorded whole. Files use OGBench's `.npz` layout (observations, actions, terminals, qpos, qvel;
 `-val.npz` beside) and load with `ogbench.make_env_and_datasets(..., dataset_path=...)`.
 
-Each episode is seeded from (seed, split, index) alone, so a dataset is the same whatever the number
-of processes that made it; episodes are made in chunks, each saved as a part file as soon as it is
-done, so an interrupted generation resumes where it stopped.
+Episodes are made in parallel, resumable chunks (`cmctd.data_parts`), each seeded from (seed, split,
+index) alone.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from cmctd.cube import STACK_PROBABILITY, CubeWorld, load_cube_world, quiet_reset
-from cmctd.dataset import FIELDS, cache_dir, load_dataset, save_dataset, val_path
+from cmctd.data_parts import default_workers, episode_seed, generate_parts  # noqa: F401  (default_workers: the CLI's)
+from cmctd.dataset import FIELDS, cache_dir, load_dataset
 
 EPISODE_STEPS = 1001
 ORACLE_NOISE = 0.1
 ORACLE_SMOOTHING = 0.5
 #: Episodes per part file (one unit of work for a process; ~30 s of stepping here).
 CHUNK = 10
-SPLITS = {"train": 0, "val": 1}
 
 
 def default_path(world: CubeWorld) -> Path:
@@ -49,11 +45,6 @@ def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:
         raise UserError(f"dataset file {path} has {data['observations'].shape[1:]} observations; "
                         f"{world.name} has {world.obs_dim}")
     return data
-
-
-def episode_seed(seed: int, split: str, index: int) -> int:
-    """The seed of one episode: the env's reset and the oracle's (global numpy) draws."""
-    return int(np.random.SeedSequence([seed, SPLITS[split], index]).generate_state(1)[0])
 
 
 def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:
@@ -95,63 +86,15 @@ def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: in
     return {k: np.asarray(v, dtype=bool if k == "terminals" else np.float32) for k, v in out.items()}
 
 
-def _part_path(parts: Path, split: str, first: int, count: int) -> Path:
-    return parts / f"{split}-{first:07d}-{count}.npz"
-
-
-def _make_part(name: str, seed: int, split: str, first: int, count: int, path: str) -> int:
-    """A process's unit of work: one chunk of episodes, written to its part file."""
-    data = play_episodes(load_cube_world(name), seed, split, first, count)
-    save_dataset(Path(path), data, name)
-    return count
+def _play_chunk(name: str, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:
+    return play_episodes(load_cube_world(name), seed, split, first, count)
 
 
 def generate_play(world: CubeWorld, train: Path, episodes: int, val_episodes: int, seed: int, workers: int,
                   progress: Callable[[int], None] | None = None) -> None:
     """Write `train` and its `-val.npz` (`episodes` and `val_episodes` episodes) with `workers` processes,
     reusing finished part files of an earlier interrupted run with the same settings."""
-    train = Path(train)
-    parts = train.with_name(f".{train.stem}-seed{seed}-parts")
-    parts.mkdir(parents=True, exist_ok=True)
-    plan = {split: [(first, min(CHUNK, n - first)) for first in range(0, n, CHUNK)]
-            for split, n in (("train", episodes), ("val", val_episodes))}
-    todo = [(split, first, count) for split, chunks in plan.items() for first, count in chunks
-            if not _part_path(parts, split, first, count).is_file()]
-    done = sum(count for chunks in plan.values() for _, count in chunks) - sum(c for _, _, c in todo)
-    if progress:
-        progress(done)
-    if todo:
-        pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_spawn())
-        try:
-            futures = [pool.submit(_make_part, world.name, seed, split, first, count,
-                                   str(_part_path(parts, split, first, count))) for split, first, count in todo]
-            for future in as_completed(futures):
-                done += future.result()
-                if progress:
-                    progress(done)
-        except BaseException:
-            # Ctrl-C / SIGTERM / a failed chunk: stop now (waiting would finish every queued chunk);
-            # finished part files stay for the next run, an unfinished one was never renamed into place
-            for process in list(getattr(pool, "_processes", {}).values()):
-                process.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown()
-    for split, path in (("train", train), ("val", val_path(train))):
-        chunks = [load_dataset(_part_path(parts, split, first, count), world.name, extra=())
-                  for first, count in plan[split]]
-        save_dataset(path, {k: np.concatenate([c[k] for c in chunks]) for k in FIELDS}, world.name)
-    shutil.rmtree(parts)
-
-
-def _spawn():
-    import multiprocessing
-
-    return multiprocessing.get_context("spawn")
-
-
-def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)))
+    generate_parts(world.name, _play_chunk, train, episodes, val_episodes, seed, workers, CHUNK, progress)
 
 
 #: Windows the plausibility statistic judges: a 200-step plan's length, every 100 steps.

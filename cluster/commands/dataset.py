@@ -12,15 +12,16 @@ from tqdm import tqdm
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file
 from cmctd import dataset as ds
-from cmctd import play_data
+from cmctd import play_data, visual_data
 from cmctd.cube import CUBE_ENVS, load_cube_world
+from cmctd.visual import VISUAL_ENVS, is_visual_env, load_visual_world
 from cmctd.errors import UserError
 from cmctd.worlds import load_world
 
 #: Play data (cube envs) by default: OGBench's play sets hold 1000 (single, double), 3000 (triple) and
 #: 5000 (quadruple) episodes; here fewer, sized by what 2 cores make in reasonable time (README).
 PLAY_EPISODES = {"cube-single": 300, "cube-double": 500, "cube-triple": 1000, "cube-quadruple": 1000}
-CAP = "about 3 min per 5000 stitch episodes, 3 s per play episode and process here"
+CAP = "about 3 min per 5000 stitch episodes, 3 s per play episode and 5 s per visual episode and process here"
 
 
 def add_parser(sub) -> None:
@@ -30,14 +31,16 @@ def add_parser(sub) -> None:
                                    "OGBench's play protocol with its scripted plan oracle). Writes NAME.npz "
                                    "and NAME-val.npz.")
     add_maze(p, required=False)
-    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS) + "}", default=None, help="cube manipulation env")
+    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}", default=None,
+                   help="cube manipulation env (play data) or visual maze env (navigate data, 64×64 frames)")
     p.add_argument("--out", type=Path, default=None,
                    help=f"training file (default: {ds.cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz or "
                         f"ENV-play-v0.npz)")
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     p.add_argument("--episodes", type=at_most(1_000_000, CAP), default=None,
                    help=f"training episodes (default {ds.TRAIN_EPISODES} stitch; play: "
-                        + ", ".join(f"{k} {v}" for k, v in PLAY_EPISODES.items()) + ")")
+                        + ", ".join(f"{k} {v}" for k, v in PLAY_EPISODES.items())
+                        + f"; visual: {visual_data.TRAIN_EPISODES} of {visual_data.EPISODE_STEPS} steps)")
     p.add_argument("--val-episodes", type=at_most(1_000_000, CAP), default=None,
                    help=f"validation episodes (default {ds.VAL_EPISODES} stitch; play: a tenth of --episodes)")
     p.add_argument("--workers", type=at_most(256, "more processes than cores only slows each down"),
@@ -51,6 +54,8 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     if (args.maze is None) == (args.env is None):
         raise UserError("name one world: --maze MAZE (PointMaze stitch data) or --env ENV (cube play data)")
+    if args.env and is_visual_env(args.env):
+        return run_visual(args)
     return run_play(args) if args.env else run_stitch(args)
 
 
@@ -113,4 +118,27 @@ def run_play(args: argparse.Namespace) -> int:
                                 progress=lambda k: bar.update(k - bar.n))
     print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {play_data.EPISODE_STEPS} "
           f"steps, {workers} processes) in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def run_visual(args: argparse.Namespace) -> int:
+    world = load_visual_world(args.env)
+    train, val = _files(args, visual_data.default_path(world))
+    if args.stats:
+        for path in (train, val):
+            data = visual_data.load_visual(path, world)
+            print(json.dumps({"file": str(path), **visual_data.visual_stats(world, data)}))
+        return 0
+    if _kept(args, train, val):
+        return 0
+    episodes = args.episodes or visual_data.TRAIN_EPISODES
+    val_episodes = args.val_episodes or max(1, episodes // 10)
+    workers = args.workers or play_data.default_workers()
+    world.make_env().close()                       # no renderer: one error line before any process starts
+    t0 = time.perf_counter()
+    with tqdm(total=episodes + val_episodes, desc=f"{world.name} frames", unit="ep") as bar:
+        visual_data.generate_visual(world, train, episodes, val_episodes, args.seed, workers,
+                                    progress=lambda k: bar.update(k - bar.n))
+    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {visual_data.EPISODE_STEPS} "
+          f"frames, {workers} processes) in {time.perf_counter() - t0:.0f} s")
     return 0

@@ -11,18 +11,20 @@ from typing import Callable
 from tqdm import tqdm
 
 from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list, output_folder,
-                                      runtime_from_args, settings_from_args)
+                                      runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
 from cmctd.cube import CUBE_ENVS
 from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
 from cmctd.cube_plotting import save_cube_episode
+from cmctd.visual_planners import VISUAL_PLANNERS, make_visual_planner
 from cmctd.errors import UserError
 from cmctd.evaluation import Run, RunResult, Summary, evaluate, evaluate_cube
 from cmctd.execution import MAX_EPISODE_STEPS
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
+from cmctd.visual import VISUAL_ENVS, is_visual_env
 from cmctd.worlds import MAZES, check_maze, load_world
 
 
@@ -31,8 +33,11 @@ def add_parser(sub) -> None:
                        description="Run planners on tasks x seeds, executed in the real MuJoCo env. "
                                    "Prints a table, writes results.json and a PNG per run.")
     p.add_argument("--maze", default=None, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
-    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS) + "}",
-                   help="cube manipulation env instead of a maze (planners: " + ", ".join(CUBE_PLANNERS) + ")")
+    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
+                   help="cube manipulation env instead of a maze (planners: " + ", ".join(CUBE_PLANNERS)
+                        + "), or a visual maze env (planners: " + ", ".join(VISUAL_PLANNERS) + ")")
+    p.add_argument("--vision", type=Path, default=None,
+                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     p.add_argument("--planner", default=None,
                    help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle; cube envs: "
                         f"{', '.join(CUBE_PLANNERS)}, default online)")
@@ -66,6 +71,10 @@ def format_table(summaries: list[Summary]) -> str:
 def run(args: argparse.Namespace) -> int:
     if (args.maze is None) == (args.env is None):
         raise UserError("name one world: --maze MAZE[,MAZE...] (PointMaze) or --env ENV (cube manipulation)")
+    if args.env is not None and is_visual_env(args.env):
+        return run_visual(args)
+    if args.vision is not None:
+        raise UserError("--vision is for visual envs (" + ", ".join(VISUAL_ENVS) + ")")
     if args.env is not None:
         return run_cube(args)
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
@@ -128,6 +137,39 @@ def run_cube(args: argparse.Namespace) -> int:
         for planner in planners:
             log.summaries.append(Summary.of(evaluate_cube(setup.world, planner, setup.controller, tasks, args.seeds,
                                                           max_steps=args.max_steps, on_run=log)))
+    log.write()
+    print(format_table(log.summaries))
+    print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
+    return 0
+
+
+def run_visual(args: argparse.Namespace) -> int:
+    """`eval --env visual-pointmaze-*`: visual planners on the maze's queries x seeds, from frames."""
+    from cmctd.evaluation import evaluate_all, run_visual_query
+    from cmctd.visual import load_visual_world
+    from cmctd.visual_plotting import save_visual_episode
+
+    if args.noisy:
+        raise UserError("--noisy is not supported for visual envs (the paper's protocol: no start/goal noise)")
+    world = load_visual_world(args.env)
+    queries = queries_from_args(world.world, args.tasks, args.start_cell, args.goal_cell, args.random_pairs,
+                                args.pairs_seed)
+    out = output_folder(args.out)
+    names = [n.strip() for n in (args.planner or "online").split(",")]
+    settings = settings_from_args(args)
+    setup = visual_setup_from_args(args, settings)
+    planners = [make_visual_planner(n, setup, settings) for n in names]    # bad names fail before any work
+    total = len(queries) * len(planners) * len(args.seeds)
+    free = setup.knowledge.positions.free
+    t0 = time.perf_counter()
+    with tqdm(total=total, desc="eval", unit="run") as bar:
+        log = RunLog(out, bar, None if args.no_png else (lambda path, run, title: save_visual_episode(
+            path, run.episode, title, free=free, trace=run.trace)),
+                     {"command": " ".join(args.argv), "planner_checkpoint": setup.model.content_hash,
+                      "vision_checkpoint": setup.vision.content_hash, "knowledge_detail": setup.knowledge.describe()})
+        for planner in planners:
+            log.summaries.append(Summary.of(evaluate_all(queries, args.seeds, lambda q, seed: run_visual_query(
+                world, q, planner, setup.vision, seed, max_steps=args.max_steps or MAX_EPISODE_STEPS), log)))
     log.write()
     print(format_table(log.summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")

@@ -213,3 +213,16 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            fast_replanning=not args.no_fast_replanning,
                            shortcut=not args.no_shortcut, plan_cache=not args.no_plan_cache,
                            hold=not args.no_hold)
+
+
+def visual_setup_from_args(args: argparse.Namespace, settings: PlannerSettings):
+    """A visual env's learned files (`cmctd.visual_planners.load_visual_setup`) as `eval` / `plan` name
+    them, after refusing the options that are not for visual envs."""
+    from cmctd.visual_planners import load_visual_setup
+
+    if getattr(args, "controller", None) is not None:
+        raise UserError("--controller is for cube envs; a visual env's controller is in its --vision checkpoint")
+    if settings.knowledge != "data":
+        raise UserError(f"--knowledge {settings.knowledge} is for PointMaze; a visual env's planner knows what its "
+                        f"estimator read off the dataset's frames (data)")
+    return load_visual_setup(args.env, args.checkpoint, args.vision, settings.knowledge_file)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
-                                      output_folder, runtime_from_args, settings_from_args)
+                                      output_folder, runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, make_composer
 from cmctd.cube import CUBE_ENVS
@@ -20,6 +20,8 @@ from cmctd.errors import UserError
 from cmctd.evaluation import run_cube_task, run_query
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
+from cmctd.visual import VISUAL_ENVS, is_visual_env
+from cmctd.visual_planners import VISUAL_PLANNERS, make_visual_planner
 from cmctd.worlds import load_world
 
 
@@ -29,8 +31,11 @@ def add_parser(sub) -> None:
                        description="Plan a start/goal query with a composer, execute the plan in the real "
                                    "MuJoCo env, print a summary, and write plan.json and plan.png.")
     add_maze(p, required=False)
-    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS) + "}",
-                   help="cube manipulation env instead of a maze (composers: " + ", ".join(CUBE_PLANNERS) + ")")
+    p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
+                   help="cube manipulation env instead of a maze (composers: " + ", ".join(CUBE_PLANNERS)
+                        + "), or a visual maze env (composers: " + ", ".join(VISUAL_PLANNERS) + ")")
+    p.add_argument("--vision", type=Path, default=None,
+                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     add_query(p, many=False)
     p.add_argument("--composer", default=None,
                    help=f"one of: {', '.join(COMPOSER_NAMES)} (default distributed; cube envs: "
@@ -47,6 +52,10 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     if (args.maze is None) == (args.env is None):
         raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
+    if args.env is not None and is_visual_env(args.env):
+        return run_visual(args)
+    if args.vision is not None:
+        raise UserError("--vision is for visual envs (" + ", ".join(VISUAL_ENVS) + ")")
     if args.env is not None:
         return run_cube(args)
     args.composer = args.composer or "distributed"
@@ -114,6 +123,37 @@ def run_cube(args: argparse.Namespace) -> int:
     print(f"{result.maze} {result.query} {result.planner} [knowledge {setup.knowledge.label}]: "
           f"{'SUCCESS' if result.success else 'FAILURE'}; executed {result.steps} of {episode.max_steps} steps; "
           f"planning {result.planning_time:.2f} s")
+    if result.stats:
+        print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items()))
+    print(f"wrote {out / (name + '.json')} and {name}.png")
+    return 0 if result.success else 1
+
+
+def run_visual(args: argparse.Namespace) -> int:
+    """`plan --env visual-pointmaze-*`: one query planned from frames and executed; summary, JSON, PNG."""
+    from cmctd.evaluation import run_visual_query
+    from cmctd.visual_plotting import save_visual_episode
+
+    settings = settings_from_args(args)
+    setup = visual_setup_from_args(args, settings)
+    out = output_folder(args.out)
+    tasks = [args.task] if args.task is not None else (None if args.start_cell else [1])
+    query = queries_from_args(setup.world.world, tasks, args.start_cell, args.goal_cell)[0]
+    planner = make_visual_planner(args.composer or "online", setup, settings)
+    run = run_visual_query(setup.world, query, planner, setup.vision, args.seed)
+    result, episode = run.result, run.episode
+    name = f"{result.maze}-{result.planner}-{result.query}-s{args.seed}"
+    record = {**result.to_json(), "knowledge_detail": setup.knowledge.describe(),
+              "planner_checkpoint": setup.model.content_hash, "vision_checkpoint": setup.vision.content_hash,
+              "plan": [p.tolist() for p in episode.plans], "executed": np.asarray(episode.path).tolist(),
+              "executed_estimated": np.asarray(episode.states)[:, :2].tolist()}
+    (out / f"{name}.json").write_text(json.dumps(record))
+    save_visual_episode(out / f"{name}.png", episode, f"{name}: {'success' if result.success else 'failure'}, "
+                        f"{result.steps} steps", free=setup.knowledge.positions.free, trace=run.trace)
+    ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
+    print(f"{result.maze} {result.query} {result.planner} [knowledge {setup.knowledge.label}]: "
+          f"{'SUCCESS' if result.success else 'FAILURE'}; executed {result.steps} steps (physical minimum "
+          f"{result.physical_min}, {ratio}); planning {result.planning_time:.2f} s")
     if result.stats:
         print("search: " + ", ".join(f"{k}={v}" for k, v in result.stats.items()))
     print(f"wrote {out / (name + '.json')} and {name}.png")

@@ -13,6 +13,7 @@ from cmctd.cluster.commands.options import add_maze, at_most, output_file, posit
 from cmctd import dataset as ds
 from cmctd import play_data
 from cmctd.cube import CUBE_ENVS, load_cube_world
+from cmctd.visual import VISUAL_ENVS, is_visual_env
 from cmctd.cube_knowledge import data_speed
 from cmctd.errors import UserError
 from cmctd.model import save_checkpoint, shipped_checkpoint
@@ -29,7 +30,11 @@ def add_parser(sub) -> None:
                                    "(generated first if missing), or of a cube env on its play dataset "
                                    "(--env). Writes a checkpoint with EMA weights.")
     add_maze(p, required=False)
-    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS) + "}", default=None, help="cube manipulation env")
+    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}", default=None,
+                   help="cube manipulation env, or visual maze env (plans of estimated positions and VAE latents)")
+    p.add_argument("--vision", type=Path, default=None, metavar="CHECKPOINT",
+                   help="visual envs: the vision checkpoint whose latents the planner plans (default: the one "
+                        "train-vision wrote, else the shipped one)")
     p.add_argument("--horizon", type=at_most(2000, "a plan is one transformer input"), default=None,
                    help=f"cube envs: env steps per plan, a multiple of 10 (default {CUBE_HORIZON})")
     p.add_argument("--dataset", type=Path, default=None,
@@ -72,6 +77,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--lr must be positive, got {args.lr}")
     if args.first_frames is not None and not 0 <= args.first_frames <= 1:
         raise UserError(f"--first-frames is a fraction in [0, 1], got {args.first_frames}")
+    if args.env and is_visual_env(args.env):
+        from cmctd.cluster.commands.train_visual import run_visual
+
+        return run_visual(args, _train_and_save)
+    if args.vision is not None:
+        raise UserError("--vision is for visual envs (visual-pointmaze-medium, visual-pointmaze-large)")
     if args.env:
         return run_cube(args)
     if args.horizon is not None:
@@ -124,7 +135,7 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
                     world_flags: str, shipped: Path | None, extra_info: dict | None = None) -> int:
     """Train, record the command (and `extra_info`: what the planner learned of its world beside the
     network) in the checkpoint, save it."""
-    first = args.first_frames if args.first_frames is not None else (CUBE_FIRST_FRAMES if args.env else 0.0)
+    first = args.first_frames if args.first_frames is not None else (CUBE_FIRST_FRAMES if args.env and not is_visual_env(args.env) else 0.0)
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
                                threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
     init = None

@@ -1,0 +1,51 @@
+"""`cmctd-cluster train --env visual-pointmaze-*`: the planner over estimated positions and latents of the
+vision checkpoint's encoding of the frames, and the knowledge file estimated from those positions."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from cmctd import dataset as ds
+from cmctd import knowledge_file, occupancy, visual_data
+from cmctd.cluster.commands.options import output_file
+from cmctd.errors import UserError
+from cmctd.model import shipped_checkpoint
+from cmctd.network import NetConfig
+from cmctd.visual import load_visual_world
+from cmctd.visual_files import load_world_vision, plan_states
+
+
+def run_visual(args: argparse.Namespace, train_and_save) -> int:
+    world = load_visual_world(args.env)
+    if args.horizon is not None and args.horizon % 10:
+        raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {args.horizon}")
+    if args.no_offsets:
+        raise UserError("--no-offsets is for cube envs")
+    horizon = args.horizon or 100
+    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
+    vision = load_world_vision(world, args.vision)
+    path = args.dataset or visual_data.default_path(world)
+    data, frames_sha = {}, hashlib.sha256()
+    for split, p in (("train", path), ("val", ds.val_path(path))):
+        print(f"encoding the {split} frames of {p.name}")
+        d = visual_data.load_visual(p, world)
+        if split == "train":
+            frames_sha.update(np.ascontiguousarray(d["observations"][::97]).tobytes())
+        data[split] = plan_states(vision, d["observations"], visual_data.EPISODE_STEPS)
+    # what the planner knows of the maze: free space and speed of its own position estimates
+    est = occupancy.estimate(data["train"][..., :2])
+    kpath = knowledge_file.default_path(world.name) if args.out is None else Path(out).with_name(f"{world.name}-knowledge.npz")
+    knowledge_file.write(kpath, world.name, world.dataset_name, frames_sha.hexdigest()[:16], est,
+                         {"positions": f"estimated by vision checkpoint {vision.content_hash[:12]}"})
+    print(f"wrote {kpath}: speed {est.speed:.3f}, {est.free_points} free lattice points")
+    positions = data["train"][..., :2].reshape(-1, 2)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
+    net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=vision.state_dim,
+                           plan_tokens=horizon // 10, extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+    return train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}",
+                          shipped_checkpoint(world.name), {"vision": vision.content_hash, "speed": est.speed})

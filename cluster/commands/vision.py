@@ -1,0 +1,80 @@
+"""`cmctd-cluster train-vision`: train a visual world's VAE, position estimator and inverse dynamics on
+its frames (`cmctd.vision`) and report their validation errors."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cmctd import dataset as ds
+from cmctd import visual_data
+from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.model import shipped_checkpoint
+from cmctd.visual import VISUAL_ENVS, load_visual_world
+from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
+
+
+def add_parser(sub) -> None:
+    d = VisionTraining()
+    p = sub.add_parser("train-vision", help="train a visual env's VAE, position estimator and inverse dynamics",
+                       description="Train what a visual env's planner perceives with, on its frames: the VAE "
+                                   "(8 latent numbers per 64×64 frame), then on the latents the position "
+                                   "estimator (trained on the dataset's recorded positions) and the inverse "
+                                   "dynamics controller. Writes one checkpoint; prints the validation errors "
+                                   "(JSON).")
+    p.add_argument("--env", required=True, metavar="{" + ",".join(VISUAL_ENVS) + "}", help="visual maze env")
+    p.add_argument("--dataset", type=Path, default=None,
+                   help="training .npz (default: the cache's ENV-navigate-v0.npz; `cmctd-cluster dataset --env`)")
+    p.add_argument("--vae-steps", type=at_most(10_000_000, "about 4 steps/s on a CPU"), default=d.vae_steps,
+                   help=f"VAE gradient steps (default {d.vae_steps})")
+    p.add_argument("--head-steps", type=at_most(10_000_000, "about 200 steps/s on a CPU"), default=d.head_steps,
+                   help=f"gradient steps of each head (default {d.head_steps})")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=d.threads,
+                   help=f"torch threads (default {d.threads})")
+    p.add_argument("--evaluate", type=Path, default=None, metavar="CHECKPOINT",
+                   help="only report this vision checkpoint's validation errors")
+    p.add_argument("--out", type=Path, default=None,
+                   help="checkpoint file (default: CMCTD_HOME/checkpoints/ENV-vision.pt)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    world = load_visual_world(args.env)
+    path = args.dataset or visual_data.default_path(world)
+    val = visual_data.load_visual(ds.val_path(path), world)
+    if args.evaluate is not None:
+        model = load_vision(args.evaluate, world.name)
+        print(json.dumps({"env": world.name, "checkpoint": str(args.evaluate),
+                          **validation_errors(model, val, visual_data.EPISODE_STEPS)}))
+        return 0
+    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-vision.pt")
+    train = visual_data.load_visual(path, world)
+    cfg = VisionTraining(vae_steps=args.vae_steps, head_steps=args.head_steps, seed=args.seed, threads=args.threads)
+    t0 = time.perf_counter()
+    bars: dict[str, tqdm] = {}
+    totals = {"vae": cfg.vae_steps, "estimator": cfg.head_steps, "inverse": cfg.head_steps}
+
+    def on_step(name: str, step: int, loss: float) -> None:
+        if name not in bars:
+            bars[name] = tqdm(total=totals[name], desc=f"{world.name} {name}", unit="step")
+        bars[name].update(1)
+        if step % 20 == 0 or step == totals[name]:
+            bars[name].set_postfix(loss=f"{loss:.5f}")
+        if step == totals[name]:
+            bars[name].close()
+
+    model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, on_step=on_step)
+    model.info["command"] = (f"cmctd-cluster train-vision --env {world.name} --vae-steps {args.vae_steps} "
+                             f"--head-steps {args.head_steps} --seed {args.seed}")
+    digest = save_vision(model, out)
+    print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s")
+    print(json.dumps({"env": world.name, **{k: v for k, v in model.info.items() if k.startswith("val_")}}))
+    shipped = shipped_checkpoint(f"{world.name}-vision")
+    if out.resolve() != shipped:
+        print(f"to ship it with the package: cp {out} {shipped}")
+    return 0

@@ -1,0 +1,81 @@
+"""The frame autoencoder of the visual worlds: a convolutional VAE, 64×64×3 frames <-> 8 latent numbers.
+
+As the paper (appendix C, visual maze, after MCTD): frames are encoded into an 8-dimensional latent in
+which plans are made. The maze's frames are one static picture but for a ~2-pixel agent, so a plain
+pixel loss is met by drawing the background and blurring the agent away; the reconstruction loss
+therefore weights the pixels that differ from the dataset's median frame (`foreground`, learned from
+the frames alone) `FOREGROUND_WEIGHT` times more.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+#: How much more a pixel that differs from the median frame counts in the reconstruction loss.
+FOREGROUND_WEIGHT = 200.0
+#: A pixel differs from the median frame when a channel is this far off (of 1).
+FOREGROUND_THRESHOLD = 0.1
+
+
+@dataclass(frozen=True)
+class VAEConfig:
+    latent: int = 8
+    width: int = 32
+    beta: float = 1.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class VAE(nn.Module):
+    """Four stride-2 convolutions to 4×4, a linear layer to the latent's mean and log-variance; the
+    decoder mirrors it. Frames are float [B, 3, 64, 64] in [0, 1]."""
+
+    def __init__(self, config: VAEConfig):
+        super().__init__()
+        self.config = config
+        w = config.width
+        chans = [3, w, 2 * w, 4 * w, 4 * w]
+        enc: list[nn.Module] = []
+        for a, b in zip(chans[:-1], chans[1:]):
+            enc += [nn.Conv2d(a, b, 4, 2, 1), nn.GELU()]
+        self.encoder = nn.Sequential(*enc, nn.Flatten(), nn.Linear(chans[-1] * 16, 2 * config.latent))
+        dec: list[nn.Module] = []
+        rev = chans[::-1]
+        for a, b in zip(rev[:-1], rev[1:]):
+            dec += [nn.ConvTranspose2d(a, b, 4, 2, 1), nn.GELU()]
+        self.lift = nn.Linear(config.latent, chans[-1] * 16)
+        self.decoder = nn.Sequential(*dec[:-1])
+        self._top = chans[-1]
+
+    def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mean, log-variance) [B, latent] of frames [B, 3, 64, 64]."""
+        mean, logvar = self.encoder(frames).chunk(2, dim=-1)
+        return mean, logvar.clamp(-10.0, 5.0)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """Frames [B, 3, 64, 64] in [0, 1] of latents [B, latent]."""
+        return torch.sigmoid(self.decoder(self.lift(z).view(-1, self._top, 4, 4)))
+
+    def loss(self, frames: torch.Tensor, background: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """The weighted reconstruction error plus beta times the KL term, per frame."""
+        mean, logvar = self.encode(frames)
+        eps = torch.randn(mean.shape, generator=generator)
+        recon = self.decode(mean + eps * (0.5 * logvar).exp())
+        weight = 1.0 + FOREGROUND_WEIGHT * foreground(frames, background)
+        rec = (weight * (recon - frames) ** 2).sum(dim=(1, 2, 3))
+        kl = 0.5 * (mean ** 2 + logvar.exp() - 1.0 - logvar).sum(dim=-1)
+        return (rec + self.config.beta * kl).mean()
+
+
+def foreground(frames: torch.Tensor, background: torch.Tensor) -> torch.Tensor:
+    """[B, 1, H, W]: 1 where a frame differs from the median frame `background` [3, H, W]."""
+    return ((frames - background).abs().amax(dim=1, keepdim=True) > FOREGROUND_THRESHOLD).float()
+
+
+def to_tensor(frames) -> torch.Tensor:
+    """uint8 frames [B, H, W, 3] -> float [B, 3, H, W] in [0, 1]."""
+    return torch.as_tensor(frames).permute(0, 3, 1, 2).float().div_(255.0)

@@ -1,0 +1,102 @@
+"""One Visual PointMaze episode in the real MuJoCo env: reset to a query, follow plans of planned
+states (estimated position + latent) with the learned inverse dynamics, record what happened.
+
+The planner is given the start frame and the goal frame (OGBench's `info["goal"]`, rendered at the goal)
+and sees only frames afterwards: every state is `VisionModel.states` of a frame. Success is the env's own
+flag. The true positions (`path`) are recorded for the evaluator and the pictures only.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cmctd.controller import WaypointTracker
+from cmctd.execution import MAX_EPISODE_STEPS, FollowResult
+from cmctd.vision import VisionModel
+from cmctd.visual import VisualWorld
+from cmctd.worlds import Query
+
+#: After a plan's last state is reached (by estimated position), steps spent holding it at most.
+SETTLE_STEPS = 10
+
+
+class VisualEpisode:
+    """A running episode; planners call `follow` with plans [T, 2 + latent] from the current state."""
+
+    def __init__(self, world: VisualWorld, query: Query, vision: VisionModel, *, max_steps: int = MAX_EPISODE_STEPS,
+                 seed: int = 0):
+        self.visual = world
+        self.world = world.world
+        self.query = query
+        self.vision = vision
+        self.max_steps = max_steps
+        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=False)
+        u = self.env.unwrapped
+        options = dict(task_info=dict(init_ij=query.start_ij, goal_ij=query.goal_ij))
+        state = np.random.get_state()          # OGBench's reset draws from numpy's global generator
+        np.random.seed(seed)
+        try:
+            _, info = self.env.reset(seed=seed, options=options)
+        finally:
+            np.random.set_state(state)
+        u.set_xy(np.asarray(query.start_xy))   # the paper's protocol: no start noise
+        frame = u.get_ob()
+        self.goal_frame = np.asarray(info["goal"])
+        self.frames: list[np.ndarray] = [frame]
+        self.states: list[np.ndarray] = [vision.states(frame[None])[0]]
+        self.target = vision.states(self.goal_frame[None])[0]
+        self.start_xy = np.array(u.get_xy(), dtype=np.float64)
+        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
+        self.path: list[np.ndarray] = [self.start_xy.copy()]
+        self.plans: list[np.ndarray] = []
+        self.steps = 0
+        self.success = False
+        self.exec_time = 0.0
+
+    @property
+    def start_state(self) -> np.ndarray:
+        return self.states[0]
+
+    @property
+    def steps_left(self) -> int:
+        return self.max_steps - self.steps
+
+    @property
+    def done(self) -> bool:
+        return self.success or self.steps >= self.max_steps
+
+    def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
+        """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
+        at each step the inverse dynamics' action from the last two latents to the planned latent after
+        the one reached. Stops at success, at the episode limit, or `SETTLE_STEPS` after the plan's end."""
+        t0 = time.perf_counter()
+        plan = np.asarray(plan, dtype=np.float64)
+        self.plans.append(plan)
+        tracker = WaypointTracker(plan[:, :2])
+        budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
+        taken = settle = 0
+        u = self.env.unwrapped
+        while taken < budget and not self.success:
+            now = self.states[-1]
+            before = self.states[-2] if len(self.states) > 1 else now
+            tracker.act(now[:2])
+            ahead = plan[min(tracker.index + 1, len(plan) - 1)]
+            action = self.vision.action(before[2:], now[2:], ahead[2:])[0]
+            frame, _, _, _, info = self.env.step(np.clip(action, -1.0, 1.0))
+            self.frames.append(frame)
+            self.states.append(self.vision.states(frame[None])[0])
+            self.path.append(np.array(u.get_xy(), dtype=np.float64))
+            taken += 1
+            self.steps += 1
+            self.success = bool(info.get("success", 0.0))
+            if tracker.index >= len(plan) - 2:
+                settle += 1
+                if settle > SETTLE_STEPS:
+                    break
+        self.exec_time += time.perf_counter() - t0
+        return FollowResult(taken, self.success)
+
+    def close(self) -> None:
+        self.env.close()

@@ -1,0 +1,55 @@
+"""Where a visual world's learned files are found, and the states its planner is trained on.
+
+Three files per world, each the one a user named, else the one built under `$CMCTD_HOME`, else the one
+shipped with the package: the vision checkpoint (`cmctd-cluster train-vision`), the planner checkpoint
+and the knowledge file (both `cmctd-cluster train --env`; the planner records the vision checkpoint's
+hash, so a planner is never paired with latents it was not trained on).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cmctd import knowledge_file
+from cmctd.artifacts import find_artifact
+from cmctd.dataset import cache_dir
+from cmctd.errors import UserError
+from cmctd.knowledge import Knowledge
+from cmctd.model import PlannerModel, load_checkpoint, shipped_checkpoint
+from cmctd.vision import VisionModel, load_vision
+from cmctd.visual import VisualWorld
+
+
+def vision_path(world: VisualWorld, named: Path | None = None) -> Path:
+    return find_artifact(named, cache_dir() / "checkpoints" / f"{world.name}-vision.pt",
+                         shipped_checkpoint(f"{world.name}-vision"),
+                         f"no vision checkpoint for {world.name}: train one with `cmctd-cluster train-vision --env {world.name}`")
+
+
+def load_world_vision(world: VisualWorld, named: Path | None = None) -> VisionModel:
+    return load_vision(vision_path(world, named), world.name)
+
+
+def load_visual_planner(world: VisualWorld, vision: VisionModel, named: Path | None = None) -> PlannerModel:
+    """The planner of `world`, checked to plan `vision`'s states."""
+    path = find_artifact(named, cache_dir() / "checkpoints" / f"{world.name}.pt", shipped_checkpoint(world.name),
+                         f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
+    model = load_checkpoint(path, world.name)
+    if model.config.state_dim != vision.state_dim or model.info.get("vision") != vision.content_hash:
+        raise UserError(f"planner {path} was trained on the latents of vision checkpoint "
+                        f"{str(model.info.get('vision'))[:12]}, not of {vision.content_hash[:12]}; train it again "
+                        f"with `cmctd-cluster train --env {world.name}` or name the matching --vision")
+    return model
+
+
+def load_visual_knowledge(world: VisualWorld, named: Path | None = None) -> Knowledge:
+    path = find_artifact(named, knowledge_file.default_path(world.name), knowledge_file.shipped_path(world.name),
+                         f"no knowledge file for {world.name}: `cmctd-cluster train --env {world.name}` writes it")
+    return knowledge_file.read(path, world.name, world.dataset_name)
+
+
+def plan_states(vision: VisionModel, frames: np.ndarray, length: int) -> np.ndarray:
+    """Planned states [E, length, D] of the frames of whole episodes."""
+    return vision.states(frames).reshape(-1, length, vision.state_dim)

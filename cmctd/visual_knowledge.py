@@ -1,0 +1,69 @@
+"""What a visual world's planner knows of its world: free space and speed estimated from the positions
+its own estimator reads off the dataset's frames (`cmctd.vision`), never the recorded positions or the
+map.
+
+The estimate is `cmctd.occupancy`'s (PointMaze's data knowledge), made from estimated positions: a plan's
+estimated positions must stay in the free space its estimator saw the data visit, progress is measured
+through it, and goals are compared on estimated positions. The search objective is PointMaze's
+`TargetObjective` over states that carry a latent after the position.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.knowledge import Knowledge
+from cmctd.objective import TargetObjective
+from cmctd.visual import VisualWorld
+
+
+@dataclass(frozen=True, eq=False)
+class VisualKnowledge:
+    """world: the visual world; positions: the data knowledge over estimated positions; state_dim: numbers
+    per planned state (2 + latent)."""
+
+    world: VisualWorld
+    positions: Knowledge
+    state_dim: int
+    mode: str = "data"
+
+    @property
+    def key(self) -> str:
+        return self.positions.key
+
+    @property
+    def label(self) -> str:
+        return "data: free space and speed from the positions estimated from the dataset's frames"
+
+    @property
+    def privileged(self) -> bool:
+        return False
+
+    @property
+    def warp(self) -> float:
+        return self.positions.warp
+
+    @property
+    def step_limit(self) -> float | None:
+        return None                        # positions and latents have different units: no projection
+
+    @property
+    def hold_rule(self) -> None:
+        return None
+
+    def describe(self) -> dict:
+        return {**self.positions.describe(), "label": self.label, "state_dim": self.state_dim}
+
+    def shortcut(self, plan: np.ndarray) -> np.ndarray:
+        """The plan to execute: as planned (the inverse dynamics follows its latents)."""
+        return np.asarray(plan, dtype=np.float64)
+
+    def objective(self, spec) -> TargetObjective:
+        """The target: the goal frame's state; progress through the estimated free space (`spec.progress
+        == "free"`) or in a straight line, on estimated positions."""
+        target = np.asarray(spec.target, dtype=np.float64)[:2]
+        distance = (self.positions.distance(target, spec.tolerance) if spec.progress == "free"
+                    else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))
+        return TargetObjective(self.positions, spec, distance, dim=self.state_dim)

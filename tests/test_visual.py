@@ -1,0 +1,172 @@
+"""Visual PointMaze: frames, the navigate dataset, the vision models, and planning from frames end to end
+(tiny data made here: 60-step episodes instead of 1000, models trained a few steps)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from cmctd import dataset as ds
+from cmctd import occupancy, visual_data
+from cmctd.cluster.cli import main
+from cmctd.errors import UserError
+from cmctd.vision import load_vision
+from cmctd.visual import load_visual_world
+
+STEPS = 60
+NAME = "visual-pointmaze-medium"
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A tiny dataset (2 + 1 episodes of 60 steps) and the vision, planner and knowledge files trained on
+    it through the CLI; every path is explicit (each test has its own CMCTD_HOME)."""
+    mp = pytest.MonkeyPatch()
+    mp.setattr(visual_data, "EPISODE_STEPS", STEPS)
+    mp.setattr(occupancy, "MIN_EPISODES", 1)
+    torch.set_num_threads(1)
+    world = load_visual_world(NAME)
+    root = tmp_path_factory.mktemp("visual")
+    data = root / f"{world.dataset_name}.npz"
+    ds.save_dataset(data, visual_data.navigate_episodes(world, 0, "train", 0, 2), world.name)
+    ds.save_dataset(ds.val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
+    vision, planner = root / "vision.pt", root / "planner.pt"
+    assert main(["train-vision", "--env", NAME, "--dataset", str(data), "--vae-steps", "3", "--head-steps", "3",
+                 "--threads", "1", "--out", str(vision)]) == 0
+    assert main(["train", "--env", NAME, "--dataset", str(data), "--vision", str(vision), "--steps", "2",
+                 "--batch", "8", "--d-model", "32", "--layers", "1", "--horizon", "20", "--threads", "1",
+                 "--out", str(planner)]) == 0
+    files = {"data": data, "vision": vision, "planner": planner, "knowledge": root / f"{NAME}-knowledge.npz",
+             "root": root}
+    yield world, files
+    mp.undo()
+
+
+def _flags(files):
+    return ["--env", NAME, "--vision", str(files["vision"]), "--checkpoint", str(files["planner"]),
+            "--knowledge-file", str(files["knowledge"])]
+
+
+def test_frames_are_rendered_the_project_way_and_show_the_agent_move():
+    import mujoco
+
+    world = load_visual_world(NAME)
+    env = world.make_env()
+    env.reset(seed=0, options=dict(task_id=1))
+    u = env.unwrapped
+    flags = u.custom_renderer.scene.flags
+    assert flags[mujoco.mjtRndFlag.mjRND_SHADOW] == 0 and flags[mujoco.mjtRndFlag.mjRND_REFLECTION] == 0
+    first = u.get_ob()
+    assert first.shape == (64, 64, 3) and first.dtype == np.uint8
+    assert np.array_equal(first, u.get_ob())                       # the same state, the same frame
+    for _ in range(15):
+        frame, *_ = env.step(np.array([1.0, 0.0]))
+    assert (frame != first).any(axis=-1).sum() >= 2               # the agent moved across pixels
+    env.close()
+
+
+def test_navigate_episodes_follow_the_layout_and_load_through_ogbench(tiny):
+    import ogbench.utils
+
+    world, files = tiny
+    d = ogbench.utils.load_dataset(str(files["data"]), ob_dtype=np.uint8, compact_dataset=True, add_info=True)
+    assert d["observations"].shape == (2 * STEPS, 64, 64, 3) and d["observations"].dtype == np.uint8
+    assert d["actions"].shape == (2 * STEPS, 2) and np.abs(d["actions"]).max() <= 1.0
+    ours = ds.load_dataset(files["data"], world.name, extra=())
+    assert np.flatnonzero(ours["terminals"]).tolist() == [STEPS - 1, 2 * STEPS - 1]
+    xy = d["qpos"][:, :2]
+    assert (world.world.geometry.wall_clearance(xy) > 0).all()
+    assert np.linalg.norm(xy[STEPS - 1] - xy[0]) > 2.0              # the expert walks
+    again = visual_data.navigate_episodes(world, 0, "val", 0, 1)
+    val = ds.load_dataset(ds.val_path(files["data"]), world.name, extra=())
+    assert np.array_equal(again["observations"], val["observations"])   # deterministic per seed
+
+
+def test_vision_checkpoint_round_trips_and_reports_validation_errors(tiny):
+    world, files = tiny
+    v = load_vision(files["vision"], NAME)
+    frames = ds.load_dataset(files["data"], NAME, extra=())["observations"][:5]
+    states = v.states(frames)
+    assert states.shape == (5, 10) and np.isfinite(states).all()
+    assert np.allclose(states[:, :2], v.position(states[:, 2:]))
+    assert v.decode(states[:, 2:]).shape == (5, 64, 64, 3)
+    assert v.action(states[:, 2:], states[:, 2:], states[:, 2:]).shape == (5, 2)
+    for key in ("val_recon_mse", "val_position_error_median", "val_action_mse"):
+        assert key in v.info
+    with pytest.raises(UserError, match="not 'visual-pointmaze-large'"):
+        load_vision(files["vision"], "visual-pointmaze-large")
+    broken = files["root"] / "broken.pt"
+    broken.write_bytes(files["vision"].read_bytes()[:1000])
+    with pytest.raises(UserError, match="damaged"):
+        load_vision(broken, NAME)
+
+
+def test_eval_plans_from_frames_end_to_end(tiny, tmp_path):
+    world, files = tiny
+    out = tmp_path / "eval"
+    code = main(["eval", *_flags(files), "--planner", "online,replan", "--tasks", "1", "--seeds", "0",
+                 "--max-steps", "12", "--budget", "2", "--samples", "4", "--out", str(out)])
+    assert code == 0
+    res = json.loads((out / "results.json").read_text())
+    assert [s["planner"] for s in res["summaries"]] == ["online", "replan"]
+    assert all(r["steps"] > 0 and "success" in r for r in res["runs"])
+    assert res["vision_checkpoint"] and res["knowledge_detail"]["state_dim"] == 10
+    assert len(list(out.glob("*.png"))) == 2
+
+
+def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch):
+    """The same seed plans the same from the same frames when the world's map is poisoned (a read of it
+    fails)."""
+    from test_knowledge import poisoned
+
+    from cmctd.planners import PlannerSettings
+    from cmctd.visual import VisualWorld
+    from cmctd.visual_execution import VisualEpisode
+    from cmctd.visual_planners import load_visual_setup, make_visual_planner
+    from cmctd.worlds import task_query
+
+    world, files = tiny
+    setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
+    query = task_query(world.world, 1)
+
+    def plans():
+        planner = make_visual_planner("online", setup, PlannerSettings(budget=2, samples=4))
+        episode = VisualEpisode(world, query, setup.vision, max_steps=8, seed=0)
+        planner.solve(episode, np.random.default_rng(0))
+        episode.close()
+        return episode.plans
+
+    before = plans()
+    blind = poisoned(world.world)                     # any read of its map fails the test
+    monkeypatch.setattr(VisualWorld, "world", property(lambda self: blind))
+    after = plans()
+    assert len(before) == len(after) and all(np.array_equal(a, b) for a, b in zip(before, after))
+
+
+def test_bad_visual_input_is_one_error_line(tiny, tmp_path, capsys):
+    from cmctd.model import shipped_checkpoint
+
+    world, files = tiny
+    flags = _flags(files)
+    cases = [
+        # a PointMaze planner for the visual env, and the visual planner for PointMaze
+        [*flags[:4], "--checkpoint", str(shipped_checkpoint("medium")), "--knowledge-file", str(files["knowledge"])],
+        ["--maze", "medium", "--checkpoint", str(files["planner"])],
+        # a planner checkpoint named as the vision checkpoint
+        ["--env", NAME, "--vision", str(files["planner"]), "--checkpoint", str(files["planner"])],
+        [*flags, "--knowledge", "map"],
+        [*flags, "--planner", "distributed-nonsense"],
+    ]
+    for extra in cases:
+        code = main(["eval", *extra, "--planner" if "--planner" not in extra else "--seeds",
+                     "online" if "--planner" not in extra else "0", "--tasks", "1", "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("error:"), (extra, err)
+    env = dict(os.environ, MUJOCO_GL="osmesa")
+    r = subprocess.run([sys.executable, "-m", "cmctd.cluster.cli", "dataset", "--env", NAME, "--out",
+                        str(tmp_path / "d.npz")], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "MUJOCO_GL=egl" in r.stderr and len(r.stderr.strip().splitlines()) == 1
