@@ -16,7 +16,7 @@ import numpy as np
 from cmctd.cube import CubeWorld, quiet_reset
 from cmctd.cube_controller import CubeController, subgoal
 from cmctd.errors import UserError
-from cmctd.execution import FollowResult
+from cmctd.execution import EpisodeClock, FollowResult
 
 STEP_LIMITS = {1: 200, 2: 500, 3: 1000, 4: 1000}
 TASKS = 5
@@ -33,7 +33,7 @@ def check_tasks(tasks: list[int]) -> list[int]:
     return list(tasks)
 
 
-class CubeEpisode:
+class CubeEpisode(EpisodeClock):
     """A running cube episode; planners call `follow` with plans [T, state_dim] from the current state."""
 
     def __init__(self, world: CubeWorld, task_id: int, controller: CubeController, *, max_steps: int | None = None,
@@ -54,14 +54,6 @@ class CubeEpisode:
         self.steps = 0
         self.success = False
         self.exec_time = 0.0
-
-    @property
-    def steps_left(self) -> int:
-        return self.max_steps - self.steps
-
-    @property
-    def done(self) -> bool:
-        return self.success or self.steps >= self.max_steps
 
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: at env step k of the plan the controller drives toward the planned state
@@ -86,6 +78,3 @@ class CubeEpisode:
                 break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)
-
-    def close(self) -> None:
-        self.env.close()

@@ -25,7 +25,26 @@ class FollowResult:
     success: bool
 
 
-class Episode:
+class EpisodeClock:
+    """What every world's episode shares: its step count against the limit, success, and its env."""
+
+    max_steps: int
+    steps: int = 0
+    success: bool = False
+
+    @property
+    def steps_left(self) -> int:
+        return self.max_steps - self.steps
+
+    @property
+    def done(self) -> bool:
+        return self.success or self.steps >= self.max_steps
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class Episode(EpisodeClock):
     """A running episode. Planners call `follow` (open loop: once; replanning: repeatedly)."""
 
     def __init__(self, world: World, query: Query, *, max_steps: int = MAX_EPISODE_STEPS,
@@ -72,14 +91,6 @@ class Episode:
         """The states the agent has been in so far (here: its positions)."""
         return self.path
 
-    @property
-    def steps_left(self) -> int:
-        return self.max_steps - self.steps
-
-    @property
-    def done(self) -> bool:
-        return self.success or self.steps >= self.max_steps
-
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, 2] from the current state for at most `max_steps` env steps.
 
@@ -103,6 +114,3 @@ class Episode:
                 break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)
-
-    def close(self) -> None:
-        self.env.close()

@@ -5,8 +5,10 @@ visual maze, after MCTD), kept together in one checkpoint (`cmctd-cluster train-
 - The position estimator, an MLP z -> (x, y), is trained on the dataset's recorded positions (`qpos`,
   kept beside the frames for this): at planning time it reads the agent's approximate position from a
   frame, for goal guidance and the search's progress, never the simulator's.
-- The inverse dynamics model, an MLP (z_{t-1}, z_t, z_{t+1}) -> a_t (three latents: a frame shows no
-  velocity), is the low-level controller.
+- The inverse dynamics model, an MLP (z_{t-1}, z_t, z_{t+k}, k) -> a_t (three latents: a frame shows no
+  velocity), is the low-level controller. The paper's is k = 1; here k runs 1..`reach` (hindsight, as
+  the cube controller's subgoals): a step moves the agent 0.2, a third of a pixel, so the latent one
+  step ahead often shows no motion at all, while one `reach` steps ahead does.
 - A planned state is `plan_state`: the estimated position, then the latent ([x̂, ŷ, z_1..z_8]), so
   guidance and the plan's plausibility act on positions the planner itself estimates.
 """
@@ -50,6 +52,8 @@ class VisionTraining:
     head_lr: float = 1e-3
     seed: int = 0
     threads: int = 2
+    #: the inverse dynamics is trained for targets 1..reach steps ahead (1: the paper's)
+    reach: int = 1
 
 
 @dataclass
@@ -68,6 +72,7 @@ class VisionModel:
     world: str
     info: dict = field(default_factory=dict)
     content_hash: str = ""
+    reach: int = 1
 
     @property
     def latent(self) -> int:
@@ -100,11 +105,13 @@ class VisionModel:
         return self.plan_state(self.encode(frames))
 
     @torch.no_grad()
-    def action(self, before: np.ndarray, now: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """Actions [B, 2] in [-1, 1] taking latent `now` to `after`, `before` the latent a step earlier."""
+    def action(self, before: np.ndarray, now: np.ndarray, after: np.ndarray, ahead=1) -> np.ndarray:
+        """Actions [B, 2] in [-1, 1] taking latent `now` toward `after`, `ahead` (1..reach, one or [B])
+        steps away; `before` is the latent a step earlier."""
         zs = [(torch.as_tensor(np.asarray(v), dtype=torch.float32).reshape(-1, self.latent) - self.z_mean) / self.z_std
               for v in (before, now, after)]
-        return torch.tanh(self.inverse(torch.cat(zs, dim=-1))).double().numpy()
+        k = torch.as_tensor(np.broadcast_to(np.asarray(ahead, dtype=np.float32), (len(zs[0]),)).copy()).view(-1, 1)
+        return torch.tanh(self.inverse(torch.cat(zs + [k / self.reach], dim=-1))).double().numpy()
 
     @torch.no_grad()
     def decode(self, z: np.ndarray) -> np.ndarray:
@@ -124,13 +131,23 @@ def _cosine_lr(opt, base: float, step: int, total: int) -> None:
         g["lr"] = base * 0.5 * (1 + np.cos(np.pi * step / max(1, total)))
 
 
-def triples(z: np.ndarray, actions: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse dynamics examples within episodes of `length` steps: ([z_{t-1}, z_t, z_{t+1}], a_t)."""
+def triples(z: np.ndarray, actions: np.ndarray, length: int, ahead: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse dynamics examples within episodes of `length` steps: ([z_{t-1}, z_t, z_{t+ahead}], a_t)."""
     e = len(z) // length
     z = z.reshape(e, length, -1)
     a = actions.reshape(e, length, -1)
-    x = np.concatenate([z[:, :-2], z[:, 1:-1], z[:, 2:]], axis=-1).reshape(-1, 3 * z.shape[-1])
-    return x, a[:, 1:-1].reshape(-1, a.shape[-1])
+    x = np.concatenate([z[:, :-1 - ahead], z[:, 1:length - ahead], z[:, 1 + ahead:]], axis=-1).reshape(-1, 3 * z.shape[-1])
+    return x, a[:, 1:length - ahead].reshape(-1, a.shape[-1])
+
+
+def inverse_examples(z: np.ndarray, actions: np.ndarray, length: int, reach: int) -> tuple[np.ndarray, np.ndarray]:
+    """`triples` for every k in 1..reach, each with its k / reach as a last input."""
+    xs, ys = [], []
+    for k in range(1, reach + 1):
+        x, y = triples(z, actions, length, k)
+        xs.append(np.concatenate([x, np.full((len(x), 1), k / reach)], axis=-1))
+        ys.append(y)
+    return np.concatenate(xs).astype(np.float32), np.concatenate(ys).astype(np.float32)
 
 
 def _fit_head(net: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: VisionTraining, rng: torch.Generator,
@@ -150,18 +167,20 @@ def _fit_head(net: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: VisionTrain
 
 def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.ndarray], length: int,
                  cfg: VisionTraining = VisionTraining(), vae_config: VAEConfig = VAEConfig(),
-                 on_step: Callable[[str, int, float], None] | None = None) -> VisionModel:
+                 on_step: Callable[[str, int, float], None] | None = None, init: VisionModel | None = None) -> VisionModel:
     """Train the VAE on the frames, then the estimator and the inverse dynamics on their latents;
-    `train` / `val` are dataset splits (observations, actions, qpos) of episodes of `length` steps."""
+    `train` / `val` are dataset splits (observations, actions, qpos) of episodes of `length` steps.
+    With `init`, its VAE is kept (not trained again) and only the heads are trained."""
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = torch.Generator().manual_seed(cfg.seed)
     t0 = time.perf_counter()
     frames = train["observations"]
-    background = median_frame(frames)
-    vae = VAE(vae_config)
+    background = median_frame(frames) if init is None else init.background
+    vae = VAE(vae_config) if init is None else init.vae
+    vae_config = vae.config
     opt = torch.optim.Adam(vae.parameters(), lr=cfg.vae_lr)
-    for s in range(cfg.vae_steps):
+    for s in range(cfg.vae_steps if init is None else 0):
         _cosine_lr(opt, cfg.vae_lr, s, cfg.vae_steps)
         idx = torch.randint(0, len(frames), (cfg.vae_batch,), generator=rng).numpy()
         loss = vae.loss(to_tensor(frames[np.sort(idx)]), background, rng)
@@ -181,11 +200,14 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
     zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
     estimator = mlp(vae_config.latent, 2)
     _fit_head(estimator, zn, (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std, cfg, rng, False, on_step, "estimator")
-    x3, a = triples(zn.numpy(), train["actions"], length)
-    inverse = mlp(3 * vae_config.latent, ACTION_DIM)
-    _fit_head(inverse, torch.as_tensor(x3), torch.as_tensor(a, dtype=torch.float32), cfg, rng, True, on_step, "inverse")
-    model = VisionModel(vae, z_mean, z_std, xy_mean, xy_std, estimator.eval(), inverse.eval(), background, world)
-    info = {"train_seconds": round(time.perf_counter() - t0, 1), "vae_seconds": round(vae_seconds, 1),
+    x3, a = inverse_examples(zn.numpy(), train["actions"], length, cfg.reach)
+    inverse = mlp(3 * vae_config.latent + 1, ACTION_DIM)
+    _fit_head(inverse, torch.as_tensor(x3), torch.as_tensor(a), cfg, rng, True, on_step, "inverse")
+    model = VisionModel(vae, z_mean, z_std, xy_mean, xy_std, estimator.eval(), inverse.eval(), background, world,
+                        reach=cfg.reach)
+    info = {"train_seconds": round(time.perf_counter() - t0, 1),
+            "vae_seconds": round(vae_seconds, 1) if init is None else init.info.get("vae_seconds"),
+            "vae_from": init.content_hash if init is not None else None,
             "frames": int(len(frames)), "training": asdict(cfg), **validation_errors(model, val, length)}
     model.info = info
     return model
@@ -204,16 +226,18 @@ def validation_errors(model: VisionModel, val: dict[str, np.ndarray], length: in
     err = (recon - x) ** 2
     xy_err = np.linalg.norm(model.position(z) - val["qpos"][pick, :2], axis=-1)
     zall = model.encode(frames)
-    x3, a = triples(zall, val["actions"], length)
-    third = x3.shape[1] // 3
-    pred = model.action(x3[:, :third], x3[:, third:2 * third], x3[:, 2 * third:])
-    a = a.astype(np.float64)
-    return {"val_recon_mse": float(err.mean()), "val_recon_mse_foreground": float(err[fg].mean()) if fg.any() else 0.0,
-            "val_position_error_mean": float(xy_err.mean()), "val_position_error_median": float(np.median(xy_err)),
-            "val_position_error_p90": float(np.percentile(xy_err, 90)),
-            "val_action_mse": float(((pred - a) ** 2).mean()),
-            "val_action_r2": float(1 - ((pred - a) ** 2).sum() / ((a - a.mean(0)) ** 2).sum()),
-            "val_frames": int(len(frames))}
+    out = {"val_recon_mse": float(err.mean()), "val_recon_mse_foreground": float(err[fg].mean()) if fg.any() else 0.0,
+           "val_position_error_mean": float(xy_err.mean()), "val_position_error_median": float(np.median(xy_err)),
+           "val_position_error_p90": float(np.percentile(xy_err, 90)), "val_frames": int(len(frames)),
+           "reach": model.reach}
+    for ahead in sorted({1, model.reach}):
+        x3, a = triples(zall, val["actions"], length, ahead)
+        third = x3.shape[1] // 3
+        pred = model.action(x3[:, :third], x3[:, third:2 * third], x3[:, 2 * third:], ahead)
+        a = a.astype(np.float64)
+        out[f"val_action_mse_ahead{ahead}"] = float(((pred - a) ** 2).mean())
+        out[f"val_action_r2_ahead{ahead}"] = float(1 - ((pred - a) ** 2).sum() / ((a - a.mean(0)) ** 2).sum())
+    return out
 
 
 def _tensors(m: VisionModel) -> dict[str, torch.Tensor]:
@@ -225,11 +249,12 @@ def _tensors(m: VisionModel) -> dict[str, torch.Tensor]:
 
 
 def _hash(p: dict) -> str:
-    return content_hash(f"{p['format']}|{p['version']}|{p['world']}|{p['vae_config']}", [p["tensors"]])
+    return content_hash(f"{p['format']}|{p['version']}|{p['world']}|{p['vae_config']}|{p['reach']}", [p["tensors"]])
 
 
 def save_vision(m: VisionModel, path: Path) -> str:
     p = {"format": FORMAT, "version": VERSION, "world": m.world, "vae_config": json.dumps(m.vae.config.to_dict()),
+         "reach": m.reach,
          "info": json.dumps(m.info, sort_keys=True), "tensors": _tensors(m)}
     m.content_hash = p["hash"] = _hash(p)
     write_payload(path, p)
@@ -248,7 +273,7 @@ def load_vision(path: Path, world: str) -> VisionModel:
         vae.load_state_dict({k[4:]: v for k, v in t.items() if k.startswith("vae.")})
         estimator = mlp(vae.config.latent, 2)
         estimator.load_state_dict({k[10:]: v for k, v in t.items() if k.startswith("estimator.")})
-        inverse = mlp(3 * vae.config.latent, ACTION_DIM)
+        inverse = mlp(3 * vae.config.latent + 1, ACTION_DIM)
         inverse.load_state_dict({k[8:]: v for k, v in t.items() if k.startswith("inverse.")})
         recorded = p["hash"]
     except Exception as e:
@@ -258,4 +283,4 @@ def load_vision(path: Path, world: str) -> VisionModel:
     if p["world"] != world:
         raise UserError(f"checkpoint {path} was trained on {p['world']!r}, not {world!r}")
     return VisionModel(vae.eval(), t["z_mean"], t["z_std"], t["xy_mean"], t["xy_std"], estimator.eval(),
-                       inverse.eval(), t["background"], p["world"], json.loads(p["info"]), recorded)
+                       inverse.eval(), t["background"], p["world"], json.loads(p["info"]), recorded, int(p["reach"]))

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from cmctd.controller import WaypointTracker
-from cmctd.execution import MAX_EPISODE_STEPS, FollowResult
+from cmctd.execution import MAX_EPISODE_STEPS, EpisodeClock, FollowResult
 from cmctd.vision import VisionModel
 from cmctd.visual import VisualWorld
 from cmctd.worlds import Query
@@ -22,7 +22,7 @@ from cmctd.worlds import Query
 SETTLE_STEPS = 10
 
 
-class VisualEpisode:
+class VisualEpisode(EpisodeClock):
     """A running episode; planners call `follow` with plans [T, 2 + latent] from the current state."""
 
     def __init__(self, world: VisualWorld, query: Query, vision: VisionModel, *, max_steps: int = MAX_EPISODE_STEPS,
@@ -59,18 +59,10 @@ class VisualEpisode:
     def start_state(self) -> np.ndarray:
         return self.states[0]
 
-    @property
-    def steps_left(self) -> int:
-        return self.max_steps - self.steps
-
-    @property
-    def done(self) -> bool:
-        return self.success or self.steps >= self.max_steps
-
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
-        at each step the inverse dynamics' action from the last two latents to the planned latent after
-        the one reached. Stops at success, at the episode limit, or `SETTLE_STEPS` after the plan's end."""
+        at each step the inverse dynamics' action from the last two latents toward the planned latent
+        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at the episode limit, or `SETTLE_STEPS` after the plan's end."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
@@ -82,8 +74,9 @@ class VisualEpisode:
             now = self.states[-1]
             before = self.states[-2] if len(self.states) > 1 else now
             tracker.act(now[:2])
-            ahead = plan[min(tracker.index + 1, len(plan) - 1)]
-            action = self.vision.action(before[2:], now[2:], ahead[2:])[0]
+            target = min(tracker.index + self.vision.reach, len(plan) - 1)
+            ahead = max(1, target - tracker.index)
+            action = self.vision.action(before[2:], now[2:], plan[target, 2:], ahead)[0]
             frame, _, _, _, info = self.env.step(np.clip(action, -1.0, 1.0))
             self.frames.append(frame)
             self.states.append(self.vision.states(frame[None])[0])
@@ -97,6 +90,3 @@ class VisualEpisode:
                     break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)
-
-    def close(self) -> None:
-        self.env.close()

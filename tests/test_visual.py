@@ -36,7 +36,7 @@ def tiny(tmp_path_factory):
     ds.save_dataset(ds.val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
     vision, planner = root / "vision.pt", root / "planner.pt"
     assert main(["train-vision", "--env", NAME, "--dataset", str(data), "--vae-steps", "3", "--head-steps", "3",
-                 "--threads", "1", "--out", str(vision)]) == 0
+                 "--reach", "4", "--threads", "1", "--out", str(vision)]) == 0
     assert main(["train", "--env", NAME, "--dataset", str(data), "--vision", str(vision), "--steps", "2",
                  "--batch", "8", "--d-model", "32", "--layers", "1", "--horizon", "20", "--threads", "1",
                  "--out", str(planner)]) == 0
@@ -94,8 +94,9 @@ def test_vision_checkpoint_round_trips_and_reports_validation_errors(tiny):
     assert states.shape == (5, 10) and np.isfinite(states).all()
     assert np.allclose(states[:, :2], v.position(states[:, 2:]))
     assert v.decode(states[:, 2:]).shape == (5, 64, 64, 3)
-    assert v.action(states[:, 2:], states[:, 2:], states[:, 2:]).shape == (5, 2)
-    for key in ("val_recon_mse", "val_position_error_median", "val_action_mse"):
+    assert v.action(states[:, 2:], states[:, 2:], states[:, 2:], 3).shape == (5, 2)
+    assert v.reach == 4
+    for key in ("val_recon_mse", "val_position_error_median", "val_action_mse_ahead1", "val_action_mse_ahead4"):
         assert key in v.info
     with pytest.raises(UserError, match="not 'visual-pointmaze-large'"):
         load_vision(files["vision"], "visual-pointmaze-large")

@@ -17,6 +17,9 @@ from cmctd.model import shipped_checkpoint
 from cmctd.visual import VISUAL_ENVS, load_visual_world
 from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
 
+#: Default reach of the inverse dynamics (README: chosen on the validation frames and in eval).
+DEFAULT_REACH = 8
+
 
 def add_parser(sub) -> None:
     d = VisionTraining()
@@ -33,6 +36,11 @@ def add_parser(sub) -> None:
                    help=f"VAE gradient steps (default {d.vae_steps})")
     p.add_argument("--head-steps", type=at_most(10_000_000, "about 200 steps/s on a CPU"), default=d.head_steps,
                    help=f"gradient steps of each head (default {d.head_steps})")
+    p.add_argument("--reach", type=at_most(100, "the latent that far ahead is a plan's"), default=DEFAULT_REACH,
+                   help=f"the inverse dynamics is trained for targets 1..REACH steps ahead (default {DEFAULT_REACH}; "
+                        "1 is the paper's one-step model)")
+    p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
+                   help="keep this vision checkpoint's VAE and train only the estimator and inverse dynamics")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=d.threads,
                    help=f"torch threads (default {d.threads})")
@@ -54,10 +62,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-vision.pt")
     train = visual_data.load_visual(path, world)
-    cfg = VisionTraining(vae_steps=args.vae_steps, head_steps=args.head_steps, seed=args.seed, threads=args.threads)
+    cfg = VisionTraining(vae_steps=args.vae_steps, head_steps=args.head_steps, seed=args.seed, threads=args.threads,
+                         reach=args.reach)
+    init = load_vision(args.init, world.name) if args.init is not None else None
     t0 = time.perf_counter()
     bars: dict[str, tqdm] = {}
-    totals = {"vae": cfg.vae_steps, "estimator": cfg.head_steps, "inverse": cfg.head_steps}
+    totals = {"vae": 0 if init else cfg.vae_steps, "estimator": cfg.head_steps, "inverse": cfg.head_steps}
 
     def on_step(name: str, step: int, loss: float) -> None:
         if name not in bars:
@@ -68,9 +78,10 @@ def run(args: argparse.Namespace) -> int:
         if step == totals[name]:
             bars[name].close()
 
-    model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, on_step=on_step)
+    model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, on_step=on_step, init=init)
     model.info["command"] = (f"cmctd-cluster train-vision --env {world.name} --vae-steps {args.vae_steps} "
-                             f"--head-steps {args.head_steps} --seed {args.seed}")
+                             f"--head-steps {args.head_steps} --reach {args.reach} --seed {args.seed}"
+                             + (f" --init {args.init}" if init else ""))
     digest = save_vision(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s")
     print(json.dumps({"env": world.name, **{k: v for k, v in model.info.items() if k.startswith("val_")}}))
