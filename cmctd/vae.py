@@ -60,15 +60,16 @@ class VAE(nn.Module):
         """Frames [B, 3, 64, 64] in [0, 1] of latents [B, latent]."""
         return torch.sigmoid(self.decoder(self.lift(z).view(-1, self._top, 4, 4)))
 
-    def loss(self, frames: torch.Tensor, background: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """The weighted reconstruction error plus beta times the KL term, per frame."""
+    def loss(self, frames: torch.Tensor, background: torch.Tensor,
+             generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The weighted reconstruction error plus beta times the KL term, per frame, and the latent means."""
         mean, logvar = self.encode(frames)
         eps = torch.randn(mean.shape, generator=generator)
         recon = self.decode(mean + eps * (0.5 * logvar).exp())
         weight = 1.0 + FOREGROUND_WEIGHT * foreground(frames, background)
         rec = (weight * (recon - frames) ** 2).sum(dim=(1, 2, 3))
         kl = 0.5 * (mean ** 2 + logvar.exp() - 1.0 - logvar).sum(dim=-1)
-        return (rec + self.config.beta * kl).mean()
+        return (rec + self.config.beta * kl).mean(), mean
 
 
 def foreground(frames: torch.Tensor, background: torch.Tensor) -> torch.Tensor:

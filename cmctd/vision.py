@@ -9,6 +9,9 @@ visual maze, after MCTD), kept together in one checkpoint (`cmctd-cluster train-
   velocity), is the low-level controller. The paper's is k = 1; here k runs 1..`reach` (hindsight, as
   the cube controller's subgoals): a step moves the agent 0.2, a third of a pixel, so the latent one
   step ahead often shows no motion at all, while one `reach` steps ahead does.
+- The VAE may be trained with an auxiliary position loss (`VisionTraining.position_weight`: an MLP on
+  the latent means predicts the recorded position), so that its 8 numbers hold where the agent is;
+  the estimator is then trained afresh on the finished latents.
 - A planned state is `plan_state`: the estimated position, then the latent ([x̂, ŷ, z_1..z_8]), so
   guidance and the plan's plausibility act on positions the planner itself estimates.
 """
@@ -54,6 +57,9 @@ class VisionTraining:
     threads: int = 2
     #: the inverse dynamics is trained for targets 1..reach steps ahead (1: the paper's)
     reach: int = 1
+    #: weight of an auxiliary position loss on the VAE's latent means while the VAE trains (0: the paper's
+    #: plain VAE, whose latents held the ~2-pixel agent's position only roughly)
+    position_weight: float = 0.0
 
 
 @dataclass
@@ -179,11 +185,17 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
     background = median_frame(frames) if init is None else init.background
     vae = VAE(vae_config) if init is None else init.vae
     vae_config = vae.config
-    opt = torch.optim.Adam(vae.parameters(), lr=cfg.vae_lr)
+    xy = train["qpos"][:, :2].astype(np.float64)
+    xy_mean, xy_std = torch.as_tensor(xy.mean(0), dtype=torch.float32), torch.as_tensor(xy.std(0), dtype=torch.float32)
+    xy_n = (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std
+    guide = mlp(vae_config.latent, 2)       # the auxiliary position head (`VisionTraining.position_weight`)
+    opt = torch.optim.Adam(list(vae.parameters()) + list(guide.parameters()), lr=cfg.vae_lr)
     for s in range(cfg.vae_steps if init is None else 0):
         _cosine_lr(opt, cfg.vae_lr, s, cfg.vae_steps)
-        idx = torch.randint(0, len(frames), (cfg.vae_batch,), generator=rng).numpy()
-        loss = vae.loss(to_tensor(frames[np.sort(idx)]), background, rng)
+        idx = np.sort(torch.randint(0, len(frames), (cfg.vae_batch,), generator=rng).numpy())
+        loss, mean = vae.loss(to_tensor(frames[idx]), background, rng)
+        if cfg.position_weight:
+            loss = loss + cfg.position_weight * (guide(mean) - xy_n[idx]).pow(2).sum(-1).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -195,8 +207,6 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
                           torch.ones(2), nn.Identity(), nn.Identity(), background, world)
     z = partial.encode(frames)
     z_mean, z_std = torch.as_tensor(z.mean(0), dtype=torch.float32), torch.as_tensor(z.std(0) + 1e-6, dtype=torch.float32)
-    xy = train["qpos"][:, :2].astype(np.float64)
-    xy_mean, xy_std = torch.as_tensor(xy.mean(0), dtype=torch.float32), torch.as_tensor(xy.std(0), dtype=torch.float32)
     zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
     estimator = mlp(vae_config.latent, 2)
     _fit_head(estimator, zn, (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std, cfg, rng, False, on_step, "estimator")

@@ -171,3 +171,14 @@ def test_bad_visual_input_is_one_error_line(tiny, tmp_path, capsys):
     r = subprocess.run([sys.executable, "-m", "cmctd.cluster.cli", "dataset", "--env", NAME, "--out",
                         str(tmp_path / "d.npz")], env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "MUJOCO_GL=egl" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_train_vision_init_keeps_the_vae_and_retrains_the_heads(tiny, tmp_path):
+    world, files = tiny
+    out = tmp_path / "heads.pt"
+    assert main(["train-vision", "--env", NAME, "--dataset", str(files["data"]), "--init", str(files["vision"]),
+                 "--head-steps", "2", "--reach", "2", "--threads", "1", "--out", str(out)]) == 0
+    old, new = load_vision(files["vision"], NAME), load_vision(out, NAME)
+    assert all(torch.equal(a, b) for a, b in zip(old.vae.state_dict().values(), new.vae.state_dict().values()))
+    assert new.reach == 2 and new.info["vae_from"] == old.content_hash
+    assert not torch.equal(old.inverse[0].weight, new.inverse[0].weight)

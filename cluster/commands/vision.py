@@ -13,12 +13,15 @@ from tqdm import tqdm
 from cmctd import dataset as ds
 from cmctd import visual_data
 from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
 from cmctd.visual import VISUAL_ENVS, load_visual_world
 from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
 
-#: Default reach of the inverse dynamics (README: chosen on the validation frames and in eval).
+#: Default reach of the inverse dynamics and weight of the VAE's auxiliary position loss (README: chosen
+#: on the validation frames).
 DEFAULT_REACH = 8
+DEFAULT_POSITION_WEIGHT = 1000.0
 
 
 def add_parser(sub) -> None:
@@ -39,6 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--reach", type=at_most(100, "the latent that far ahead is a plan's"), default=DEFAULT_REACH,
                    help=f"the inverse dynamics is trained for targets 1..REACH steps ahead (default {DEFAULT_REACH}; "
                         "1 is the paper's one-step model)")
+    p.add_argument("--position-weight", type=float, default=DEFAULT_POSITION_WEIGHT, metavar="W",
+                   help="weight of the auxiliary position loss on the VAE's latents while it trains (default "
+                        f"{DEFAULT_POSITION_WEIGHT}; 0: the paper's plain VAE)")
     p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="keep this vision checkpoint's VAE and train only the estimator and inverse dynamics")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
@@ -63,7 +69,9 @@ def run(args: argparse.Namespace) -> int:
     out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-vision.pt")
     train = visual_data.load_visual(path, world)
     cfg = VisionTraining(vae_steps=args.vae_steps, head_steps=args.head_steps, seed=args.seed, threads=args.threads,
-                         reach=args.reach)
+                         reach=args.reach, position_weight=args.position_weight)
+    if not args.position_weight >= 0:
+        raise UserError(f"--position-weight must be >= 0, got {args.position_weight}")
     init = load_vision(args.init, world.name) if args.init is not None else None
     t0 = time.perf_counter()
     bars: dict[str, tqdm] = {}
@@ -80,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, on_step=on_step, init=init)
     model.info["command"] = (f"cmctd-cluster train-vision --env {world.name} --vae-steps {args.vae_steps} "
-                             f"--head-steps {args.head_steps} --reach {args.reach} --seed {args.seed}"
+                             f"--head-steps {args.head_steps} --reach {args.reach} --position-weight {args.position_weight} --seed {args.seed}"
                              + (f" --init {args.init}" if init else ""))
     digest = save_vision(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s")
