@@ -74,8 +74,9 @@ def free_space(origin, step: float, mask: np.ndarray) -> FreeSpace:
     return FreeSpace(np.asarray(origin, dtype=np.float64), float(step), mask, safe_part(mask), near)
 
 
-def estimate(episodes: np.ndarray) -> OccupancyEstimate:
-    """The occupancy estimate of position episodes [E, T, 2]."""
+def estimate(episodes: np.ndarray, speed: float | None = None) -> OccupancyEstimate:
+    """The occupancy estimate of position episodes [E, T, 2] (`speed`: the speed limit, if the caller
+    estimated it otherwise; default the SPEED_QUANTILE of the per-step moves)."""
     episodes = np.asarray(episodes, dtype=np.float64)
     if episodes.ndim != 3 or episodes.shape[-1] != 2:
         raise UserError(f"positions must be episodes [E, T, 2], got shape {episodes.shape}")
@@ -83,8 +84,8 @@ def estimate(episodes: np.ndarray) -> OccupancyEstimate:
     if e < MIN_EPISODES or t < 2:
         raise UserError(f"the dataset has {e} episodes of {t} steps; estimating free space needs at least "
                         f"{MIN_EPISODES} episodes (generate more with `cmctd-cluster dataset --episodes N`)")
-    moves = np.abs(np.diff(episodes, axis=1)).reshape(-1)
-    speed = float(np.quantile(moves, SPEED_QUANTILE))
+    if speed is None:
+        speed = float(np.quantile(np.abs(np.diff(episodes, axis=1)).reshape(-1), SPEED_QUANTILE))
     if not speed > 0:
         raise UserError("the dataset's positions never move; cannot estimate a speed limit or free space")
     pos = episodes.reshape(-1, 2)

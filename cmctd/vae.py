@@ -23,26 +23,39 @@ FOREGROUND_THRESHOLD = 0.1
 @dataclass(frozen=True)
 class VAEConfig:
     latent: int = 8
-    width: int = 32
+    width: int = 16
     beta: float = 1.0
+    #: 'keypoints': the latent means are the expected image coordinates of latent / 2 learned feature
+    #: maps (a spatial soft-argmax, as deep spatial autoencoders); 'conv': strided convolutions to 4×4 and
+    #: a linear layer (its 8 numbers held the large maze's ~2×2-pixel agent to a median 2.5 units only)
+    encoder: str = "keypoints"
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 class VAE(nn.Module):
-    """Four stride-2 convolutions to 4×4, a linear layer to the latent's mean and log-variance; the
-    decoder mirrors it. Frames are float [B, 3, 64, 64] in [0, 1]."""
+    """Encoder (`VAEConfig.encoder`) to the latent's mean and log-variance; the decoder lifts the latent
+    linearly to 4×4 and upsamples with four stride-2 transposed convolutions. Frames are float
+    [B, 3, 64, 64] in [0, 1]."""
 
     def __init__(self, config: VAEConfig):
         super().__init__()
         self.config = config
         w = config.width
         chans = [3, w, 2 * w, 4 * w, 4 * w]
-        enc: list[nn.Module] = []
-        for a, b in zip(chans[:-1], chans[1:]):
-            enc += [nn.Conv2d(a, b, 4, 2, 1), nn.GELU()]
-        self.encoder = nn.Sequential(*enc, nn.Flatten(), nn.Linear(chans[-1] * 16, 2 * config.latent))
+        if config.encoder == "keypoints":
+            if config.latent % 2:
+                raise ValueError("a keypoint latent has an x and a y per keypoint (an even size)")
+            self.encoder = nn.Sequential(nn.Conv2d(3, w, 5, 1, 2), nn.GELU(), nn.Conv2d(w, w, 3, 1, 1), nn.GELU(),
+                                         nn.Conv2d(w, config.latent // 2, 1))
+            self.temperature = nn.Parameter(torch.zeros(()))
+            self.logvar = nn.Parameter(torch.full((config.latent,), -6.0))
+        else:
+            enc: list[nn.Module] = []
+            for a, b in zip(chans[:-1], chans[1:]):
+                enc += [nn.Conv2d(a, b, 4, 2, 1), nn.GELU()]
+            self.encoder = nn.Sequential(*enc, nn.Flatten(), nn.Linear(chans[-1] * 16, 2 * config.latent))
         dec: list[nn.Module] = []
         rev = chans[::-1]
         for a, b in zip(rev[:-1], rev[1:]):
@@ -53,6 +66,14 @@ class VAE(nn.Module):
 
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mean, log-variance) [B, latent] of frames [B, 3, 64, 64]."""
+        if self.config.encoder == "keypoints":
+            maps = self.encoder(frames)                                   # [B, K, H, W]
+            b, k, h, w = maps.shape
+            attn = torch.softmax(maps.flatten(2) * self.temperature.exp() * 10.0, dim=-1).view(b, k, h, w)
+            ys = torch.linspace(-1.0, 1.0, h, device=frames.device)
+            xs = torch.linspace(-1.0, 1.0, w, device=frames.device)
+            mean = torch.cat([(attn.sum(2) * xs).sum(-1), (attn.sum(3) * ys).sum(-1)], dim=-1)   # [B, 2K]
+            return mean, self.logvar.clamp(-10.0, 5.0).expand_as(mean)
         mean, logvar = self.encoder(frames).chunk(2, dim=-1)
         return mean, logvar.clamp(-10.0, 5.0)
 

@@ -47,7 +47,7 @@ def mlp(inputs: int, outputs: int, hidden: int = 256, layers: int = 3) -> nn.Seq
 
 @dataclass(frozen=True)
 class VisionTraining:
-    vae_steps: int = 3000
+    vae_steps: int = 2000
     vae_batch: int = 64
     vae_lr: float = 1e-3
     head_steps: int = 3000

@@ -51,5 +51,11 @@ def load_visual_knowledge(world: VisualWorld, named: Path | None = None) -> Know
 
 
 def plan_states(vision: VisionModel, frames: np.ndarray, length: int) -> np.ndarray:
-    """Planned states [E, length, D] of the frames of whole episodes."""
-    return vision.states(frames).reshape(-1, length, vision.state_dim)
+    """Planned states [E, length, D] of the frames of whole episodes, the estimated positions
+    median-filtered along each episode (`smoothed_positions`: the planner and the knowledge learn the
+    agent's path, not the estimator's occasional misreadings)."""
+    from cmctd.visual_knowledge import smoothed_positions
+
+    states = vision.states(frames).reshape(-1, length, vision.state_dim)
+    states[..., :2] = smoothed_positions(states)
+    return states

@@ -2,7 +2,11 @@
 its own estimator reads off the dataset's frames (`cmctd.vision`), never the recorded positions or the
 map.
 
-The estimate is `cmctd.occupancy`'s (PointMaze's data knowledge), made from estimated positions: a plan's
+The estimate is `cmctd.occupancy`'s (PointMaze's data knowledge), made from estimated positions, each
+episode's median-filtered over `SMOOTH` frames first: the estimator misreads a frame now and then by
+several maze cells (on medium's training frames the raw estimates' top per-step jump, the 99.9th
+percentile that sets PointMaze's speed limit, was 8.3 where the agent moves 0.2; median-filtered, 1.67),
+so the speed limit is read over `SPAN` steps instead. A plan's
 estimated positions must stay in the free space its estimator saw the data visit, progress is measured
 through it, and goals are compared on estimated positions. The search objective is PointMaze's
 `TargetObjective` over states that carry a latent after the position.
@@ -13,10 +17,34 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
+from cmctd import occupancy
 from cmctd.knowledge import Knowledge
 from cmctd.objective import TargetObjective
 from cmctd.visual import VisualWorld
+
+
+#: Frames of the median filter applied along each episode's estimated positions before the estimate.
+SMOOTH = 9
+
+
+def smoothed_positions(states: np.ndarray) -> np.ndarray:
+    """The estimated positions [E, L, 2] of planned-state episodes [E, L, D], median-filtered along time."""
+    return ndimage.median_filter(np.asarray(states)[..., :2], size=(1, SMOOTH, 1), mode="nearest")
+
+
+#: The speed limit is read over this many steps (the SPEED_QUANTILE of the per-axis displacement over
+#: SPAN steps, divided by SPAN): a misreading lasts a few frames, a walk at top speed lasts longer.
+SPAN = 10
+SPEED_QUANTILE = 0.99
+
+
+def estimate_from_states(states: np.ndarray) -> occupancy.OccupancyEstimate:
+    """Free space and speed of planned-state episodes [E, L, D]' smoothed estimated positions."""
+    xy = smoothed_positions(states)
+    speed = float(np.quantile(np.abs(xy[:, SPAN:] - xy[:, :-SPAN]).reshape(-1), SPEED_QUANTILE)) / SPAN
+    return occupancy.estimate(xy, speed)
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,6 +28,7 @@ def tiny(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setattr(visual_data, "EPISODE_STEPS", STEPS)
     mp.setattr(occupancy, "MIN_EPISODES", 1)
+    mp.setattr(occupancy, "MIN_CONNECTED", 0.0)
     torch.set_num_threads(1)
     world = load_visual_world(NAME)
     root = tmp_path_factory.mktemp("visual")

@@ -24,7 +24,11 @@ def add_parser(sub) -> None:
                                    "knowledge file the planners read in the default `data` mode (npz, "
                                    "content-hashed). The env's map is only used, with --compare, to report how "
                                    "the estimate differs from it.")
-    add_maze(p)
+    add_maze(p, required=False)
+    p.add_argument("--env", default=None, metavar="{visual-pointmaze-medium,visual-pointmaze-large}",
+                   help="a visual maze env: estimate from the positions its vision checkpoint reads off the frames")
+    p.add_argument("--vision", type=Path, default=None,
+                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
     p.add_argument("--out", type=Path, default=None,
                    help="knowledge file (default: $CMCTD_HOME/knowledge/MAZE-knowledge.npz)")
@@ -39,6 +43,10 @@ def fingerprint(observations: np.ndarray) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if (args.maze is None) == (args.env is None):
+        raise UserError("name one world: --maze MAZE or --env visual-pointmaze-medium|visual-pointmaze-large")
+    if args.env is not None:
+        return run_visual(args)
     maze = check_maze(args.maze)
     out = output_file(args.out or knowledge_file.default_path(maze))
     path = args.dataset or ds.default_dataset_path(maze)
@@ -74,3 +82,22 @@ def compare_with_map(maze: str, free) -> dict:
             "estimated_free_in_walls": int((est & (clearance <= 0)).sum()),
             "min_wall_clearance_of_estimate": round(float(clearance[est].min()), 3),
             "map_free_missed": int((~est & real).sum())}
+
+
+def run_visual(args: argparse.Namespace) -> int:
+    """`knowledge --env visual-*`: the estimate from the vision checkpoint's positions of the frames."""
+    from cmctd import visual_data
+    from cmctd.cluster.commands.train_visual import write_visual_knowledge
+    from cmctd.visual import load_visual_world
+    from cmctd.visual_files import load_world_vision, plan_states
+
+    if args.compare:
+        raise UserError("--compare is for PointMaze")
+    world = load_visual_world(args.env)
+    vision = load_world_vision(world, args.vision)
+    out = output_file(args.out or knowledge_file.default_path(world.name))
+    data = visual_data.load_visual(args.dataset or visual_data.default_path(world), world)
+    states = plan_states(vision, data["observations"], visual_data.EPISODE_STEPS)
+    sha = hashlib.sha256(np.ascontiguousarray(data["observations"][::97]).tobytes()).hexdigest()[:16]
+    print(json.dumps({"env": world.name, **write_visual_knowledge(world, vision, states, out, sha)}, indent=1))
+    return 0

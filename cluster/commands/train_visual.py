@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from cmctd import dataset as ds
-from cmctd import knowledge_file, occupancy, visual_data
+from cmctd import knowledge_file, visual_data
 from cmctd.cluster.commands.options import output_file
 from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
 from cmctd.network import NetConfig
 from cmctd.visual import load_visual_world
 from cmctd.visual_files import load_world_vision, plan_states
+from cmctd.visual_knowledge import SMOOTH, estimate_from_states
 
 
 def run_visual(args: argparse.Namespace, train_and_save) -> int:
@@ -36,16 +37,24 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
         if split == "train":
             frames_sha.update(np.ascontiguousarray(d["observations"][::97]).tobytes())
         data[split] = plan_states(vision, d["observations"], visual_data.EPISODE_STEPS)
-    # what the planner knows of the maze: free space and speed of its own position estimates
-    est = occupancy.estimate(data["train"][..., :2])
     kpath = knowledge_file.default_path(world.name) if args.out is None else Path(out).with_name(f"{world.name}-knowledge.npz")
-    knowledge_file.write(kpath, world.name, world.dataset_name, frames_sha.hexdigest()[:16], est,
-                         {"positions": f"estimated by vision checkpoint {vision.content_hash[:12]}"})
-    print(f"wrote {kpath}: speed {est.speed:.3f}, {est.free_points} free lattice points")
+    write_visual_knowledge(world, vision, data["train"], kpath, frames_sha.hexdigest()[:16])
     positions = data["train"][..., :2].reshape(-1, 2)
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=vision.state_dim,
                            plan_tokens=horizon // 10, extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
     return train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}",
-                          shipped_checkpoint(world.name), {"vision": vision.content_hash, "speed": est.speed})
+                          shipped_checkpoint(world.name), {"vision": vision.content_hash})
+
+
+def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, fingerprint: str) -> dict:
+    """What the planner knows of the maze: free space and speed of its own smoothed position estimates of
+    the training episodes' states [E, L, D], written to `path`; returns a summary."""
+    est = estimate_from_states(states)
+    key = knowledge_file.write(path, world.name, world.dataset_name, fingerprint, est,
+                               {"positions": f"estimated by vision checkpoint {vision.content_hash[:12]}",
+                                "median_filter_frames": SMOOTH})
+    print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points")
+    return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
+            "visited_points": est.visited_points, "episodes": est.episodes}
