@@ -56,8 +56,8 @@ class TargetObjective:
     the plausibility reward of `cmctd.reward` under the planner's knowledge, progress by `distance`
     (through known free space, or the straight line). With `dim` > 2 (the visual worlds: an estimated
     position, then a latent) states carry more numbers after the position: the target is a whole state,
-    guidance pulls the position alone, everything is judged on the position, and no step bound is
-    projected (the numbers have different units)."""
+    guidance pulls the position alone, everything is judged on the position, and the speed limit
+    bounds the position's steps alone (`cmctd.sampling.denoise`)."""
 
     def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2):
         self.knowledge = knowledge
@@ -73,7 +73,8 @@ class TargetObjective:
                                       self.knowledge.step_limit)
         mask = np.zeros((n, self.dim))
         mask[:, :2] = 1.0
-        return candidates_request(history, self.state_target, self.spec.guidance, n, self.spec.kind, None, mask=mask)
+        return candidates_request(history, self.state_target, self.spec.guidance, n, self.spec.kind,
+                                  self.knowledge.step_limit, mask=mask)
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,

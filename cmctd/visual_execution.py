@@ -20,6 +20,10 @@ from cmctd.worlds import Query
 
 #: After a plan's last state is reached (by estimated position), steps spent holding it at most.
 SETTLE_STEPS = 10
+#: A follow ends when its progress along the plan (the tracker's waypoint) has not advanced for
+#: STALL_STEPS steps (the agent is stuck against a wall, or has drifted off the plan): the planner plans
+#: again from where the agent is.
+STALL_STEPS = 20
 
 
 class VisualEpisode(EpisodeClock):
@@ -62,13 +66,14 @@ class VisualEpisode(EpisodeClock):
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
         at each step the inverse dynamics' action from the last two latents toward the planned latent
-        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at the episode limit, or `SETTLE_STEPS` after the plan's end."""
+        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at the episode limit, `SETTLE_STEPS` after the plan's end, or when the agent
+        is stuck (`STALL_STEPS`)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
         tracker = WaypointTracker(plan[:, :2])
         budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
-        taken = settle = 0
+        taken = settle = since = reached = 0
         u = self.env.unwrapped
         while taken < budget and not self.success:
             now = self.states[-1]
@@ -87,6 +92,12 @@ class VisualEpisode(EpisodeClock):
             if tracker.index >= len(plan) - 2:
                 settle += 1
                 if settle > SETTLE_STEPS:
+                    break
+            if tracker.index > reached:
+                reached, since = tracker.index, 0
+            else:
+                since += 1
+                if since >= STALL_STEPS:
                     break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)

@@ -75,7 +75,8 @@ class VisualKnowledge:
 
     @property
     def step_limit(self) -> float | None:
-        return None                        # positions and latents have different units: no projection
+        """The speed limit on a plan's estimated positions (sampling bounds the position's steps alone)."""
+        return self.positions.step_limit
 
     @property
     def hold_rule(self) -> None:

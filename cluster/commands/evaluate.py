@@ -57,12 +57,13 @@ def add_parser(sub) -> None:
 
 
 def format_table(summaries: list[Summary]) -> str:
-    head = (f"{'world':<14} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
+    w = max([14] + [len(s.maze) for s in summaries])
+    head = (f"{'world':<{w}} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
             f"{'steps/min':>9} {'plan s (median)':>15}")
     rows = [head, "-" * len(head)]
     for s in summaries:
         ratio = f"{s.mean_steps_ratio:.3f}" if s.mean_steps_ratio is not None else "-"
-        rows.append(f"{s.maze:<14} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
+        rows.append(f"{s.maze:<{w}} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
                     f"{s.mean_steps:>7.1f} {ratio:>9} {s.median_planning_time:>15.3f}")
     notes = sorted({mode_label(s.knowledge) for s in summaries})
     return "\n".join(rows + ["knowledge " + n for n in notes])
