@@ -56,8 +56,8 @@ class TargetObjective:
     the plausibility reward of `cmctd.reward` under the planner's knowledge, progress by `distance`
     (through known free space, or the straight line). With `dim` > 2 (the visual worlds: an estimated
     position, then a latent) states carry more numbers after the position: the target is a whole state,
-    guidance pulls the position alone, everything is judged on the position, and the speed limit
-    bounds the position's steps alone (`cmctd.sampling.denoise`)."""
+    guidance pulls the position alone (the request's mask), everything is judged on the position, and the
+    speed limit bounds the masked numbers' steps alone (`cmctd.sampling.denoise`)."""
 
     def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2):
         self.knowledge = knowledge

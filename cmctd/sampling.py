@@ -61,11 +61,12 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     guided = bool((push != 0).any())
     # the speed limit the planner's knowledge took from the data: every predicted clean plan's per-step
     # increments are projected onto it (guidance would otherwise push plans faster than the agent moves)
-    # (on the first two numbers of a state, its position: the visual worlds' states carry a latent after it)
+    # (with a guidance mask, on the guided numbers alone: the visual worlds bound the estimated position,
+    # not the latent after it)
     limits = torch.as_tensor(row_limits(request), dtype=torch.float32)
     bound = norm.increment_bound(limits) if bool(torch.isfinite(limits).any()) else None
-    if bound is not None and dim > 2:
-        bound = torch.cat([bound[..., :2], torch.full_like(bound[..., 2:], float("inf"))], dim=-1)
+    if bound is not None and mask is not None:
+        bound = torch.where(mask.unsqueeze(1) > 0, bound, torch.full_like(bound, float("inf")))
 
     # frames near the start cannot move far (speed limit), so the push grows along the plan: in
     # increments this is an even push of every step toward the target

@@ -75,7 +75,7 @@ class VisualKnowledge:
 
     @property
     def step_limit(self) -> float | None:
-        """The speed limit on a plan's estimated positions (sampling bounds the position's steps alone)."""
+        """The speed limit on a plan's estimated positions (sampling bounds the guided, masked numbers alone)."""
         return self.positions.step_limit
 
     @property
