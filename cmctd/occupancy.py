@@ -74,9 +74,10 @@ def free_space(origin, step: float, mask: np.ndarray) -> FreeSpace:
     return FreeSpace(np.asarray(origin, dtype=np.float64), float(step), mask, safe_part(mask), near)
 
 
-def estimate(episodes: np.ndarray, speed: float | None = None) -> OccupancyEstimate:
+def estimate(episodes: np.ndarray, speed: float | None = None, min_connected: float = MIN_CONNECTED) -> OccupancyEstimate:
     """The occupancy estimate of position episodes [E, T, 2] (`speed`: the speed limit, if the caller
-    estimated it otherwise; default the SPEED_QUANTILE of the per-step moves)."""
+    estimated it otherwise; default the SPEED_QUANTILE of the per-step moves; `min_connected`: the share
+    of visited points the largest region must hold, else the data is too sparse)."""
     episodes = np.asarray(episodes, dtype=np.float64)
     if episodes.ndim != 3 or episodes.shape[-1] != 2:
         raise UserError(f"positions must be episodes [E, T, 2], got shape {episodes.shape}")
@@ -103,7 +104,7 @@ def estimate(episodes: np.ndarray, speed: float | None = None) -> OccupancyEstim
         mask = visited
     labels, n = ndimage.label(mask, np.ones((3, 3), dtype=bool))
     sizes = np.bincount(labels[visited], minlength=n + 1)[1:]
-    if sizes.max() < MIN_CONNECTED * visited.sum():
+    if sizes.max() < min_connected * visited.sum():
         raise UserError(f"the dataset is too sparse to estimate free space: its {visited.sum()} visited lattice "
                         f"points form {n} separate regions (the largest holds {sizes.max() / visited.sum():.1%}); "
                         f"generate more episodes with `cmctd-cluster dataset --episodes N`")

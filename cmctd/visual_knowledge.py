@@ -38,13 +38,17 @@ def smoothed_positions(states: np.ndarray) -> np.ndarray:
 #: SPAN steps, divided by SPAN): a misreading lasts a few frames, a walk at top speed lasts longer.
 SPAN = 10
 SPEED_QUANTILE = 0.99
+#: Misreadings that last longer than the filter leave small islands of "visited" points (large: 15
+#: regions, the largest holding 99.2 % of the points); the estimate keeps the largest region, and refuses
+#: the data only when that holds less than this share.
+MIN_CONNECTED = 0.98
 
 
 def estimate_from_states(states: np.ndarray) -> occupancy.OccupancyEstimate:
     """Free space and speed of planned-state episodes [E, L, D]' smoothed estimated positions."""
     xy = smoothed_positions(states)
     speed = float(np.quantile(np.abs(xy[:, SPAN:] - xy[:, :-SPAN]).reshape(-1), SPEED_QUANTILE)) / SPAN
-    return occupancy.estimate(xy, speed)
+    return occupancy.estimate(xy, speed, MIN_CONNECTED)
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from cmctd import dataset as ds
-from cmctd import occupancy, visual_data
+from cmctd import occupancy, visual_data, visual_knowledge
 from cmctd.cluster.cli import main
 from cmctd.errors import UserError
 from cmctd.vision import load_vision
@@ -28,7 +28,7 @@ def tiny(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setattr(visual_data, "EPISODE_STEPS", STEPS)
     mp.setattr(occupancy, "MIN_EPISODES", 1)
-    mp.setattr(occupancy, "MIN_CONNECTED", 0.0)
+    mp.setattr(visual_knowledge, "MIN_CONNECTED", 0.0)
     torch.set_num_threads(1)
     world = load_visual_world(NAME)
     root = tmp_path_factory.mktemp("visual")
