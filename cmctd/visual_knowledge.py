@@ -82,10 +82,6 @@ class VisualKnowledge:
         """The speed limit on a plan's estimated positions (sampling bounds the guided, masked numbers alone)."""
         return self.positions.step_limit
 
-    @property
-    def hold_rule(self) -> None:
-        return None
-
     def describe(self) -> dict:
         return {**self.positions.describe(), "label": self.label, "state_dim": self.state_dim}
 
