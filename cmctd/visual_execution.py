@@ -66,8 +66,8 @@ class VisualEpisode(EpisodeClock):
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
         at each step the inverse dynamics' action from the last two latents toward the planned latent
-        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at the episode limit, `SETTLE_STEPS` after the plan's end, or when the agent
-        is stuck (`STALL_STEPS`)."""
+        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at
+        the episode limit, `SETTLE_STEPS` after the plan's end, or when progress stalls (`STALL_STEPS`)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
