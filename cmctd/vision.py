@@ -230,12 +230,12 @@ def validation_errors(model: VisionModel, val: dict[str, np.ndarray], length: in
     frames = val["observations"]
     pick = np.linspace(0, len(frames) - 1, min(sample, len(frames))).astype(int)
     x = to_tensor(frames[pick])
-    z = model.encode(frames[pick])
+    zall = model.encode(frames)
+    z = zall[pick]
     recon = model.vae.decode(torch.as_tensor(z, dtype=torch.float32))
     fg = foreground(x, model.background).expand_as(x).bool()
     err = (recon - x) ** 2
     xy_err = np.linalg.norm(model.position(z) - val["qpos"][pick, :2], axis=-1)
-    zall = model.encode(frames)
     out = {"val_recon_mse": float(err.mean()), "val_recon_mse_foreground": float(err[fg].mean()) if fg.any() else 0.0,
            "val_position_error_mean": float(xy_err.mean()), "val_position_error_median": float(np.median(xy_err)),
            "val_position_error_p90": float(np.percentile(xy_err, 90)), "val_frames": int(len(frames)),

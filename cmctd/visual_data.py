@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from cmctd.data_parts import episode_seed, generate_parts
-from cmctd.dataset import FIELDS, START_NOISE, cache_dir, expert_action, load_dataset, next_cell_tables
+from cmctd.dataset import START_NOISE, cache_dir, expert_action, load_dataset, next_cell_tables
 from cmctd.errors import UserError
 from cmctd.visual import FRAME, RENDERING, VisualWorld, load_visual_world
 
@@ -107,7 +107,6 @@ def visual_stats(world: VisualWorld, data: dict[str, np.ndarray]) -> dict:
     visited = {tuple(c) for c in g.xy_to_ij(xy[:: 10])}
     free = {tuple(c) for c in g.free_cells}
     steps = np.linalg.norm(np.diff(xy.reshape(-1, EPISODE_STEPS, 2), axis=1), axis=-1)
-    assert set(FIELDS) <= set(data)
     return {
         "episodes": int(len(xy) // EPISODE_STEPS),
         "episode_length": EPISODE_STEPS,

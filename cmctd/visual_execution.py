@@ -31,7 +31,6 @@ class VisualEpisode(EpisodeClock):
 
     def __init__(self, world: VisualWorld, query: Query, vision: VisionModel, *, max_steps: int = MAX_EPISODE_STEPS,
                  seed: int = 0):
-        self.visual = world
         self.world = world.world
         self.query = query
         self.vision = vision

@@ -20,6 +20,7 @@ from cmctd.knowledge import Knowledge
 from cmctd.model import PlannerModel, load_checkpoint, shipped_checkpoint
 from cmctd.vision import VisionModel, load_vision
 from cmctd.visual import VisualWorld
+from cmctd.visual_knowledge import smoothed_positions
 
 
 def vision_path(world: VisualWorld, named: Path | None = None) -> Path:
@@ -50,12 +51,17 @@ def load_visual_knowledge(world: VisualWorld, named: Path | None = None) -> Know
     return knowledge_file.read(path, world.name, world.dataset_name)
 
 
+def frames_fingerprint(frames: np.ndarray) -> str:
+    """A short hash of every 97th frame: which frames a knowledge file was estimated from."""
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(frames[::97]).tobytes()).hexdigest()[:16]
+
+
 def plan_states(vision: VisionModel, frames: np.ndarray, length: int) -> np.ndarray:
     """Planned states [E, length, D] of the frames of whole episodes, the estimated positions
     median-filtered along each episode (`smoothed_positions`: the planner and the knowledge learn the
     agent's path, not the estimator's occasional misreadings)."""
-    from cmctd.visual_knowledge import smoothed_positions
-
     states = vision.states(frames).reshape(-1, length, vision.state_dim)
     states[..., :2] = smoothed_positions(states)
     return states

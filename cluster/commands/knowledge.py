@@ -89,7 +89,7 @@ def run_visual(args: argparse.Namespace) -> int:
     from cmctd import visual_data
     from cmctd.cluster.commands.train_visual import write_visual_knowledge
     from cmctd.visual import load_visual_world
-    from cmctd.visual_files import load_world_vision, plan_states
+    from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states
 
     if args.compare:
         raise UserError("--compare is for PointMaze")
@@ -98,6 +98,6 @@ def run_visual(args: argparse.Namespace) -> int:
     out = output_file(args.out or knowledge_file.default_path(world.name))
     data = visual_data.load_visual(args.dataset or visual_data.default_path(world), world)
     states = plan_states(vision, data["observations"], visual_data.EPISODE_STEPS)
-    sha = hashlib.sha256(np.ascontiguousarray(data["observations"][::97]).tobytes()).hexdigest()[:16]
-    print(json.dumps({"env": world.name, **write_visual_knowledge(world, vision, states, out, sha)}, indent=1))
+    summary = write_visual_knowledge(world, vision, states, out, frames_fingerprint(data["observations"]))
+    print(json.dumps({"env": world.name, **summary}, indent=1))
     return 0

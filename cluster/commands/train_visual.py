@@ -4,7 +4,6 @@ vision checkpoint's encoding of the frames, and the knowledge file estimated fro
 from __future__ import annotations
 
 import argparse
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
 from cmctd.network import NetConfig
 from cmctd.visual import load_visual_world
-from cmctd.visual_files import load_world_vision, plan_states
+from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states
 from cmctd.visual_knowledge import SMOOTH, estimate_from_states
 
 
@@ -30,15 +29,15 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
     out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
     vision = load_world_vision(world, args.vision)
     path = args.dataset or visual_data.default_path(world)
-    data, frames_sha = {}, hashlib.sha256()
+    data, fingerprint = {}, ""
     for split, p in (("train", path), ("val", ds.val_path(path))):
         print(f"encoding the {split} frames of {p.name}")
         d = visual_data.load_visual(p, world)
         if split == "train":
-            frames_sha.update(np.ascontiguousarray(d["observations"][::97]).tobytes())
+            fingerprint = frames_fingerprint(d["observations"])
         data[split] = plan_states(vision, d["observations"], visual_data.EPISODE_STEPS)
     kpath = knowledge_file.default_path(world.name) if args.out is None else Path(out).with_name(f"{world.name}-knowledge.npz")
-    write_visual_knowledge(world, vision, data["train"], kpath, frames_sha.hexdigest()[:16])
+    write_visual_knowledge(world, vision, data["train"], kpath, fingerprint)
     positions = data["train"][..., :2].reshape(-1, 2)
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
