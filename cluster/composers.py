@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 from cmctd.errors import UserError
 from cmctd.planners import PLANNERS, Planner, PlannerSettings, knowledge_of, make_planner, search_spec
@@ -21,8 +22,13 @@ from cmctd.runtime.distributed import DistributedComposer
 from cmctd.runtime.graph_search import SearchSettings
 from cmctd.runtime.trees import LOOKAHEAD
 
+if TYPE_CHECKING:
+    from cmctd.model_server import ModelServer
+
 BACKENDS = ("ray", "inprocess")
 COMPOSER_NAMES = tuple(PLANNERS) + ("distributed", "preplan")
+#: The visual envs' planners (`cmctd.visual_planners.VISUAL_PLANNERS`) and the graph composers.
+VISUAL_COMPOSER_NAMES = ("online", "distributed", "preplan", "replan")
 
 
 @dataclass(frozen=True)
@@ -51,19 +57,26 @@ def check_backend(name: str) -> str:
     return name
 
 
-def make_backend(maze: str, model, checkpoint, trees: int, options: RuntimeOptions, threads: int = 1,
+def make_backend(server: Callable[[], "ModelServer"], model, trees: int, options: RuntimeOptions, threads: int = 1,
                  coordinator: bool = True) -> Backend:
-    """The back end `options` names: this process, or Ray actors (`trees` tree actors; started by
-    `prepare` or at the first query)."""
+    """The back end `options` names: this process (a server over `model`), or Ray actors (`trees` tree
+    actors, model servers built by `server`, a picklable factory; started by `prepare` or at the first
+    query)."""
     if check_backend(options.backend) == "inprocess":
         from cmctd.model_server import ModelServer
 
         return LocalBackend(ModelServer(model))
     from cmctd.cluster.ray_backend import RayBackend
+
+    return RayBackend(server, trees, address=options.address, threads=threads,
+                      coordinator=coordinator, lookahead=options.lookahead)
+
+
+def maze_server(maze: str, checkpoint: Path | None) -> Callable[[], "ModelServer"]:
+    """The model-server factory of a PointMaze planner (`cmctd.model_server.load_server`)."""
     from cmctd.model_server import load_server
 
-    return RayBackend(partial(load_server, maze, checkpoint), trees, address=options.address, threads=threads,
-                      coordinator=coordinator, lookahead=options.lookahead)
+    return partial(load_server, maze, checkpoint)
 
 
 def make_composer(name: str, maze: str, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
@@ -79,22 +92,58 @@ def make_composer(name: str, maze: str, settings: PlannerSettings, options: Runt
     spec = search_spec(maze, settings)
     if name == "distributed":
         waypoints = load_waypoints(maze)
-        backend = make_backend(maze, model, settings.checkpoint, len(waypoints) + 1, options, threads)
+        backend = make_backend(maze_server(maze, settings.checkpoint), model, len(waypoints) + 1, options, threads)
         return DistributedComposer(backend, waypoints, spec, knowledge, options.dc, shortcut=settings.shortcut)
-    from cmctd import graph_file
     from cmctd.runtime.preplan import PreplanComposer
 
-    path = graph_file.find(maze, options.graph, knowledge.mode)
-    graph = graph_file.read(path, maze, model.content_hash)
+    graph = complete_graph(maze, model, knowledge, options, f"--maze {maze}")
+    # the paper's query links the start and the goal to every waypoint; ours to the nearest few
+    neighbours = len(graph.waypoints) if knowledge.mode == "paper" else options.neighbours
+    backend = make_backend(maze_server(maze, settings.checkpoint), model, 2 * neighbours + 1, options, threads)
+    return PreplanComposer(backend, graph, spec, model.horizon, knowledge, options.query, neighbours=neighbours,
+                           shortcut=settings.shortcut)
+
+
+def complete_graph(world: str, model, knowledge, options: RuntimeOptions, flag: str):
+    """The built plan graph of `world` for `model` and `knowledge` (`options.graph`, else the default
+    file); an unfinished or foreign one is one `UserError` naming the build command (`flag`: its world)."""
+    from cmctd import graph_file
+
+    path = graph_file.find(world, options.graph, knowledge.mode, flag)
+    graph = graph_file.read(path, world, model.content_hash)
     check_graph_knowledge(graph, knowledge, path)
     if not graph.complete:
         raise UserError(f"graph file {path} holds {len(graph.done)} of {len(graph.pairs)} pairs (an interrupted "
-                        f"build); finish it with `cmctd-cluster build-graph --maze {maze} --out {path}`")
-    # the paper's query links the start and the goal to every waypoint; ours to the nearest few
-    neighbours = len(graph.waypoints) if knowledge.mode == "paper" else options.neighbours
-    backend = make_backend(maze, model, settings.checkpoint, 2 * neighbours + 1, options, threads)
+                        f"build); finish it with `cmctd-cluster build-graph {flag} --out {path}`")
+    return graph
+
+
+def make_visual_composer(name: str, setup, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
+                         threads: int = 1) -> Planner:
+    """Visual planner `name` (`cmctd.visual_planners`), the graph composers on the back end `options`
+    names: trees from the waypoints beside the knowledge file (states of the vision checkpoint), and, as
+    the visual Online Composer, a run that ends short searches again from where the agent stopped."""
+    from cmctd.visual_files import load_visual_waypoints
+    from cmctd.visual_planners import load_visual_server, make_visual_planner, visual_search_spec
+
+    if name not in VISUAL_COMPOSER_NAMES:
+        raise UserError(f"unknown visual planner {name!r}; choose one of: {', '.join(VISUAL_COMPOSER_NAMES)}")
+    if name not in ("distributed", "preplan"):
+        return make_visual_planner(name, setup, settings)
+    world, knowledge, model = setup.world, setup.knowledge, setup.model
+    spec = visual_search_spec(setup, settings)
+    server = partial(load_visual_server, world.name, setup.files)
+    if name == "distributed":
+        waypoints = load_visual_waypoints(world, setup.vision, setup.files.knowledge)
+        backend = make_backend(server, model, len(waypoints) + 1, options, threads)
+        return DistributedComposer(backend, waypoints, spec, knowledge, options.dc, shortcut=False, retry=True)
+    from cmctd.runtime.preplan import PreplanComposer
+
+    graph = complete_graph(world.name, model, knowledge, options, f"--env {world.name}")
+    neighbours = min(options.neighbours, len(graph.waypoints))
+    backend = make_backend(server, model, 2 * neighbours + 1, options, threads)
     return PreplanComposer(backend, graph, spec, model.horizon, knowledge, options.query, neighbours=neighbours,
-                           shortcut=settings.shortcut)
+                           shortcut=False, retry=True)
 
 
 def check_graph_knowledge(graph, knowledge, path) -> None:

@@ -25,7 +25,7 @@ from cmctd.maze import GOAL_TOLERANCE
 
 @dataclass(frozen=True)
 class Edge:
-    """A plan from node `a` to node `b` of `cost` env steps; `plan` [cost + 1, 2] where it is carried
+    """A plan from node `a` to node `b` of `cost` env steps; `plan` [cost + 1, D] where it is carried
     (None in a search's report, which names the connection only). Equal when a, b and cost are."""
 
     a: int
@@ -47,10 +47,14 @@ class Synthesis:
 
 
 class ConnectivityGraph:
-    """A directed graph over `points` [N, 2] whose edges carry plans and step costs."""
+    """A directed graph over node states [N, D] whose edges carry plans [T, D] and step costs. Nodes
+    and plans are compared on their positions (`points`, the first two numbers: PointMaze's whole state,
+    a visual world's estimated position before its latent)."""
 
-    def __init__(self, points, epsilon: float = GOAL_TOLERANCE, reversible: bool = True, sinks=()):
-        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    def __init__(self, states, epsilon: float = GOAL_TOLERANCE, reversible: bool = True, sinks=()):
+        states = np.asarray(states, dtype=np.float64)
+        self.states = states.reshape(len(states), -1) if states.ndim > 1 else states.reshape(-1, 2)
+        self.points = self.states[:, :2]
         self.epsilon = epsilon
         self.reversible = reversible
         self.sinks = set(sinks)
@@ -62,7 +66,7 @@ class ConnectivityGraph:
         (or only to the nodes in `only`); returns the nodes whose edge is new or got shorter."""
         plan = np.asarray(plan, dtype=np.float64)
         candidates = np.arange(len(self.points)) if only is None else np.asarray(list(only), dtype=np.int64)
-        dist = np.linalg.norm(plan[:, None] - self.points[candidates][None], axis=-1)     # [T, C]
+        dist = np.linalg.norm(plan[:, None, :2] - self.points[candidates][None], axis=-1)     # [T, C]
         near = dist < self.epsilon
         changed = []
         for c in np.flatnonzero(near.any(axis=0)):
@@ -111,6 +115,6 @@ class ConnectivityGraph:
         """Edge plans end to end (each starts at or within ε of its node, so the stitched plan hops
         less than ε onto each node on the path)."""
         if len(path) == 1:
-            return Synthesis(path, self.points[path[0]][None], 0)
+            return Synthesis(path, self.states[path[0]][None], 0)
         edges = [self.graph.edges[a, b] for a, b in zip(path[:-1], path[1:])]
         return Synthesis(path, np.concatenate([e["plan"] for e in edges]), sum(e["cost"] for e in edges))

@@ -42,12 +42,13 @@ def shipped_path(maze: str, knowledge: str = "data") -> Path:
     return SHIPPED_DIR / _name(maze, knowledge)
 
 
-def find(maze: str, path: Path | None = None, knowledge: str = "data") -> Path:
-    """The graph file a query uses: `path`, else the user's built one, else the shipped one."""
+def find(maze: str, path: Path | None = None, knowledge: str = "data", world_flag: str | None = None) -> Path:
+    """The graph file a query uses: `path`, else the user's built one, else the shipped one.
+    `world_flag`: how build-graph names the world (default `--maze MAZE`)."""
     flag = "" if knowledge == "data" else f" --knowledge {knowledge}"
     return find_artifact(path, default_path(maze, knowledge), shipped_path(maze, knowledge),
                          f"no plan graph for {maze} ({knowledge} knowledge); build it with `cmctd-cluster "
-                         f"build-graph --maze {maze}{flag}` (or name one with --graph FILE)")
+                         f"build-graph {world_flag or '--maze ' + maze}{flag}` (or name one with --graph FILE)")
 
 
 @dataclass
@@ -84,7 +85,7 @@ def _pack_edge(e: Edge) -> list:
 
 def _unpack_edge(e) -> Edge:
     a, b, cost, n, raw = e
-    return Edge(int(a), int(b), int(cost), np.frombuffer(raw, dtype=np.float32).reshape(int(n), 2).astype(np.float64))
+    return Edge(int(a), int(b), int(cost), np.frombuffer(raw, dtype=np.float32).reshape(int(n), -1).astype(np.float64))
 
 
 def create(path: Path, graph: PlanGraph) -> None:

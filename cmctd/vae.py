@@ -18,6 +18,8 @@ from torch import nn
 FOREGROUND_WEIGHT = 200.0
 #: A pixel differs from the median frame when a channel is this far off (of 1).
 FOREGROUND_THRESHOLD = 0.1
+#: The encoders `VAEConfig.encoder` names.
+ENCODERS = ("keypoints", "difference", "conv")
 
 
 @dataclass(frozen=True)
@@ -26,8 +28,11 @@ class VAEConfig:
     width: int = 16
     beta: float = 1.0
     #: 'keypoints': the latent means are the expected image coordinates of latent / 2 learned feature
-    #: maps (a spatial soft-argmax, as deep spatial autoencoders); 'conv': strided convolutions to 4×4 and
-    #: a linear layer (its 8 numbers held the large maze's ~2×2-pixel agent to a median 2.5 units only)
+    #: maps (a spatial soft-argmax, as deep spatial autoencoders); 'difference': the same keypoints over the
+    #: frame and its difference from the median frame (the large maze's ~2×2-pixel agent is then the one
+    #: bright spot; over the frame alone its keypoints missed it by > 2.9 units in 10 % of frames);
+    #: 'conv': strided convolutions to 4×4 and a linear layer (it held the large maze's agent to a median
+    #: 2.5 units only)
     encoder: str = "keypoints"
 
     def to_dict(self) -> dict:
@@ -39,15 +44,22 @@ class VAE(nn.Module):
     linearly to 4×4 and upsamples with four stride-2 transposed convolutions. Frames are float
     [B, 3, 64, 64] in [0, 1]."""
 
-    def __init__(self, config: VAEConfig):
+    def __init__(self, config: VAEConfig, background: torch.Tensor | None = None):
         super().__init__()
+        if config.encoder not in ENCODERS:
+            raise ValueError(f"unknown encoder {config.encoder!r} (one of {', '.join(ENCODERS)})")
         self.config = config
         w = config.width
         chans = [3, w, 2 * w, 4 * w, 4 * w]
-        if config.encoder == "keypoints":
+        if config.encoder in ("keypoints", "difference"):
             if config.latent % 2:
                 raise ValueError("a keypoint latent has an x and a y per keypoint (an even size)")
-            self.encoder = nn.Sequential(nn.Conv2d(3, w, 5, 1, 2), nn.GELU(), nn.Conv2d(w, w, 3, 1, 1), nn.GELU(),
+            inputs = 3
+            if config.encoder == "difference":
+                # the median frame the encoder subtracts: part of the model (saved with it)
+                self.register_buffer("background", torch.zeros(3, 64, 64) if background is None else background.clone())
+                inputs = 6
+            self.encoder = nn.Sequential(nn.Conv2d(inputs, w, 5, 1, 2), nn.GELU(), nn.Conv2d(w, w, 3, 1, 1), nn.GELU(),
                                          nn.Conv2d(w, config.latent // 2, 1))
             self.temperature = nn.Parameter(torch.zeros(()))
             self.logvar = nn.Parameter(torch.full((config.latent,), -6.0))
@@ -66,7 +78,9 @@ class VAE(nn.Module):
 
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mean, log-variance) [B, latent] of frames [B, 3, 64, 64]."""
-        if self.config.encoder == "keypoints":
+        if self.config.encoder in ("keypoints", "difference"):
+            if self.config.encoder == "difference":
+                frames = torch.cat([frames, frames - self.background], dim=1)
             maps = self.encoder(frames)                                   # [B, K, H, W]
             b, k, h, w = maps.shape
             attn = torch.softmax(maps.flatten(2) * self.temperature.exp() * 10.0, dim=-1).view(b, k, h, w)

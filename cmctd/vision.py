@@ -183,7 +183,7 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
     t0 = time.perf_counter()
     frames = train["observations"]
     background = median_frame(frames) if init is None else init.background
-    vae = VAE(vae_config) if init is None else init.vae
+    vae = VAE(vae_config, background) if init is None else init.vae
     vae_config = vae.config
     xy = train["qpos"][:, :2].astype(np.float64)
     xy_mean, xy_std = torch.as_tensor(xy.mean(0), dtype=torch.float32), torch.as_tensor(xy.std(0), dtype=torch.float32)

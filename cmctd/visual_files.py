@@ -3,7 +3,8 @@
 Three files per world, each the one a user named, else the one built under `$CMCTD_HOME`, else the one
 shipped with the package: the vision checkpoint (`cmctd-cluster train-vision`), the planner checkpoint
 and the knowledge file (both `cmctd-cluster train --env`; the planner records the vision checkpoint's
-hash, so a planner is never paired with latents it was not trained on).
+hash, so a planner is never paired with latents it was not trained on). Beside the knowledge file, and
+written with it, lie the waypoints of the graph composers (states of that vision checkpoint, checked).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from cmctd.model import PlannerModel, load_checkpoint, shipped_checkpoint
 from cmctd.vision import VisionModel, load_vision
 from cmctd.visual import VisualWorld
 from cmctd.visual_knowledge import smoothed_positions
+from cmctd.waypoints import load_waypoints
 
 
 def vision_path(world: VisualWorld, named: Path | None = None) -> Path:
@@ -33,10 +35,14 @@ def load_world_vision(world: VisualWorld, named: Path | None = None) -> VisionMo
     return load_vision(vision_path(world, named), world.name)
 
 
+def planner_path(world: VisualWorld, named: Path | None = None) -> Path:
+    return find_artifact(named, cache_dir() / "checkpoints" / f"{world.name}.pt", shipped_checkpoint(world.name),
+                         f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
+
+
 def load_visual_planner(world: VisualWorld, vision: VisionModel, named: Path | None = None) -> PlannerModel:
     """The planner of `world`, checked to plan `vision`'s states."""
-    path = find_artifact(named, cache_dir() / "checkpoints" / f"{world.name}.pt", shipped_checkpoint(world.name),
-                         f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
+    path = planner_path(world, named)
     model = load_checkpoint(path, world.name)
     if model.config.state_dim != vision.state_dim or model.info.get("vision") != vision.content_hash:
         raise UserError(f"planner {path} was trained on the latents of vision checkpoint "
@@ -45,10 +51,24 @@ def load_visual_planner(world: VisualWorld, vision: VisionModel, named: Path | N
     return model
 
 
-def load_visual_knowledge(world: VisualWorld, named: Path | None = None) -> Knowledge:
-    path = find_artifact(named, knowledge_file.default_path(world.name), knowledge_file.shipped_path(world.name),
+def knowledge_path(world: VisualWorld, named: Path | None = None) -> Path:
+    return find_artifact(named, knowledge_file.default_path(world.name), knowledge_file.shipped_path(world.name),
                          f"no knowledge file for {world.name}: `cmctd-cluster train --env {world.name}` writes it")
-    return knowledge_file.read(path, world.name, world.dataset_name)
+
+
+def load_visual_knowledge(world: VisualWorld, named: Path | None = None) -> Knowledge:
+    return knowledge_file.read(knowledge_path(world, named), world.name, world.dataset_name)
+
+
+def waypoints_beside(knowledge: Path, world: VisualWorld) -> Path:
+    """The waypoints file written with (and read beside) the knowledge file `knowledge`."""
+    return Path(knowledge).with_name(f"{world.name}-waypoints.json")
+
+
+def load_visual_waypoints(world: VisualWorld, vision: VisionModel, knowledge: Path) -> np.ndarray:
+    """The graph composers' waypoints [K, 2 + latent] beside the knowledge file, states of `vision`."""
+    return load_waypoints(world.name, waypoints_beside(knowledge, world), dim=vision.state_dim,
+                          vision=vision.content_hash, remedy=f"cmctd-cluster knowledge --env {world.name}")
 
 
 def frames_fingerprint(frames: np.ndarray) -> str:

@@ -66,6 +66,22 @@ class VisualKnowledge:
         return self.positions.key
 
     @property
+    def maze(self) -> str:
+        return self.world.name
+
+    @property
+    def speed(self) -> float:
+        return self.positions.speed
+
+    def steps_from(self, goal, states, tolerance: float = 0.0) -> np.ndarray:
+        """`Knowledge.steps_from` on the positions of a state `goal` and of `states` [N, D]."""
+        return self.positions.steps_from(np.asarray(goal)[:2], np.asarray(states)[..., :2], tolerance)
+
+    def steps_between(self, states, tolerance: float = 0.0) -> np.ndarray:
+        """`Knowledge.steps_between` of the positions of `states` [N, D]."""
+        return self.positions.steps_between(np.asarray(states)[..., :2], tolerance)
+
+    @property
     def label(self) -> str:
         return "data: free space and speed from the positions estimated from the dataset's frames"
 

@@ -24,7 +24,8 @@ from cmctd.replan import ReplanPlanner
 from cmctd.tree import SearchSpec
 from cmctd.vision import VisionModel
 from cmctd.visual import VisualWorld, load_visual_world
-from cmctd.visual_files import load_visual_knowledge, load_visual_planner, load_world_vision
+from cmctd.visual_files import (knowledge_path, load_visual_knowledge, load_visual_planner, load_world_vision,
+                                planner_path, vision_path)
 from cmctd.visual_knowledge import VisualKnowledge
 
 VISUAL_PLANNERS = ("online", "replan")
@@ -36,20 +37,37 @@ REPLAN_SAMPLES = 10
 
 @dataclass(frozen=True)
 class VisualSetup:
-    """A visual env's learned files, loaded."""
+    """A visual env's learned files, loaded, and where they are (a model-server actor loads its own)."""
 
     world: VisualWorld
     vision: VisionModel
     model: PlannerModel
     knowledge: VisualKnowledge
+    files: VisualFiles
+
+
+@dataclass(frozen=True)
+class VisualFiles:
+    vision: Path
+    planner: Path
+    knowledge: Path
 
 
 def load_visual_setup(env: str, checkpoint: Path | None = None, vision: Path | None = None,
                       knowledge: Path | None = None) -> VisualSetup:
     world = load_visual_world(env)
-    v = load_world_vision(world, vision)
-    model = load_visual_planner(world, v, checkpoint)
-    return VisualSetup(world, v, model, VisualKnowledge(world, load_visual_knowledge(world, knowledge), v.state_dim))
+    files = VisualFiles(vision_path(world, vision), planner_path(world, checkpoint), knowledge_path(world, knowledge))
+    v = load_world_vision(world, files.vision)
+    model = load_visual_planner(world, v, files.planner)
+    k = VisualKnowledge(world, load_visual_knowledge(world, files.knowledge), v.state_dim)
+    return VisualSetup(world, v, model, k, files)
+
+
+def load_visual_server(env: str, files: VisualFiles) -> ModelServer:
+    """A model server over `env`'s planner (checked against its vision checkpoint): the factory a
+    model-server actor is built from, so a restarted actor rebuilds it."""
+    world = load_visual_world(env)
+    return ModelServer(load_visual_planner(world, load_world_vision(world, files.vision), files.planner))
 
 
 def visual_search_spec(setup: VisualSetup, s: PlannerSettings) -> SearchSpec:

@@ -24,13 +24,14 @@ def tree_seed(seed: int, *key: int) -> int:
 
 def distributed_job(search: str, knowledge: Knowledge, origins, goal, spec: SearchSpec, seed: int,
                     settings: SearchSettings = SearchSettings()) -> GraphSearchJob:
-    """origins [N, 2], row 0 the start; graph nodes: the origins, then the goal (node N)."""
-    origins = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
-    goal = tuple(map(float, goal))
-    spec = replace(spec, target=goal, kind="goal")
+    """origins [N, D], row 0 the start; graph nodes: the origins, then the goal state (node N). D is
+    the world's state size (PointMaze: 2; a visual world: estimated position, then the latent)."""
+    goal = np.asarray(goal, dtype=np.float64).reshape(-1)
+    origins = np.asarray(origins, dtype=np.float64).reshape(-1, len(goal))
+    spec = replace(spec, target=tuple(map(float, goal)), kind="goal")
     trees = [TreeJob(search, knowledge, tuple(map(float, o)), spec, tree_seed(seed, i))
              for i, o in enumerate(origins)]
-    points = np.concatenate([origins, np.asarray(goal).reshape(1, 2)])
+    points = np.concatenate([origins, goal.reshape(1, -1)])
     return GraphSearchJob(search, points, 0, len(origins), trees, list(range(len(origins))), settings)
 
 
@@ -41,8 +42,9 @@ class GraphComposer(Planner):
     name = "graph"
 
     def __init__(self, backend: Backend, spec: SearchSpec, settings: SearchSettings, knowledge: Knowledge, *,
-                 shortcut: bool = True):
+                 shortcut: bool = True, retry: bool = False):
         self.backend = backend
+        self.retry = retry
         self.knowledge = knowledge
         self.spec = spec
         self.settings = settings
@@ -52,19 +54,34 @@ class GraphComposer(Planner):
         raise NotImplementedError
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
-        job = self.job(episode, rng)
-        result = self.backend.search(job)
-        plan = result.plan
-        if self.shortcut and len(plan) > 1:
-            plan = self.knowledge.shortcut(plan)
-        episode.follow(plan)
-        trace = SearchTrace(tuple(result.explored), job.points,
-                            tuple((job.points[e.a], job.points[e.b]) for e in result.edges))
-        return Solution({"search_success": result.success, "reason": result.reason, "trees": result.trees,
-                "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
-                "path": result.path, "plan_steps": result.plan_steps, "expansions": result.expansions,
-                "samples": result.samples, "sampler_calls": result.sampler_calls,
-                "search_seconds": round(result.seconds, 3)}, trace)
+        """Search, execute the stitched plan; with `retry` (the visual worlds, whose learned controller
+        drifts from a plan) search again from where a run that ended short stopped, while steps are left."""
+        totals = {"expansions": 0, "samples": 0, "sampler_calls": 0, "search_seconds": 0.0, "plan_steps": 0}
+        explored: list[np.ndarray] = []
+        searches = 0
+        while True:
+            job = self.job(episode, rng)
+            result = self.backend.search(job)
+            plan = result.plan
+            if self.shortcut and len(plan) > 1:
+                plan = self.knowledge.shortcut(plan)
+            followed = episode.follow(plan)
+            searches += 1
+            explored += result.explored
+            for key, value in (("expansions", result.expansions), ("samples", result.samples),
+                               ("sampler_calls", result.sampler_calls), ("search_seconds", result.seconds),
+                               ("plan_steps", result.plan_steps)):
+                totals[key] += value
+            if not self.retry or episode.done or followed.steps == 0:
+                break
+        points = job.points[:, :2]
+        trace = SearchTrace(tuple(explored), points, tuple((points[e.a], points[e.b]) for e in result.edges))
+        stats = {"search_success": result.success, "reason": result.reason, "trees": result.trees,
+                 "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
+                 "path": result.path, **totals, "search_seconds": round(totals["search_seconds"], 3)}
+        if self.retry:
+            stats["searches"] = searches
+        return Solution(stats, trace)
 
     def runtime_summary(self) -> dict:
         """Where the search ran, and the model servers' batching statistics."""
@@ -79,19 +96,24 @@ class GraphComposer(Planner):
 
 
 class DistributedComposer(GraphComposer):
-    """Origins = the episode's start + `waypoints`; trees use `spec` (target = the goal)."""
+    """Origins = the agent's state + `waypoints` (states [K, D]); trees use `spec` (target = the goal
+    state). The episode is read through what every world's episode offers a planner: `states` (the
+    last is where the agent is) and `target`."""
 
     name = "distributed"
 
     def __init__(self, backend: Backend, waypoints, spec: SearchSpec, knowledge: Knowledge,
-                 settings: SearchSettings = SearchSettings(), *, shortcut: bool = True):
-        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut)
-        self.waypoints = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+                 settings: SearchSettings = SearchSettings(), *, shortcut: bool = True, retry: bool = False):
+        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut, retry=retry)
+        waypoints = np.asarray(waypoints, dtype=np.float64)
+        self.waypoints = waypoints.reshape(len(waypoints), -1)
 
     def job(self, episode: Episode, rng: np.random.Generator) -> GraphSearchJob:
         seed = int(rng.integers(2**63 - 1))
         k = self.knowledge
         spec = replace(self.spec, budget=self.settings.iterations * self.spec.children)
-        origins = np.concatenate([np.asarray(episode.start_xy, dtype=np.float64).reshape(1, 2), self.waypoints])
-        return distributed_job(f"dc:{k.maze}:{k.mode}:{episode.start_xy.tolist()}->{episode.goal_xy.tolist()}:{seed}",
-                               k, origins, episode.goal_xy, spec, seed, self.settings)
+        start = np.asarray(episode.states[-1], dtype=np.float64).reshape(1, -1)
+        goal = np.asarray(episode.target, dtype=np.float64)
+        origins = np.concatenate([start, self.waypoints])
+        return distributed_job(f"dc:{k.maze}:{k.mode}:{start[0, :2].tolist()}->{goal[:2].tolist()}:{seed}",
+                               k, origins, goal, spec, seed, self.settings)

@@ -174,8 +174,8 @@ class PreplanComposer(GraphComposer):
 
     def __init__(self, backend: Backend, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: Knowledge,
                  settings: SearchSettings = SearchSettings(iterations=20, per_call=1), *, neighbours: int = 4,
-                 max_concat: int = 2, shortcut: bool = True):
-        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut)
+                 max_concat: int = 2, shortcut: bool = True, retry: bool = False):
+        super().__init__(backend, spec, settings, knowledge, shortcut=shortcut, retry=retry)
         self.graph = graph
         self.base = graph.edges()
         self.horizon = horizon
@@ -187,14 +187,14 @@ class PreplanComposer(GraphComposer):
         k = self.knowledge
         w = self.graph.waypoints
         n = len(w)
-        start, goal = np.asarray(episode.start_xy, float), np.asarray(episode.goal_xy, float)
+        start, goal = np.asarray(episode.states[-1], float), np.asarray(episode.target, float)
         points = np.vstack([w, start, goal])
         eps = self.settings.epsilon
         spec = replace(self.spec, kind="position", budget=self.settings.iterations * self.spec.children,
                        max_concat=self.max_concat, full_horizon=self.max_concat * self.horizon, tolerance=eps)
         steps_start = k.steps_from(start, np.vstack([w, goal]), eps)      # waypoints, then the goal
         steps_goal = k.steps_from(goal, w, eps)
-        search = f"pc:{k.maze}:{k.mode}:{start.tolist()}->{goal.tolist()}:{seed}"
+        search = f"pc:{k.maze}:{k.mode}:{start[:2].tolist()}->{goal[:2].tolist()}:{seed}"
         trees, nodes = [], []
 
         def add(origin_node: int, target) -> None:

@@ -42,7 +42,10 @@ def tiny(tmp_path_factory):
                  "--batch", "8", "--d-model", "32", "--layers", "1", "--horizon", "20", "--threads", "1",
                  "--out", str(planner)]) == 0
     files = {"data": data, "vision": vision, "planner": planner, "knowledge": root / f"{NAME}-knowledge.npz",
-             "root": root}
+             "root": root, "graph": root / "graph.msgpack"}
+    assert main(["build-graph", "--env", NAME, "--vision", str(vision), "--checkpoint", str(planner),
+                 "--knowledge-file", str(files["knowledge"]), "--backend", "inprocess", "--edge-iterations", "2",
+                 "--samples", "4", "--pairs", "all", "--out", str(files["graph"])]) == 0
     yield world, files
     mp.undo()
 
@@ -120,23 +123,66 @@ def test_eval_plans_from_frames_end_to_end(tiny, tmp_path):
     assert len(list(out.glob("*.png"))) == 2
 
 
-def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch):
+def test_visual_graph_composers_plan_from_frames_over_the_vision_s_waypoints(tiny, tmp_path):
+    """`train --env` wrote the waypoints beside the knowledge file: 3 whole states of its vision checkpoint;
+    `build-graph --env` grew the Preplan graph over them (plans of states); eval runs both graph composers."""
+    from cmctd import graph_file
+
+    world, files = tiny
+    record = json.loads((files["root"] / f"{NAME}-waypoints.json").read_text())
+    assert record["vision"] == load_vision(files["vision"], NAME).content_hash
+    assert np.asarray(record["waypoints"]).shape == (3, 10)
+    graph = graph_file.read(files["graph"], NAME)
+    assert graph.complete and len(graph.pairs) == 3 and graph.waypoints.shape == (3, 10)
+    assert all(e.plan.shape[1] == 10 for e in graph.edges())
+    out = tmp_path / "eval"
+    code = main(["eval", *_flags(files), "--planner", "distributed,preplan", "--graph", str(files["graph"]),
+                 "--backend", "inprocess", "--tree-iterations", "2", "--query-iterations", "2", "--tasks", "1",
+                 "--seeds", "0", "--max-steps", "12", "--samples", "4", "--out", str(out)])
+    assert code == 0
+    res = json.loads((out / "results.json").read_text())
+    assert [s["planner"] for s in res["summaries"]] == ["distributed", "preplan"]
+    assert all(r["steps"] > 0 and r["stats"]["trees"] >= 1 for r in res["runs"])
+    dc = res["runs"][0]["stats"]
+    assert dc["trees"] == 4 and dc["searches"] >= 1          # the agent's state + 3 waypoints
+
+
+def test_another_vision_s_waypoints_are_refused(tiny, tmp_path, capsys):
+    world, files = tiny
+    other = tmp_path / "other"
+    other.mkdir()
+    record = json.loads((files["root"] / f"{NAME}-waypoints.json").read_text())
+    (other / f"{NAME}-waypoints.json").write_text(json.dumps({**record, "vision": "0" * 64}))
+    (other / f"{NAME}-knowledge.npz").write_bytes(files["knowledge"].read_bytes())
+    flags = [*_flags(files)[:-1], str(other / f"{NAME}-knowledge.npz")]
+    code = main(["eval", *flags, "--planner", "distributed", "--backend", "inprocess", "--tasks", "1", "--seeds", "0",
+                 "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "vision checkpoint 000000000000" in err[0], err
+
+
+@pytest.mark.parametrize("name", ["online", "distributed", "preplan"])
+def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch, name):
     """The same seed plans the same from the same frames when the world's map is poisoned (a read of it
     fails)."""
     from test_knowledge import poisoned
 
+    from cmctd.cluster.composers import RuntimeOptions, make_visual_composer
     from cmctd.planners import PlannerSettings
+    from cmctd.runtime.graph_search import SearchSettings
     from cmctd.visual import VisualWorld
     from cmctd.visual_execution import VisualEpisode
-    from cmctd.visual_planners import load_visual_setup, make_visual_planner
+    from cmctd.visual_planners import load_visual_setup
     from cmctd.worlds import task_query
 
     world, files = tiny
     setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
     query = task_query(world.world, 1)
+    few = SearchSettings(iterations=2, per_call=1)
+    options = RuntimeOptions(backend="inprocess", graph=files["graph"], dc=few, query=few)
 
     def plans():
-        planner = make_visual_planner("online", setup, PlannerSettings(budget=2, samples=4))
+        planner = make_visual_composer(name, setup, PlannerSettings(budget=2, samples=4), options)
         episode = VisualEpisode(world, query, setup.vision, max_steps=8, seed=0)
         planner.solve(episode, np.random.default_rng(0))
         episode.close()

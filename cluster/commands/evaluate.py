@@ -13,12 +13,11 @@ from tqdm import tqdm
 from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list, output_folder,
                                       runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
-from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, make_composer
+from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, VISUAL_COMPOSER_NAMES, make_composer, make_visual_composer
 from cmctd.cube import CUBE_ENVS
 from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
 from cmctd.cube_plotting import save_cube_episode
-from cmctd.visual_planners import VISUAL_PLANNERS, make_visual_planner
 from cmctd.errors import UserError
 from cmctd.evaluation import Run, RunResult, Summary, evaluate, evaluate_cube
 from cmctd.execution import MAX_EPISODE_STEPS
@@ -35,7 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--maze", default=None, help=f"maze or comma list of mazes ({', '.join(MAZES)})")
     p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
                    help="cube manipulation env instead of a maze (planners: " + ", ".join(CUBE_PLANNERS)
-                        + "), or a visual maze env (planners: " + ", ".join(VISUAL_PLANNERS) + ")")
+                        + "), or a visual maze env (planners: " + ", ".join(VISUAL_COMPOSER_NAMES) + ")")
     p.add_argument("--vision", type=Path, default=None,
                    help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     p.add_argument("--planner", default=None,
@@ -159,7 +158,9 @@ def run_visual(args: argparse.Namespace) -> int:
     names = [n.strip() for n in (args.planner or "online").split(",")]
     settings = settings_from_args(args)
     setup = visual_setup_from_args(args, settings)
-    planners = [make_visual_planner(n, setup, settings) for n in names]    # bad names fail before any work
+    runtime = runtime_from_args(args)
+    # every planner is built (its files read) before any work: bad names and files fail fast
+    planners = [make_visual_composer(n, setup, settings, runtime, args.threads) for n in names]
     total = len(queries) * len(planners) * len(args.seeds)
     free = setup.knowledge.positions.free
     t0 = time.perf_counter()
@@ -169,8 +170,12 @@ def run_visual(args: argparse.Namespace) -> int:
                      {"command": " ".join(args.argv), "planner_checkpoint": setup.model.content_hash,
                       "vision_checkpoint": setup.vision.content_hash, "knowledge_detail": setup.knowledge.describe()})
         for planner in planners:
-            log.summaries.append(Summary.of(evaluate_all(queries, args.seeds, lambda q, seed: run_visual_query(
-                world, q, planner, setup.vision, seed, max_steps=args.max_steps or MAX_EPISODE_STEPS), log)))
+            try:
+                planner.prepare()
+                log.summaries.append(Summary.of(evaluate_all(queries, args.seeds, lambda q, seed: run_visual_query(
+                    world, q, planner, setup.vision, seed, max_steps=args.max_steps or MAX_EPISODE_STEPS), log)))
+            finally:
+                planner.close()
     log.write()
     print(format_table(log.summaries))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")

@@ -11,7 +11,7 @@ import numpy as np
 from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
                                       output_folder, runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
-from cmctd.cluster.composers import COMPOSER_NAMES, make_composer
+from cmctd.cluster.composers import COMPOSER_NAMES, VISUAL_COMPOSER_NAMES, make_composer, make_visual_composer
 from cmctd.cube import CUBE_ENVS
 from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
@@ -21,7 +21,6 @@ from cmctd.evaluation import run_cube_task, run_query
 from cmctd.knowledge import mode_label
 from cmctd.plotting import save_episode
 from cmctd.visual import VISUAL_ENVS, is_visual_env
-from cmctd.visual_planners import VISUAL_PLANNERS, make_visual_planner
 from cmctd.worlds import load_world
 
 
@@ -33,7 +32,7 @@ def add_parser(sub) -> None:
     add_maze(p, required=False)
     p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
                    help="cube manipulation env instead of a maze (composers: " + ", ".join(CUBE_PLANNERS)
-                        + "), or a visual maze env (composers: " + ", ".join(VISUAL_PLANNERS) + ")")
+                        + "), or a visual maze env (composers: " + ", ".join(VISUAL_COMPOSER_NAMES) + ")")
     p.add_argument("--vision", type=Path, default=None,
                    help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     add_query(p, many=False)
@@ -139,11 +138,16 @@ def run_visual(args: argparse.Namespace) -> int:
     out = output_folder(args.out)
     tasks = [args.task] if args.task is not None else (None if args.start_cell else [1])
     query = queries_from_args(setup.world.world, tasks, args.start_cell, args.goal_cell)[0]
-    planner = make_visual_planner(args.composer or "online", setup, settings)
-    run = run_visual_query(setup.world, query, planner, setup.vision, args.seed)
+    planner = make_visual_composer(args.composer or "online", setup, settings, runtime_from_args(args), args.threads)
+    try:
+        planner.prepare()
+        run = run_visual_query(setup.world, query, planner, setup.vision, args.seed)
+        extra = planner.runtime_summary()
+    finally:
+        planner.close()
     result, episode = run.result, run.episode
     name = f"{result.maze}-{result.planner}-{result.query}-s{args.seed}"
-    record = {**result.to_json(), "knowledge_detail": setup.knowledge.describe(),
+    record = {**result.to_json(), **extra, "knowledge_detail": setup.knowledge.describe(),
               "planner_checkpoint": setup.model.content_hash, "vision_checkpoint": setup.vision.content_hash,
               "plan": [p.tolist() for p in episode.plans], "executed": np.asarray(episode.path).tolist(),
               "executed_estimated": np.asarray(episode.states)[:, :2].tolist()}

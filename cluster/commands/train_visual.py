@@ -15,7 +15,8 @@ from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
 from cmctd.network import NetConfig
 from cmctd.visual import load_visual_world
-from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states
+from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, waypoints_beside
+from cmctd.waypoints import WAYPOINT_COUNTS, save_waypoints, waypoint_states
 from cmctd.visual_knowledge import SMOOTH, estimate_from_states
 
 
@@ -47,13 +48,21 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
                           shipped_checkpoint(world.name), {"vision": vision.content_hash})
 
 
-def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, fingerprint: str) -> dict:
+def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, fingerprint: str, seed: int = 0) -> dict:
     """What the planner knows of the maze: free space and speed of its own smoothed position estimates of
-    the training episodes' states [E, L, D], written to `path`; returns a summary."""
+    the training episodes' states [E, L, D], written to `path`, and beside it the graph composers'
+    waypoints (`waypoint_states`: the states nearest the k-means centres of those positions, as the
+    paper's visual experiment); returns a summary."""
     est = estimate_from_states(states)
     key = knowledge_file.write(path, world.name, world.dataset_name, fingerprint, est,
                                {"positions": f"estimated by vision checkpoint {vision.content_hash[:12]}",
                                 "median_filter_frames": SMOOTH})
-    print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points")
+    k = WAYPOINT_COUNTS[world.name]
+    waypoints = waypoint_states(states, k, seed)
+    wpath = waypoints_beside(path, world)
+    save_waypoints(wpath, world.name, waypoints, f"k-means (k={k}, seed {seed}) of the estimated positions "
+                   f"(dataset {fingerprint})", vision=vision.content_hash)
+    print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points; {wpath}: {k} waypoints")
     return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
-            "visited_points": est.visited_points, "episodes": est.episodes}
+            "visited_points": est.visited_points, "episodes": est.episodes, "waypoints_file": str(wpath),
+            "waypoints": np.round(waypoints[:, :2], 3).tolist()}

@@ -15,6 +15,7 @@ from cmctd import visual_data
 from cmctd.cluster.commands.options import at_most, output_file
 from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
+from cmctd.vae import ENCODERS, VAEConfig
 from cmctd.visual import VISUAL_ENVS, load_visual_world
 from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
 
@@ -22,6 +23,7 @@ from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision,
 #: on the validation frames).
 DEFAULT_REACH = 8
 DEFAULT_POSITION_WEIGHT = 1000.0
+DEFAULT_ENCODER = "difference"
 
 
 def add_parser(sub) -> None:
@@ -45,6 +47,9 @@ def add_parser(sub) -> None:
     p.add_argument("--position-weight", type=float, default=DEFAULT_POSITION_WEIGHT, metavar="W",
                    help="weight of the auxiliary position loss on the VAE's latents while it trains (default "
                         f"{DEFAULT_POSITION_WEIGHT}; 0: the paper's plain VAE)")
+    p.add_argument("--encoder", choices=ENCODERS, default=DEFAULT_ENCODER,
+                   help=f"the VAE's encoder (default {DEFAULT_ENCODER}: keypoints over the frame and its difference "
+                        "from the dataset's median frame; keypoints: over the frame; conv: strided convolutions)")
     p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="keep this vision checkpoint's VAE and train only the estimator and inverse dynamics")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
@@ -86,9 +91,11 @@ def run(args: argparse.Namespace) -> int:
         if step == totals[name]:
             bars[name].close()
 
-    model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, on_step=on_step, init=init)
+    model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, VAEConfig(encoder=args.encoder),
+                         on_step=on_step, init=init)
     model.info["command"] = (f"cmctd-cluster train-vision --env {world.name} --vae-steps {args.vae_steps} "
-                             f"--head-steps {args.head_steps} --reach {args.reach} --position-weight {args.position_weight} --seed {args.seed}"
+                             f"--head-steps {args.head_steps} --reach {args.reach} --position-weight {args.position_weight} "
+                             f"--encoder {model.vae.config.encoder} --seed {args.seed}"
                              + (f" --init {args.init}" if init else ""))
     digest = save_vision(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s")
