@@ -114,7 +114,7 @@ class VisionModel:
     def action(self, before: np.ndarray, now: np.ndarray, after: np.ndarray, ahead=1) -> np.ndarray:
         """Actions [B, 2] in [-1, 1] taking latent `now` toward `after`, `ahead` (1..reach, one or [B])
         steps away; `before` is the latent a step earlier."""
-        zs = [(torch.as_tensor(np.asarray(v), dtype=torch.float32).reshape(-1, self.latent) - self.z_mean) / self.z_std
+        zs = [(torch.tensor(np.asarray(v), dtype=torch.float32).reshape(-1, self.latent) - self.z_mean) / self.z_std
               for v in (before, now, after)]
         k = torch.as_tensor(np.broadcast_to(np.asarray(ahead, dtype=np.float32), (len(zs[0]),)).copy()).view(-1, 1)
         return torch.tanh(self.inverse(torch.cat(zs + [k / self.reach], dim=-1))).double().numpy()

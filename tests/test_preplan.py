@@ -144,9 +144,9 @@ def test_query_on_the_built_graph_reaches_the_goal(tmp_path):
     composer = PreplanComposer(LocalBackend(LineSampler()), graph, SPEC, HORIZON, KNOWLEDGE,
                                SearchSettings(iterations=20, per_call=1), neighbours=2)
 
-    class FakeEpisode:   # the composer reads only the start and goal to build its job (never the world)
-        start_xy = GEOMETRY.ij_to_xy((1, 1)) + np.array([0.5, 0.3])
-        goal_xy = GEOMETRY.ij_to_xy((5, 5)) + np.array([-0.4, 0.2])
+    class FakeEpisode:   # the composer reads only where the agent is and the goal (never the world)
+        states = [GEOMETRY.ij_to_xy((1, 1)) + np.array([0.5, 0.3])]
+        target = goal_xy = GEOMETRY.ij_to_xy((5, 5)) + np.array([-0.4, 0.2])
 
     job = composer.job(FakeEpisode, np.random.default_rng(0))
     result = run_search(job, LocalTrees(LineSampler()), run_id=1)

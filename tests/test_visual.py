@@ -229,3 +229,36 @@ def test_train_vision_init_keeps_the_vae_and_retrains_the_heads(tiny, tmp_path):
     assert all(torch.equal(a, b) for a, b in zip(old.vae.state_dict().values(), new.vae.state_dict().values()))
     assert new.reach == 2 and new.info["vae_from"] == old.content_hash
     assert not torch.equal(old.inverse[0].weight, new.inverse[0].weight)
+
+
+def test_visual_distributed_composer_plans_the_same_on_both_back_ends(tiny):
+    """Tree actors, coordinator and a model-server actor built from the visual planner's files (an
+    embedded single-node Ray) find the in-process plan for the same seed."""
+    pytest.importorskip("ray")
+    from cmctd.cluster.composers import RuntimeOptions, make_visual_composer
+    from cmctd.planners import PlannerSettings
+    from cmctd.runtime.graph_search import SearchSettings
+    from cmctd.visual_execution import VisualEpisode
+    from cmctd.visual_planners import load_visual_setup
+    from cmctd.worlds import task_query
+
+    world, files = tiny
+    setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
+    query = task_query(world.world, 1)
+    plans = {}
+    for backend in ("inprocess", "ray"):
+        options = RuntimeOptions(backend=backend, dc=SearchSettings(iterations=2, per_call=1))
+        planner = make_visual_composer("distributed", setup, PlannerSettings(samples=4), options)
+        episode = VisualEpisode(world, query, setup.vision, max_steps=6, seed=0)
+        try:
+            planner.prepare()
+            stats = planner.solve(episode, np.random.default_rng(0)).stats
+            if backend == "ray":
+                assert "ray" in planner.runtime_summary()["runtime"].lower()
+        finally:
+            planner.close()
+            episode.close()
+        plans[backend] = (episode.plans, stats["expansions"])
+    (local, k_local), (remote, k_remote) = plans["inprocess"], plans["ray"]
+    assert len(local) == len(remote) > 0 and all(np.array_equal(a, b) for a, b in zip(local, remote))
+    assert k_local == k_remote > 0
