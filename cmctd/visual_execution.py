@@ -14,6 +14,7 @@ import numpy as np
 
 from cmctd.controller import WaypointTracker
 from cmctd.execution import MAX_EPISODE_STEPS, EpisodeClock, FollowResult
+from cmctd.maze import GOAL_TOLERANCE
 from cmctd.vision import VisionModel
 from cmctd.visual import VisualWorld
 from cmctd.worlds import Query
@@ -65,11 +66,16 @@ class VisualEpisode(EpisodeClock):
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
         """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
         at each step the inverse dynamics' action from the last two latents toward the planned latent
-        `VisionModel.reach` steps after the one reached (fewer at the plan's end). Stops at success, at
-        the episode limit, `SETTLE_STEPS` after the plan's end, or when progress stalls (`STALL_STEPS`)."""
+        `VisionModel.reach` steps after the one reached (fewer at the plan's end; a plan that ends at
+        the goal ends on the goal frame's state). Stops at success, at the episode limit, `SETTLE_STEPS`
+        after the plan's end, or when progress stalls (`STALL_STEPS`)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
+        if np.linalg.norm(plan[-1, :2] - self.target[:2]) <= GOAL_TOLERANCE:
+            # a plan that ends at the goal (by estimated position, within the search's tolerance) is
+            # finished on the goal frame itself: its latent places the agent where the frame shows it
+            plan = np.vstack([plan, self.target[None]])
         tracker = WaypointTracker(plan[:, :2])
         budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
         taken = settle = since = reached = 0
