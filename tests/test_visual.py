@@ -262,3 +262,28 @@ def test_visual_distributed_composer_plans_the_same_on_both_back_ends(tiny):
     (local, k_local), (remote, k_remote) = plans["inprocess"], plans["ray"]
     assert len(local) == len(remote) > 0 and all(np.array_equal(a, b) for a, b in zip(local, remote))
     assert k_local == k_remote > 0
+
+
+@pytest.mark.parametrize("offset, finishes_on_goal", [(0.5, True), (5.0, False)])
+def test_a_plan_that_ends_at_the_goal_is_finished_on_the_goal_frame(tiny, monkeypatch, offset, finishes_on_goal):
+    """The controller's last target is the goal frame's own latent when the plan ends within the search's
+    tolerance of the goal (by estimated position), and never otherwise."""
+    from cmctd.visual_execution import VisualEpisode
+    from cmctd.visual_planners import load_visual_setup
+    from cmctd.worlds import task_query
+
+    world, files = tiny
+    setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
+    episode = VisualEpisode(world, task_query(world.world, 1), setup.vision, max_steps=12, seed=0)
+    targets = []
+    action = setup.vision.action
+    monkeypatch.setattr(setup.vision, "action", lambda before, now, after, ahead=1: (
+        targets.append(np.asarray(after).copy()), action(before, now, after, ahead))[1])
+    end = episode.states[-1].copy()
+    end[:2] = episode.target[:2] + [offset, 0.0]
+    try:
+        episode.follow(np.vstack([episode.states[-1], end]))
+    finally:
+        episode.close()
+    assert targets
+    assert any(np.array_equal(t.reshape(-1), episode.target[2:]) for t in targets) == finishes_on_goal
