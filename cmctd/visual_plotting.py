@@ -13,8 +13,8 @@ STRIP = 8
 
 
 def save_visual_episode(path: Path, episode, title: str, free=None, trace=None) -> None:
-    """Map (explored plans grey, executed plans blue: estimated positions; executed path red: true
-    positions), then the frames at `STRIP` evenly spaced steps and the plan's decoded frames there."""
+    """Map (explored plans grey, executed plans blue, a graph composer's nodes and edges purple: estimated
+    positions; executed path red: true positions), then the frames at `STRIP` evenly spaced steps and the plan's decoded frames there."""
     geometry = episode.world.geometry
     rows, cols = geometry.shape
     fig = plt.figure(figsize=(max(cols * 0.45 + 1, 8), rows * 0.45 + 3.2), dpi=110)
@@ -27,6 +27,12 @@ def save_visual_episode(path: Path, episode, title: str, free=None, trace=None) 
     for p in (trace.plans if trace else ()):
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], color="#bbbbbb", lw=0.6, zorder=1)
+    if trace is not None and trace.nodes is not None:        # a graph composer's nodes: waypoints, start, goal
+        nodes = np.asarray(trace.nodes)
+        ax.scatter(nodes[:, 0], nodes[:, 1], marker="D", s=28, c="tab:purple", edgecolors="k", zorder=3.5,
+                   label="graph nodes (estimated)")
+        for a, b in trace.edges:
+            ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:purple", lw=0.6, ls=":", zorder=1.5)
     for k, p in enumerate(episode.plans):
         ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.2, zorder=2, label="plan (estimated positions)" if k == 0 else None)
     e = np.asarray(episode.path)

@@ -26,7 +26,8 @@ def add_parser(sub) -> None:
                                    "the estimate differs from it.")
     add_maze(p, required=False)
     p.add_argument("--env", default=None, metavar="{visual-pointmaze-medium,visual-pointmaze-large}",
-                   help="a visual maze env: estimate from the positions its vision checkpoint reads off the frames")
+                   help="a visual maze env: estimate from the positions its vision checkpoint reads off the frames, "
+                        "and write the graph composers' waypoints (3 / 5 states) beside the knowledge file")
     p.add_argument("--vision", type=Path, default=None,
                    help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")

@@ -15,7 +15,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser("waypoints", help="compute a maze's k-means waypoints from its dataset",
                        description="k-means centroids of the training dataset's positions, each snapped to "
                                    "the nearest dataset position; the Distributed and Preplan Composers' "
-                                   "origins. Writes the file the composers read (the shipped one by default).")
+                                   "origins. Writes the file the composers read (the shipped one by default). "
+                                   "A visual env's waypoints are written with its knowledge file "
+                                   "(`cmctd-cluster knowledge --env ENV`, or `train --env ENV`).")
     add_maze(p)
     p.add_argument("--count", type=at_most(10000, "a tree actor per waypoint"), default=None,
                    help="number of waypoints (default: 10 / 30 / 70 for medium / large / giant)")
