@@ -156,12 +156,12 @@ def run_cube_task(world, task_id: int, planner: Planner, controller, seed: int, 
 
 
 def run_visual_query(world, query: Query, planner: Planner, vision, seed: int, *,
-                     max_steps: int = MAX_EPISODE_STEPS) -> Run:
+                     max_steps: int = MAX_EPISODE_STEPS, full_speed: bool = True) -> Run:
     """Run `planner` on one Visual PointMaze query with one seed (`cmctd.visual_execution`); the
     evaluator's physical minimum and start / goal positions are the simulator's."""
     from cmctd.visual_execution import VisualEpisode
 
-    episode = VisualEpisode(world, query, vision, max_steps=max_steps, seed=seed)
+    episode = VisualEpisode(world, query, vision, max_steps=max_steps, seed=seed, full_speed=full_speed)
     solution, total = _solve(planner, episode, seed)
     maze = world.world
     physical = maze.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, maze.goal_tolerance)

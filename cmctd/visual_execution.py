@@ -21,6 +21,18 @@ from cmctd.worlds import Query
 
 #: After a plan's last state is reached (by estimated position), steps spent holding it at most.
 SETTLE_STEPS = 10
+#: Below this largest component an action is not scaled to top speed (`top_speed`): the controller's
+#: "stay" stays.
+STILL = 0.05
+
+
+def top_speed(action: np.ndarray) -> np.ndarray:
+    """`action` [2] scaled so its largest component is 1 (PointMaze's top speed per axis), unless it is
+    below `STILL`: the inverse dynamics' direction at full speed."""
+    m = float(np.abs(action).max())
+    return action / m if m > STILL else action
+
+
 #: A follow ends when its progress along the plan (the tracker's waypoint) has not advanced for
 #: STALL_STEPS steps (the agent is stuck against a wall, or has drifted off the plan): the planner plans
 #: again from where the agent is.
@@ -31,11 +43,12 @@ class VisualEpisode(EpisodeClock):
     """A running episode; planners call `follow` with plans [T, 2 + latent] from the current state."""
 
     def __init__(self, world: VisualWorld, query: Query, vision: VisionModel, *, max_steps: int = MAX_EPISODE_STEPS,
-                 seed: int = 0):
+                 seed: int = 0, full_speed: bool = True):
         self.world = world.world
         self.query = query
         self.vision = vision
         self.max_steps = max_steps
+        self.full_speed = full_speed
         self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=False)
         u = self.env.unwrapped
         options = dict(task_info=dict(init_ij=query.start_ij, goal_ij=query.goal_ij))
@@ -67,7 +80,10 @@ class VisualEpisode(EpisodeClock):
         """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
         at each step the inverse dynamics' action from the last two latents toward the planned latent
         `VisionModel.reach` steps after the one reached (fewer at the plan's end; a plan that ends at
-        the goal ends on the goal frame's state). Stops at success, at the episode limit, `SETTLE_STEPS`
+        the goal ends on the goal frame's state); with `full_speed` (default) the action's direction at
+        top speed while that target is a full reach ahead (the inverse dynamics regresses the data's
+        noisy actions to their mean: as it comes, the agent lags the plan, large executed 3.3x the
+        physical minimum and ran out of steps in 6 of 15 runs; at top speed 1.9x, 15 of 15). Stops at success, at the episode limit, `SETTLE_STEPS`
         after the plan's end, or when progress stalls (`STALL_STEPS`)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
@@ -87,6 +103,8 @@ class VisualEpisode(EpisodeClock):
             target = min(tracker.index + self.vision.reach, len(plan) - 1)
             ahead = max(1, target - tracker.index)
             action = self.vision.action(before[2:], now[2:], plan[target, 2:], ahead)[0]
+            if self.full_speed and ahead >= self.vision.reach:
+                action = top_speed(action)
             frame, _, _, _, info = self.env.step(np.clip(action, -1.0, 1.0))
             self.frames.append(frame)
             self.states.append(self.vision.states(frame[None])[0])

@@ -10,10 +10,12 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list, output_folder,
-                                      runtime_from_args, settings_from_args, visual_setup_from_args)
+from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, add_visual_options,
+                                            at_most, int_list, output_folder, refuse_visual_options, runtime_from_args,
+                                            settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
-from cmctd.cluster.composers import COMPOSER_NAMES, check_planner_name, VISUAL_COMPOSER_NAMES, make_composer, make_visual_composer
+from cmctd.cluster.composers import (COMPOSER_NAMES, VISUAL_COMPOSER_NAMES, check_planner_name, make_composer,
+                                     make_visual_composer)
 from cmctd.cube import CUBE_ENVS
 from cmctd.cube_execution import TASKS, check_tasks
 from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
@@ -35,8 +37,7 @@ def add_parser(sub) -> None:
     p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
                    help="cube manipulation env instead of a maze (planners: " + ", ".join(CUBE_PLANNERS)
                         + "), or a visual maze env (planners: " + ", ".join(VISUAL_COMPOSER_NAMES) + ")")
-    p.add_argument("--vision", type=Path, default=None,
-                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
+    add_visual_options(p)
     p.add_argument("--planner", default=None,
                    help=f"planner or comma list ({', '.join(COMPOSER_NAMES)}; default oracle; cube envs: "
                         f"{', '.join(CUBE_PLANNERS)}, default online)")
@@ -73,8 +74,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("name one world: --maze MAZE[,MAZE...] (PointMaze) or --env ENV (cube manipulation)")
     if args.env is not None and is_visual_env(args.env):
         return run_visual(args)
-    if args.vision is not None:
-        raise UserError("--vision is for visual envs (" + ", ".join(VISUAL_ENVS) + ")")
+    refuse_visual_options(args)
     if args.env is not None:
         return run_cube(args)
     mazes = [check_maze(m.strip()) for m in args.maze.split(",")]
@@ -173,7 +173,8 @@ def run_visual(args: argparse.Namespace) -> int:
             try:
                 planner.prepare()
                 log.summaries.append(Summary.of(evaluate_all(queries, args.seeds, lambda q, seed: run_visual_query(
-                    world, q, planner, setup.vision, seed, max_steps=args.max_steps or MAX_EPISODE_STEPS), log)))
+                    world, q, planner, setup.vision, seed, max_steps=args.max_steps or MAX_EPISODE_STEPS,
+                    full_speed=not args.learned_speed), log)))
             finally:
                 planner.close()
     log.write()

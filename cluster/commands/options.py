@@ -215,6 +215,24 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            hold=not args.no_hold)
 
 
+def add_visual_options(p: argparse.ArgumentParser) -> None:
+    """The flags of eval and plan for visual envs only."""
+    p.add_argument("--vision", type=Path, default=None,
+                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
+    p.add_argument("--learned-speed", action="store_true",
+                   help="visual envs, ablation: execute the inverse dynamics' actions as they come (default: their "
+                        "direction at top speed while the plan's target is a full reach ahead)")
+
+
+def refuse_visual_options(args: argparse.Namespace) -> None:
+    """A PointMaze or cube command given a visual env's flag: one error."""
+    from cmctd.visual import VISUAL_ENVS
+
+    for flag, given in (("--vision", args.vision is not None), ("--learned-speed", args.learned_speed)):
+        if given:
+            raise UserError(f"{flag} is for visual envs ({', '.join(VISUAL_ENVS)})")
+
+
 def visual_setup_from_args(args: argparse.Namespace, settings: PlannerSettings):
     """A visual env's learned files (`cmctd.visual_planners.load_visual_setup`) as `eval` / `plan` name
     them, after refusing the options that are not for visual envs."""

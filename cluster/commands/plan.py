@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_query, add_runtime_options,
-                                      output_folder, runtime_from_args, settings_from_args, visual_setup_from_args)
+                                            add_visual_options, output_folder, refuse_visual_options,
+                                            runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, VISUAL_COMPOSER_NAMES, make_composer, make_visual_composer
 from cmctd.cube import CUBE_ENVS
@@ -33,8 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--env", default=None, metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}",
                    help="cube manipulation env instead of a maze (composers: " + ", ".join(CUBE_PLANNERS)
                         + "), or a visual maze env (composers: " + ", ".join(VISUAL_COMPOSER_NAMES) + ")")
-    p.add_argument("--vision", type=Path, default=None,
-                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
+    add_visual_options(p)
     add_query(p, many=False)
     p.add_argument("--composer", default=None,
                    help=f"one of: {', '.join(COMPOSER_NAMES)} (default distributed; cube envs: "
@@ -53,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
     if args.env is not None and is_visual_env(args.env):
         return run_visual(args)
-    if args.vision is not None:
-        raise UserError("--vision is for visual envs (" + ", ".join(VISUAL_ENVS) + ")")
+    refuse_visual_options(args)
     if args.env is not None:
         return run_cube(args)
     args.composer = args.composer or "distributed"
@@ -141,7 +140,7 @@ def run_visual(args: argparse.Namespace) -> int:
     planner = make_visual_composer(args.composer or "online", setup, settings, runtime_from_args(args), args.threads)
     try:
         planner.prepare()
-        run = run_visual_query(setup.world, query, planner, setup.vision, args.seed)
+        run = run_visual_query(setup.world, query, planner, setup.vision, args.seed, full_speed=not args.learned_speed)
         extra = planner.runtime_summary()
     finally:
         planner.close()
