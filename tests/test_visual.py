@@ -287,3 +287,11 @@ def test_a_plan_that_ends_at_the_goal_is_finished_on_the_goal_frame(tiny, monkey
         episode.close()
     assert targets
     assert any(np.array_equal(t.reshape(-1), episode.target[2:]) for t in targets) == finishes_on_goal
+
+
+def test_top_speed_keeps_the_direction_and_lets_a_still_action_be():
+    from cmctd.visual_execution import top_speed
+
+    assert np.allclose(top_speed(np.array([0.3, -0.1])), [1.0, -1 / 3])
+    assert np.allclose(top_speed(np.array([-0.5, 0.5])), [-1.0, 1.0])
+    assert np.array_equal(top_speed(np.array([0.01, -0.02])), [0.01, -0.02])
