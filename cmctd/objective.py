@@ -57,10 +57,13 @@ class TargetObjective:
     (through known free space, or the straight line). With `dim` > 2 (the visual worlds: an estimated
     position, then a latent) states carry more numbers after the position: the target is a whole state,
     guidance pulls the position alone (the request's mask), everything is judged on the position, and the
-    speed limit bounds the masked numbers' steps alone (`cmctd.sampling.denoise`)."""
+    speed limit bounds the masked numbers' steps alone (`cmctd.sampling.denoise`). `leave_start`: see
+    `cmctd.reward.score_plans`."""
 
-    def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2):
+    def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2,
+                 leave_start: bool = False):
         self.knowledge = knowledge
+        self.leave_start = leave_start
         self.spec = spec
         self.dim = dim
         self.state_target = np.asarray(spec.target, dtype=np.float64)
@@ -78,7 +81,7 @@ class TargetObjective:
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,
-                           distance=self._distance)
+                           distance=self._distance, leave_start=self.leave_start)
 
     def distance(self, states: np.ndarray) -> np.ndarray:
         return self._distance(np.asarray(states)[..., :2])

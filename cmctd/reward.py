@@ -40,10 +40,13 @@ class PlanScores:
 
 def score_plans(knowledge: Knowledge, plans: np.ndarray, targets: np.ndarray, *,
                 tolerance: float = GOAL_TOLERANCE, horizon: int | None = None,
-                distance: Callable[[np.ndarray], np.ndarray] | None = None) -> PlanScores:
+                distance: Callable[[np.ndarray], np.ndarray] | None = None,
+                leave_start: bool = False) -> PlanScores:
     """Scores of plans [B, T, 2] (start first) toward targets [B, 2] (or one [2]). Arrival is judged in
     straight-line distance (as the env judges success); the final and closest distances are measured by
-    `distance` (xy [..., 2] -> distance to the one target) when given, e.g. a `TravelDistance`."""
+    `distance` (xy [..., 2] -> distance to the one target) when given, e.g. a `TravelDistance`. With
+    `leave_start`, a plan that starts outside the known free space is judged from its first state inside
+    it (the agent may have got where the data never went, e.g. wedged into a corner: it may leave)."""
     plans = np.asarray(plans, dtype=np.float64)
     b, t, _ = plans.shape
     horizon = t - 1 if horizon is None else horizon
@@ -54,6 +57,9 @@ def score_plans(knowledge: Knowledge, plans: np.ndarray, targets: np.ndarray, *,
     upto = np.where(arrival >= 0, arrival, t - 1)                              # judge steps before arrival
     jumps = np.abs(np.diff(plans, axis=1)).max(axis=-1) > knowledge.warp       # [B, T-1]
     walls = knowledge.blocked(plans[:, :-1], plans[:, 1:])                     # [B, T-1]
+    if leave_start:
+        entered = np.logical_or.accumulate(~knowledge.blocked(plans, plans), axis=1)   # [B, T]
+        walls &= entered[:, :-1]
     step_idx = np.arange(t - 1)[None]
     bad = ((jumps | walls) & (step_idx < upto[:, None])).any(axis=1)
     valid = ~bad

@@ -111,4 +111,5 @@ class VisualKnowledge:
         target = np.asarray(spec.target, dtype=np.float64)[:2]
         distance = (self.positions.distance(target, spec.tolerance) if spec.progress == "free"
                     else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))
-        return TargetObjective(self.positions, spec, distance, dim=self.state_dim)
+        # the learned controller can wedge the agent where the data never went: plans may leave from there
+        return TargetObjective(self.positions, spec, distance, dim=self.state_dim, leave_start=True)
