@@ -95,6 +95,20 @@ def test_a_wall_the_data_never_crosses_is_never_crossed_by_an_accepted_plan(u_es
     assert np.abs(np.diff(short, axis=0)).max() <= k.speed + 1e-9
 
 
+def test_leave_start_judges_a_plan_from_its_first_known_free_state(u_estimate):
+    """A plan from a start deep in a wall (outside the known free space) into the free corridor is
+    implausible by default and plausible with `leave_start`; a plan that is in free space and then
+    crosses the wall is implausible either way."""
+    k = data_knowledge(u_estimate)
+    wall, free, goal = U.ij_to_xy((2, 1)), U.ij_to_xy((1, 1)), U.ij_to_xy((1, 3))
+    out = np.concatenate([wall + np.linspace(0, 1, 21)[:, None] * (free - wall),
+                          free + np.linspace(0, 1, 41)[1:, None] * (goal - free)])
+    assert not score_plans(k, out[None], goal).valid[0]
+    assert score_plans(k, out[None], goal, leave_start=True).valid[0]
+    back = free + np.linspace(0, 1, 41)[:, None] * (U.ij_to_xy((3, 1)) - free)       # across row 2's wall
+    assert not score_plans(k, back[None], U.ij_to_xy((3, 1)), leave_start=True).valid[0]
+
+
 def test_too_small_or_sparse_datasets_are_refused():
     walks = random_walks(U, 300, 200)
     with pytest.raises(UserError, match="at least 100 episodes"):
