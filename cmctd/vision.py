@@ -79,6 +79,14 @@ class VisionModel:
     info: dict = field(default_factory=dict)
     content_hash: str = ""
     reach: int = 1
+    #: the vision checkpoint whose planned states these are, when only the inverse dynamics was retrained
+    states_from: str = ""
+
+    @property
+    def states_key(self) -> str:
+        """Which planned states this vision gives (`plan_state`): what planners, knowledge and waypoints
+        made from its states record and are checked against."""
+        return self.states_from or self.content_hash
 
     @property
     def latent(self) -> int:
@@ -173,10 +181,15 @@ def _fit_head(net: nn.Module, x: torch.Tensor, y: torch.Tensor, cfg: VisionTrain
 
 def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.ndarray], length: int,
                  cfg: VisionTraining = VisionTraining(), vae_config: VAEConfig = VAEConfig(),
-                 on_step: Callable[[str, int, float], None] | None = None, init: VisionModel | None = None) -> VisionModel:
+                 on_step: Callable[[str, int, float], None] | None = None, init: VisionModel | None = None,
+                 inverse_only: bool = False) -> VisionModel:
     """Train the VAE on the frames, then the estimator and the inverse dynamics on their latents;
     `train` / `val` are dataset splits (observations, actions, qpos) of episodes of `length` steps.
-    With `init`, its VAE is kept (not trained again) and only the heads are trained."""
+    With `init`, its VAE is kept (not trained again) and only the heads are trained; with `inverse_only`
+    also its estimator: the planned states are init's (`states_key`), so its planner, knowledge and
+    waypoints serve the new controller too."""
+    if inverse_only and init is None:
+        raise ValueError("inverse_only retrains the controller of an `init` vision")
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = torch.Generator().manual_seed(cfg.seed)
@@ -206,15 +219,21 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
     partial = VisionModel(vae, torch.zeros(vae_config.latent), torch.ones(vae_config.latent), torch.zeros(2),
                           torch.ones(2), nn.Identity(), nn.Identity(), background, world)
     z = partial.encode(frames)
-    z_mean, z_std = torch.as_tensor(z.mean(0), dtype=torch.float32), torch.as_tensor(z.std(0) + 1e-6, dtype=torch.float32)
-    zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
-    estimator = mlp(vae_config.latent, 2)
-    _fit_head(estimator, zn, (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std, cfg, rng, False, on_step, "estimator")
+    if inverse_only:             # the planned states stay init's: its latent statistics and estimator
+        z_mean, z_std, xy_mean, xy_std, estimator = init.z_mean, init.z_std, init.xy_mean, init.xy_std, init.estimator
+        zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
+    else:
+        z_mean = torch.as_tensor(z.mean(0), dtype=torch.float32)
+        z_std = torch.as_tensor(z.std(0) + 1e-6, dtype=torch.float32)
+        zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
+        estimator = mlp(vae_config.latent, 2)
+        _fit_head(estimator, zn, (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std, cfg, rng, False,
+                  on_step, "estimator")
     x3, a = inverse_examples(zn.numpy(), train["actions"], length, cfg.reach)
     inverse = mlp(3 * vae_config.latent + 1, ACTION_DIM)
     _fit_head(inverse, torch.as_tensor(x3), torch.as_tensor(a), cfg, rng, True, on_step, "inverse")
     model = VisionModel(vae, z_mean, z_std, xy_mean, xy_std, estimator.eval(), inverse.eval(), background, world,
-                        reach=cfg.reach)
+                        reach=cfg.reach, states_from=init.states_key if inverse_only else "")
     info = {"train_seconds": round(time.perf_counter() - t0, 1),
             "vae_seconds": round(vae_seconds, 1) if init is None else init.info.get("vae_seconds"),
             "vae_from": init.content_hash if init is not None else None,
@@ -259,12 +278,15 @@ def _tensors(m: VisionModel) -> dict[str, torch.Tensor]:
 
 
 def _hash(p: dict) -> str:
-    return content_hash(f"{p['format']}|{p['version']}|{p['world']}|{p['vae_config']}|{p['reach']}", [p["tensors"]])
+    header = f"{p['format']}|{p['version']}|{p['world']}|{p['vae_config']}|{p['reach']}"
+    if p.get("states_from"):
+        header += f"|{p['states_from']}"
+    return content_hash(header, [p["tensors"]])
 
 
 def save_vision(m: VisionModel, path: Path) -> str:
     p = {"format": FORMAT, "version": VERSION, "world": m.world, "vae_config": json.dumps(m.vae.config.to_dict()),
-         "reach": m.reach,
+         "reach": m.reach, **({"states_from": m.states_from} if m.states_from else {}),
          "info": json.dumps(m.info, sort_keys=True), "tensors": _tensors(m)}
     m.content_hash = p["hash"] = _hash(p)
     write_payload(path, p)
@@ -293,4 +315,5 @@ def load_vision(path: Path, world: str) -> VisionModel:
     if p["world"] != world:
         raise UserError(f"checkpoint {path} was trained on {p['world']!r}, not {world!r}")
     return VisionModel(vae.eval(), t["z_mean"], t["z_std"], t["xy_mean"], t["xy_std"], estimator.eval(),
-                       inverse.eval(), t["background"], p["world"], json.loads(p["info"]), recorded, int(p["reach"]))
+                       inverse.eval(), t["background"], p["world"], json.loads(p["info"]), recorded, int(p["reach"]),
+                       str(p.get("states_from", "")))

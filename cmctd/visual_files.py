@@ -44,9 +44,9 @@ def load_visual_planner(world: VisualWorld, vision: VisionModel, named: Path | N
     """The planner of `world`, checked to plan `vision`'s states."""
     path = planner_path(world, named)
     model = load_checkpoint(path, world.name)
-    if model.config.state_dim != vision.state_dim or model.info.get("vision") != vision.content_hash:
+    if model.config.state_dim != vision.state_dim or model.info.get("vision") != vision.states_key:
         raise UserError(f"planner {path} was trained on the latents of vision checkpoint "
-                        f"{str(model.info.get('vision'))[:12]}, not of {vision.content_hash[:12]}; train it again "
+                        f"{str(model.info.get('vision'))[:12]}, not of {vision.states_key[:12]}; train it again "
                         f"with `cmctd-cluster train --env {world.name}` or name the matching --vision")
     return model
 
@@ -68,7 +68,7 @@ def waypoints_beside(knowledge: Path, world: VisualWorld) -> Path:
 def load_visual_waypoints(world: VisualWorld, vision: VisionModel, knowledge: Path) -> np.ndarray:
     """The graph composers' waypoints [K, 2 + latent] beside the knowledge file, states of `vision`."""
     return load_waypoints(world.name, waypoints_beside(knowledge, world), dim=vision.state_dim,
-                          vision=vision.content_hash, remedy=f"cmctd-cluster knowledge --env {world.name}")
+                          vision=vision.states_key, remedy=f"cmctd-cluster knowledge --env {world.name}")
 
 
 def frames_fingerprint(frames: np.ndarray) -> str:

@@ -53,6 +53,7 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["plan", "--maze", "medium", "--composer", "magic"], "unknown planner"),
     (["build-graph", "--maze", "medium", "--backend", "x"], "unknown backend"),
     (["build-graph"], "name one world"),
+    (["train-vision", "--env", "visual-pointmaze-medium", "--inverse-only"], "--inverse-only retrains"),
     (["build-graph", "--maze", "medium", "--env", "visual-pointmaze-medium"], "name one world"),
     (["build-graph", "--maze", "medium", "--vision", "v.pt"], "--vision is for visual envs"),
     (["build-graph", "--env", "visual-pointmaze-medium", "--knowledge", "map"], "is for PointMaze"),

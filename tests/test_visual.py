@@ -295,3 +295,27 @@ def test_top_speed_keeps_the_direction_and_lets_a_still_action_be():
     assert np.allclose(top_speed(np.array([0.3, -0.1])), [1.0, -1 / 3])
     assert np.allclose(top_speed(np.array([-0.5, 0.5])), [-1.0, 1.0])
     assert np.array_equal(top_speed(np.array([0.01, -0.02])), [0.01, -0.02])
+
+
+def test_inverse_only_keeps_the_planned_states_so_the_planner_and_waypoints_serve_it(tiny, tmp_path):
+    """`train-vision --init V --inverse-only --reach 1` (the paper's one-step controller) keeps V's VAE
+    and estimator: same planned states (`states_key`), so V's planner, knowledge and waypoints load with
+    it; a full head retrain (`--init` alone) gives other states, and V's planner refuses it."""
+    from cmctd.visual_planners import load_visual_setup
+
+    world, files = tiny
+    one, heads = tmp_path / "one.pt", tmp_path / "heads.pt"
+    assert main(["train-vision", "--env", NAME, "--dataset", str(files["data"]), "--init", str(files["vision"]),
+                 "--inverse-only", "--head-steps", "2", "--reach", "1", "--threads", "1", "--out", str(one)]) == 0
+    old, new = load_vision(files["vision"], NAME), load_vision(one, NAME)
+    assert new.reach == 1 and new.content_hash != old.content_hash and new.states_key == old.content_hash
+    frames = np.load(files["data"])["observations"][:5]
+    assert np.array_equal(new.states(frames), old.states(frames))
+    setup = load_visual_setup(NAME, files["planner"], one, files["knowledge"])
+    assert setup.vision.reach == 1
+    from cmctd.visual_files import load_visual_waypoints
+    assert load_visual_waypoints(world, setup.vision, files["knowledge"]).shape == (3, 10)
+    assert main(["train-vision", "--env", NAME, "--dataset", str(files["data"]), "--init", str(files["vision"]),
+                 "--head-steps", "2", "--threads", "1", "--out", str(heads)]) == 0
+    with pytest.raises(UserError, match="trained on the latents"):
+        load_visual_setup(NAME, files["planner"], heads, files["knowledge"])

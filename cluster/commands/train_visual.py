@@ -45,7 +45,7 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=vision.state_dim,
                            plan_tokens=horizon // 10, extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
     return train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}",
-                          shipped_checkpoint(world.name), {"vision": vision.content_hash})
+                          shipped_checkpoint(world.name), {"vision": vision.states_key})
 
 
 def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, fingerprint: str, seed: int = 0) -> dict:
@@ -55,13 +55,13 @@ def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, finger
     paper's visual experiment); returns a summary."""
     est = estimate_from_states(states)
     key = knowledge_file.write(path, world.name, world.dataset_name, fingerprint, est,
-                               {"positions": f"estimated by vision checkpoint {vision.content_hash[:12]}",
+                               {"positions": f"estimated by vision checkpoint {vision.states_key[:12]}",
                                 "median_filter_frames": SMOOTH})
     k = WAYPOINT_COUNTS[world.name]
     waypoints = waypoint_states(states, k, seed)
     wpath = waypoints_beside(path, world)
     save_waypoints(wpath, world.name, waypoints, f"k-means (k={k}, seed {seed}) of the estimated positions "
-                   f"(dataset {fingerprint})", vision=vision.content_hash)
+                   f"(dataset {fingerprint})", vision=vision.states_key)
     print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points; {wpath}: {k} waypoints")
     return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
             "visited_points": est.visited_points, "episodes": est.episodes, "waypoints_file": str(wpath),

@@ -52,6 +52,10 @@ def add_parser(sub) -> None:
                         "from the dataset's median frame; keypoints: over the frame; conv: strided convolutions)")
     p.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT",
                    help="keep this vision checkpoint's VAE and train only the estimator and inverse dynamics")
+    p.add_argument("--inverse-only", action="store_true",
+                   help="with --init: keep its position estimator too and retrain only the inverse dynamics (the "
+                        "planned states stay the same, so its planner, knowledge and waypoints serve the new one: "
+                        "e.g. --reach 1, the paper's one-step controller)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=d.threads,
                    help=f"torch threads (default {d.threads})")
@@ -64,6 +68,8 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     world = load_visual_world(args.env)
+    if args.inverse_only and args.init is None:
+        raise UserError("--inverse-only retrains the controller of the vision checkpoint --init names")
     path = args.dataset or visual_data.default_path(world)
     val = visual_data.load_visual(ds.val_path(path), world)
     if args.evaluate is not None:
@@ -80,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     init = load_vision(args.init, world.name) if args.init is not None else None
     t0 = time.perf_counter()
     bars: dict[str, tqdm] = {}
-    totals = {"vae": 0 if init else cfg.vae_steps, "estimator": cfg.head_steps, "inverse": cfg.head_steps}
+    totals = {"vae": 0 if init else cfg.vae_steps, "estimator": 0 if args.inverse_only else cfg.head_steps,
+              "inverse": cfg.head_steps}
 
     def on_step(name: str, step: int, loss: float) -> None:
         if name not in bars:
@@ -92,11 +99,11 @@ def run(args: argparse.Namespace) -> int:
             bars[name].close()
 
     model = train_vision(world.name, train, val, visual_data.EPISODE_STEPS, cfg, VAEConfig(encoder=args.encoder),
-                         on_step=on_step, init=init)
+                         on_step=on_step, init=init, inverse_only=args.inverse_only)
     model.info["command"] = (f"cmctd-cluster train-vision --env {world.name} --vae-steps {args.vae_steps} "
                              f"--head-steps {args.head_steps} --reach {args.reach} --position-weight {args.position_weight} "
                              f"--encoder {model.vae.config.encoder} --seed {args.seed}"
-                             + (f" --init {args.init}" if init else ""))
+                             + (f" --init {args.init}" if init else "") + (" --inverse-only" if args.inverse_only else ""))
     digest = save_vision(model, out)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s")
     print(json.dumps({"env": world.name, **{k: v for k, v in model.info.items() if k.startswith("val_")}}))
