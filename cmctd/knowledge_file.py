@@ -27,6 +27,14 @@ VERSION = 1
 SHIPPED_DIR = Path(__file__).parent / "checkpoints"
 
 
+def fingerprint(values: np.ndarray, stride: int = 1) -> str:
+    """A short hash of every `stride`-th row of `values`: which dataset a knowledge file was estimated
+    from (PointMaze: all float32 observations; visual worlds: every 97th uint8 frame)."""
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(values[::stride]).tobytes()).hexdigest()[:16]
+
+
 def shipped_path(maze: str) -> Path:
     return SHIPPED_DIR / f"{maze}-knowledge.npz"
 

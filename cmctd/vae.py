@@ -51,7 +51,7 @@ class VAE(nn.Module):
         self.config = config
         w = config.width
         chans = [3, w, 2 * w, 4 * w, 4 * w]
-        if config.encoder in ("keypoints", "difference"):
+        if self.keypoints:
             if config.latent % 2:
                 raise ValueError("a keypoint latent has an x and a y per keypoint (an even size)")
             inputs = 3
@@ -76,9 +76,14 @@ class VAE(nn.Module):
         self.decoder = nn.Sequential(*dec[:-1])
         self._top = chans[-1]
 
+    @property
+    def keypoints(self) -> bool:
+        """Whether the latent means are keypoint coordinates (the 'keypoints' and 'difference' encoders)."""
+        return self.config.encoder in ("keypoints", "difference")
+
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mean, log-variance) [B, latent] of frames [B, 3, 64, 64]."""
-        if self.config.encoder in ("keypoints", "difference"):
+        if self.keypoints:
             if self.config.encoder == "difference":
                 frames = torch.cat([frames, frames - self.background], dim=1)
             maps = self.encoder(frames)                                   # [B, K, H, W]

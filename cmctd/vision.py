@@ -221,11 +221,11 @@ def train_vision(world: str, train: dict[str, np.ndarray], val: dict[str, np.nda
     z = partial.encode(frames)
     if inverse_only:             # the planned states stay init's: its latent statistics and estimator
         z_mean, z_std, xy_mean, xy_std, estimator = init.z_mean, init.z_std, init.xy_mean, init.xy_std, init.estimator
-        zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
     else:
         z_mean = torch.as_tensor(z.mean(0), dtype=torch.float32)
         z_std = torch.as_tensor(z.std(0) + 1e-6, dtype=torch.float32)
-        zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
+    zn = (torch.as_tensor(z, dtype=torch.float32) - z_mean) / z_std
+    if not inverse_only:
         estimator = mlp(vae_config.latent, 2)
         _fit_head(estimator, zn, (torch.as_tensor(xy, dtype=torch.float32) - xy_mean) / xy_std, cfg, rng, False,
                   on_step, "estimator")

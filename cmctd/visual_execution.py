@@ -83,8 +83,9 @@ class VisualEpisode(EpisodeClock):
         the goal ends on the goal frame's state); with `full_speed` (default) the action's direction at
         top speed while that target is a full reach ahead (the inverse dynamics regresses the data's
         noisy actions to their mean: as it comes, the agent lags the plan, large executed 3.3x the
-        physical minimum and ran out of steps in 6 of 15 runs; at top speed 1.9x, 15 of 15). Stops at success, at the episode limit, `SETTLE_STEPS`
-        after the plan's end, or when progress stalls (`STALL_STEPS`)."""
+        physical minimum and ran out of steps in 6 of 15 runs; at top speed 1.9x, 15 of 15). Stops at
+        success, at the episode limit, `SETTLE_STEPS` after the plan's end, or when progress stalls
+        (`STALL_STEPS`)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)

@@ -4,7 +4,8 @@ Three files per world, each the one a user named, else the one built under `$CMC
 shipped with the package: the vision checkpoint (`cmctd-cluster train-vision`), the planner checkpoint
 and the knowledge file (both `cmctd-cluster train --env`; the planner records the vision checkpoint's
 hash, so a planner is never paired with latents it was not trained on). Beside the knowledge file, and
-written with it, lie the waypoints of the graph composers (states of that vision checkpoint, checked).
+written with it (`write_visual_knowledge`), lie the waypoints of the graph composers (states of that
+vision checkpoint, checked).
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from cmctd.knowledge import Knowledge
 from cmctd.model import PlannerModel, load_checkpoint, shipped_checkpoint
 from cmctd.vision import VisionModel, load_vision
 from cmctd.visual import VisualWorld
-from cmctd.visual_knowledge import smoothed_positions
-from cmctd.waypoints import load_waypoints
+from cmctd.visual_knowledge import SMOOTH, estimate_from_states, smoothed_positions
+from cmctd.waypoints import WAYPOINT_COUNTS, load_waypoints, save_waypoints, waypoint_states
 
 
 def vision_path(world: VisualWorld, named: Path | None = None) -> Path:
@@ -72,10 +73,8 @@ def load_visual_waypoints(world: VisualWorld, vision: VisionModel, knowledge: Pa
 
 
 def frames_fingerprint(frames: np.ndarray) -> str:
-    """A short hash of every 97th frame: which frames a knowledge file was estimated from."""
-    import hashlib
-
-    return hashlib.sha256(np.ascontiguousarray(frames[::97]).tobytes()).hexdigest()[:16]
+    """Which frames a knowledge file was estimated from (`knowledge_file.fingerprint` of every 97th)."""
+    return knowledge_file.fingerprint(frames, stride=97)
 
 
 def plan_states(vision: VisionModel, frames: np.ndarray, length: int) -> np.ndarray:
@@ -85,3 +84,24 @@ def plan_states(vision: VisionModel, frames: np.ndarray, length: int) -> np.ndar
     states = vision.states(frames).reshape(-1, length, vision.state_dim)
     states[..., :2] = smoothed_positions(states)
     return states
+
+
+def write_visual_knowledge(world: VisualWorld, vision: VisionModel, states: np.ndarray, path: Path,
+                           fingerprint: str, seed: int = 0) -> dict:
+    """What the planner knows of the maze: free space and speed of its own smoothed position estimates of
+    the training episodes' states [E, L, D], written to `path`, and beside it the graph composers'
+    waypoints (`waypoint_states`: the states nearest the k-means centres of those positions, as the
+    paper's visual experiment); returns a summary."""
+    est = estimate_from_states(states)
+    key = knowledge_file.write(path, world.name, world.dataset_name, fingerprint, est,
+                               {"positions": f"estimated by vision checkpoint {vision.states_key[:12]}",
+                                "median_filter_frames": SMOOTH})
+    k = WAYPOINT_COUNTS[world.name]
+    waypoints = waypoint_states(states, k, seed)
+    wpath = waypoints_beside(path, world)
+    save_waypoints(wpath, world.name, waypoints, f"k-means (k={k}, seed {seed}) of the estimated positions "
+                   f"(dataset {fingerprint})", vision=vision.states_key)
+    print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points; {wpath}: {k} waypoints")
+    return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
+            "visited_points": est.visited_points, "episodes": est.episodes, "waypoints_file": str(wpath),
+            "waypoints": np.round(waypoints[:, :2], 3).tolist()}

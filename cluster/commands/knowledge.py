@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 from pathlib import Path
 
@@ -39,10 +38,6 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def fingerprint(observations: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(observations, dtype=np.float32).tobytes()).hexdigest()[:16]
-
-
 def run(args: argparse.Namespace) -> int:
     if (args.maze is None) == (args.env is None):
         raise UserError("name one world: --maze MAZE or --env visual-pointmaze-medium|visual-pointmaze-large")
@@ -58,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     settings = {"speed_quantile": occupancy.SPEED_QUANTILE, "close_radius": occupancy.CLOSE_RADIUS,
                 "min_connected": occupancy.MIN_CONNECTED}
     name = Path(path).name.removesuffix(".npz")
-    key = knowledge_file.write(out, maze, name, fingerprint(data["observations"]), est, settings)
+    key = knowledge_file.write(out, maze, name, knowledge_file.fingerprint(np.asarray(data["observations"], dtype=np.float32)),
+                               est, settings)
     summary = {"maze": maze, "file": str(out), "key": key, "dataset": name, "episodes": est.episodes,
                "speed": round(est.speed, 6), "visited_points": est.visited_points, "free_points": est.free_points,
                "bytes": out.stat().st_size}
@@ -88,9 +84,8 @@ def compare_with_map(maze: str, free) -> dict:
 def run_visual(args: argparse.Namespace) -> int:
     """`knowledge --env visual-*`: the estimate from the vision checkpoint's positions of the frames."""
     from cmctd import visual_data
-    from cmctd.cluster.commands.train_visual import write_visual_knowledge
     from cmctd.visual import load_visual_world
-    from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states
+    from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
 
     if args.compare:
         raise UserError("--compare is for PointMaze")

@@ -6,8 +6,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from cmctd import dataset as ds
 from cmctd import knowledge_file, visual_data
 from cmctd.cluster.commands.options import output_file
@@ -15,9 +13,7 @@ from cmctd.errors import UserError
 from cmctd.model import shipped_checkpoint
 from cmctd.network import NetConfig
 from cmctd.visual import load_visual_world
-from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, waypoints_beside
-from cmctd.waypoints import WAYPOINT_COUNTS, save_waypoints, waypoint_states
-from cmctd.visual_knowledge import SMOOTH, estimate_from_states
+from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
 
 
 def run_visual(args: argparse.Namespace, train_and_save) -> int:
@@ -46,23 +42,3 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
                            plan_tokens=horizon // 10, extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
     return train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}",
                           shipped_checkpoint(world.name), {"vision": vision.states_key})
-
-
-def write_visual_knowledge(world, vision, states: np.ndarray, path: Path, fingerprint: str, seed: int = 0) -> dict:
-    """What the planner knows of the maze: free space and speed of its own smoothed position estimates of
-    the training episodes' states [E, L, D], written to `path`, and beside it the graph composers'
-    waypoints (`waypoint_states`: the states nearest the k-means centres of those positions, as the
-    paper's visual experiment); returns a summary."""
-    est = estimate_from_states(states)
-    key = knowledge_file.write(path, world.name, world.dataset_name, fingerprint, est,
-                               {"positions": f"estimated by vision checkpoint {vision.states_key[:12]}",
-                                "median_filter_frames": SMOOTH})
-    k = WAYPOINT_COUNTS[world.name]
-    waypoints = waypoint_states(states, k, seed)
-    wpath = waypoints_beside(path, world)
-    save_waypoints(wpath, world.name, waypoints, f"k-means (k={k}, seed {seed}) of the estimated positions "
-                   f"(dataset {fingerprint})", vision=vision.states_key)
-    print(f"wrote {path}: speed {est.speed:.3f}, {est.free_points} free lattice points; {wpath}: {k} waypoints")
-    return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
-            "visited_points": est.visited_points, "episodes": est.episodes, "waypoints_file": str(wpath),
-            "waypoints": np.round(waypoints[:, :2], 3).tolist()}
