@@ -1,6 +1,6 @@
 """The model-server actor: one denoiser shared by every tree, batching their calls.
 
-An async actor around a `Sampler` (a `cmctd.model_server.ModelServer` in production) and the
+An async actor around a `Sampler` (a `cmctd.diffusion.model_server.ModelServer` in production) and the
 `cmctd.runtime.batching.RequestBatcher` queue: each call is one whole sampling request (`sample_many`
 carries a tree's calls that are in flight together in one round trip), and calls that arrive together
 share one forward pass. Built from a picklable factory, so a restarted server rebuilds
@@ -16,7 +16,7 @@ from typing import Callable
 import ray
 
 from cmctd.runtime.batching import RequestBatcher
-from cmctd.sampler import MAX_BATCH
+from cmctd.diffusion.sampler import MAX_BATCH
 
 
 @ray.remote

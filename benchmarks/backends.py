@@ -24,10 +24,10 @@ import numpy as np
 
 from cmctd.cluster.commands.options import int_list
 from cmctd.cluster.composers import RuntimeOptions, make_composer
-from cmctd.evaluation import run_query
-from cmctd.planners import PlannerSettings
+from cmctd.planning.evaluation import run_query
+from cmctd.planning.registry import PlannerSettings
 from cmctd.runtime.trees import LOOKAHEAD
-from cmctd.worlds import load_world, task_query
+from cmctd.pointmaze.world import load_world, task_query
 
 
 def server_totals(planner) -> tuple[int, int, float]:

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cmctd.cube_execution import CubeEpisode
-from cmctd.cube_planners import cube_search_spec, load_cube_setup
-from cmctd.cube_reward import CubeRules, fast, implausible
-from cmctd.planners import PlannerSettings
-from cmctd.sampling import denoise, draw_noise
+from cmctd.cube.episode import CubeEpisode
+from cmctd.cube.planners import cube_search_spec, load_cube_setup
+from cmctd.cube.reward import CubeRules, fast, implausible
+from cmctd.planning.registry import PlannerSettings
+from cmctd.diffusion.sampling import denoise, draw_noise
 
 LEVELS = (0.0, 1.0, 2.0, 4.0)
 #: How near the effector a moving cube counts as held (metres).

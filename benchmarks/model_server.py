@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 import ray
 
-from cmctd.guidance import guidance_set
-from cmctd.knowledge import load_knowledge
-from cmctd.request import DEFAULT_STEPS, candidates_request
-from cmctd.sampler import SampleCall
-from cmctd.worlds import load_world
+from cmctd.diffusion.guidance import guidance_set
+from cmctd.pointmaze.knowledge import load_knowledge
+from cmctd.diffusion.request import DEFAULT_STEPS, candidates_request
+from cmctd.diffusion.sampler import SampleCall
+from cmctd.pointmaze.world import load_world
 
 SAMPLES = 50
 
@@ -118,7 +118,7 @@ def main() -> None:
     import torch
 
     from cmctd.actors.model_server import ModelServerActor
-    from cmctd.model_server import load_server
+    from cmctd.diffusion.model_server import load_server
 
     torch.set_num_threads(1)
     world = load_world(args.maze)

@@ -21,14 +21,14 @@ import time
 import numpy as np
 import torch
 
-from cmctd.guidance import guidance_set
-from cmctd.knowledge import load_knowledge, mode_label
-from cmctd.maze import STEP
-from cmctd.model import load_checkpoint, shipped_checkpoint
-from cmctd.reward import score_plans
-from cmctd.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
-from cmctd.sampling import denoise, draw_noise, sample
-from cmctd.worlds import load_world
+from cmctd.diffusion.guidance import guidance_set
+from cmctd.pointmaze.knowledge import load_knowledge, mode_label
+from cmctd.pointmaze.maze import STEP
+from cmctd.diffusion.model import load_checkpoint, shipped_checkpoint
+from cmctd.search.reward import score_plans
+from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
+from cmctd.diffusion.sampling import denoise, draw_noise, sample
+from cmctd.pointmaze.world import load_world
 
 
 def queries(world, n: int, rng: np.random.Generator):

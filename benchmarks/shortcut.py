@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.composers import RuntimeOptions, make_composer
-from cmctd.evaluation import run_query
-from cmctd.execution import Episode
-from cmctd.paths import shortcut, straight_shortcut
-from cmctd.knowledge import mode_label
-from cmctd.planners import PlannerSettings, knowledge_of
-from cmctd.worlds import load_world, task_query
+from cmctd.planning.evaluation import run_query
+from cmctd.planning.episode import Episode
+from cmctd.pointmaze.paths import shortcut, straight_shortcut
+from cmctd.pointmaze.knowledge import mode_label
+from cmctd.planning.registry import PlannerSettings, knowledge_of
+from cmctd.pointmaze.world import load_world, task_query
 
 
 def execute(world, query, seed: int, plan: np.ndarray) -> tuple[int, bool]:

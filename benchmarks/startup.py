@@ -24,7 +24,7 @@ import json, sys, time
 t0 = time.perf_counter()
 from functools import partial
 from cmctd.cluster.ray_backend import RayBackend
-from cmctd.model_server import load_server
+from cmctd.diffusion.model_server import load_server
 maze, trees = sys.argv[1], int(sys.argv[2])
 t_import = time.perf_counter() - t0
 backend = RayBackend(partial(load_server, maze), trees)

@@ -1,4 +1,4 @@
-"""Planners by name for the CLI: `cmctd.planners`' in-process ones plus the Distributed and the Preplan
+"""Planners by name for the CLI: `cmctd.planning.registry`' in-process ones plus the Distributed and the Preplan
 Composer, whose trees run on the Ray back end (`cmctd.cluster.ray_backend`, default) or in
 this process (`backend='inprocess'`).
 
@@ -15,19 +15,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 from cmctd.errors import UserError
-from cmctd.planners import PLANNERS, Planner, PlannerSettings, knowledge_of, make_planner, search_spec
-from cmctd.waypoints import load_waypoints
+from cmctd.planning.registry import PLANNERS, Planner, PlannerSettings, knowledge_of, make_planner, search_spec
+from cmctd.search.waypoints import load_waypoints
 from cmctd.runtime.backend import Backend, LocalBackend
 from cmctd.runtime.distributed import DistributedComposer
 from cmctd.runtime.graph_search import SearchSettings
 from cmctd.runtime.trees import LOOKAHEAD
 
 if TYPE_CHECKING:
-    from cmctd.model_server import ModelServer
+    from cmctd.diffusion.model_server import ModelServer
 
 BACKENDS = ("ray", "inprocess")
 COMPOSER_NAMES = tuple(PLANNERS) + ("distributed", "preplan")
-#: The visual envs' planners (`cmctd.visual_planners.VISUAL_PLANNERS`) and the graph composers.
+#: The visual envs' planners (`cmctd.visual.planners.VISUAL_PLANNERS`) and the graph composers.
 VISUAL_COMPOSER_NAMES = ("online", "distributed", "preplan", "replan")
 
 
@@ -63,7 +63,7 @@ def make_backend(server: Callable[[], "ModelServer"], model, trees: int, options
     actors, model servers built by `server`, a picklable factory; started by `prepare` or at the first
     query)."""
     if check_backend(options.backend) == "inprocess":
-        from cmctd.model_server import ModelServer
+        from cmctd.diffusion.model_server import ModelServer
 
         return LocalBackend(ModelServer(model))
     from cmctd.cluster.ray_backend import RayBackend
@@ -73,8 +73,8 @@ def make_backend(server: Callable[[], "ModelServer"], model, trees: int, options
 
 
 def maze_server(maze: str, checkpoint: Path | None) -> Callable[[], "ModelServer"]:
-    """The model-server factory of a PointMaze planner (`cmctd.model_server.load_server`)."""
-    from cmctd.model_server import load_server
+    """The model-server factory of a PointMaze planner (`cmctd.diffusion.model_server.load_server`)."""
+    from cmctd.diffusion.model_server import load_server
 
     return partial(load_server, maze, checkpoint)
 
@@ -86,7 +86,7 @@ def make_composer(name: str, maze: str, settings: PlannerSettings, options: Runt
     knowledge = knowledge_of(maze, settings)      # a bad knowledge file fails here, before any actor starts
     if name not in ("distributed", "preplan"):
         return make_planner(name, maze, settings, knowledge)
-    from cmctd.model import load_model
+    from cmctd.diffusion.model import load_model
 
     model = load_model(maze, settings.checkpoint)    # a bad checkpoint fails here, before any actor starts
     spec = search_spec(maze, settings)
@@ -107,7 +107,7 @@ def make_composer(name: str, maze: str, settings: PlannerSettings, options: Runt
 def complete_graph(world: str, model, knowledge, options: RuntimeOptions, flag: str):
     """The built plan graph of `world` for `model` and `knowledge` (`options.graph`, else the default
     file); an unfinished or foreign one is one `UserError` naming the build command (`flag`: its world)."""
-    from cmctd import graph_file
+    from cmctd.search import graph_file
 
     path = graph_file.find(world, options.graph, knowledge.mode, flag)
     graph = graph_file.read(path, world, model.content_hash)
@@ -120,11 +120,11 @@ def complete_graph(world: str, model, knowledge, options: RuntimeOptions, flag: 
 
 def make_visual_composer(name: str, setup, settings: PlannerSettings, options: RuntimeOptions = RuntimeOptions(),
                          threads: int = 1) -> Planner:
-    """Visual planner `name` (`cmctd.visual_planners`), the graph composers on the back end `options`
+    """Visual planner `name` (`cmctd.visual.planners`), the graph composers on the back end `options`
     names: trees from the waypoints beside the knowledge file (states of the vision checkpoint), and, as
     the visual Online Composer, a run that ends short searches again from where the agent stopped."""
-    from cmctd.visual_files import load_visual_waypoints
-    from cmctd.visual_planners import load_visual_server, make_visual_planner, visual_search_spec
+    from cmctd.visual.files import load_visual_waypoints
+    from cmctd.visual.planners import load_visual_server, make_visual_planner, visual_search_spec
 
     if name not in VISUAL_COMPOSER_NAMES:
         raise UserError(f"unknown visual planner {name!r}; choose one of: {', '.join(VISUAL_COMPOSER_NAMES)}")

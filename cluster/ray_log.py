@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-from cmctd.dataset import cache_dir
+from cmctd.artifacts import cache_dir
 
 
 def log_path(command: str) -> Path:

@@ -3,9 +3,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from cmctd.errors import UserError
+
+#: What ships with the package: trained checkpoints, knowledge files and waypoints; plan graphs.
+SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
+SHIPPED_GRAPHS = Path(__file__).resolve().parent / "graphs"
 
 
 def find_artifact(named: Path | str | None, built: Path, shipped: Path, missing: str) -> Path:
@@ -17,3 +22,13 @@ def find_artifact(named: Path | str | None, built: Path, shipped: Path, missing:
         if candidate.is_file():
             return candidate
     raise UserError(missing)
+
+
+def cache_dir() -> Path:
+    """Where generated data and other caches live: $CMCTD_HOME, else ~/.cache/cmctd."""
+    return Path(os.environ.get("CMCTD_HOME", Path.home() / ".cache" / "cmctd")).expanduser()
+
+
+def val_path(path: Path) -> Path:
+    """OGBench's convention: the validation file sits beside the training file."""
+    return Path(str(path).replace(".npz", "-val.npz"))

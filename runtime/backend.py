@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Iterator, Protocol
 
-from cmctd.sampler import Sampler
+from cmctd.diffusion.sampler import Sampler
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome, run_search
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
 from cmctd.runtime.trees import LocalTrees
@@ -58,7 +58,7 @@ class LocalBackend:
 
     def stats(self) -> list[dict]:
         """The model server's counters (none for another sampler, e.g. a test's)."""
-        from cmctd.model_server import ModelServer      # torch: only where statistics are asked for
+        from cmctd.diffusion.model_server import ModelServer      # torch: only where statistics are asked for
 
         return [self.sampler.stats.to_dict()] if isinstance(self.sampler, ModelServer) else []
 

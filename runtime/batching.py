@@ -3,7 +3,7 @@
 Calls that arrive while a forward pass runs wait in the queue; when it is done, the next pass takes
 the waiting call the search will read first (smallest `SampleCall.priority`: round, tree, call; ties
 by arrival) and every other waiting call with its DDIM schedule in that order, up to `max_rows` rows
-(`cmctd.sampler.schedule_batches`, the same rule as the in-process server), so one batch here is
+(`cmctd.diffusion.sampler.schedule_batches`, the same rule as the in-process server), so one batch here is
 exactly one forward pass of a `ModelServer` with the same cap, and the report the search waits for is
 never starved by work it reads later. `cancel(run)`
 drops the queued calls of a stopped run (their callers get None). Plans do not depend on the order:
@@ -25,7 +25,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from cmctd.sampler import MAX_BATCH, SampleCall, Sampler, ServerStats, schedule_batches
+from cmctd.diffusion.sampler import MAX_BATCH, SampleCall, Sampler, ServerStats, schedule_batches
 
 
 class RequestBatcher:

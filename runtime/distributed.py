@@ -8,10 +8,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from cmctd.execution import Episode
-from cmctd.knowledge import Knowledge
-from cmctd.tree import SearchSpec
-from cmctd.planner import Planner, SearchTrace, Solution
+from cmctd.planning.episode import Episode
+from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.search.tree import SearchSpec
+from cmctd.planning.planner import Planner, SearchTrace, Solution
 from cmctd.runtime.backend import Backend
 from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
 from cmctd.runtime.tree_worker import TreeJob

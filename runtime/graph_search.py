@@ -1,6 +1,6 @@
 """The graph composers' search loop (paper §3.2 and §3.3), written once for every back end.
 
-Trees grow from nodes of a plan graph (`cmctd.connectivity`). After every tree report the loop adds the
+Trees grow from nodes of a plan graph (`cmctd.search.connectivity`). After every tree report the loop adds the
 report's plans to the graph, and when an edge changed it runs shortest-path synthesis from the source
 to the target node; as soon as the stitched plan fits the full-plan horizon L it stops every tree,
 in-flight work included. Reports arrive in canonical order (`cmctd.runtime.trees.canonical_reports`), so the
@@ -17,8 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.connectivity import ConnectivityGraph, Edge
-from cmctd.maze import GOAL_TOLERANCE
+from cmctd.search.connectivity import ConnectivityGraph, Edge
+from cmctd.pointmaze.maze import GOAL_TOLERANCE
 from cmctd.runtime.tree_worker import SearchStats, TreeJob
 from cmctd.runtime.trees import Trees, canonical_reports
 
@@ -31,7 +31,7 @@ EXPLORED_STRIDE = 4
 class SearchSettings:
     """iterations: the per-tree search cap (paper: 100 for the Distributed Composer); per_call:
     iterations per tree per round (K); epsilon: the connection distance; full_horizon: the length limit
-    L of the stitched plan; reversible: a plan also connects backwards (`cmctd.connectivity`; False is
+    L of the stitched plan; reversible: a plan also connects backwards (`cmctd.search.connectivity`; False is
     the paper's rule)."""
 
     iterations: int = 100

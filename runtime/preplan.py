@@ -6,9 +6,9 @@ edge too, and (PointMaze being reversible) the reversed edge. Pairs: the paper t
 grow one order of each pair (edges are reversible), only pairs whose distance at top speed fits
 the per-edge concatenation limit (an edge tree cannot reach beyond it), and of those only pairs with no
 other waypoint on their way (that pair's route is the two shorter edges); distances are what the
-planner knows (`cmctd.knowledge`: through the free space estimated from the dataset by default; the
+planner knows (`cmctd.pointmaze.knowledge`: through the free space estimated from the dataset by default; the
 paper mode, which knows none, grows every pair, as the paper does). The graph goes to a
-msgpack file (`cmctd.graph_file`) pair by pair, so a build resumes where it stopped.
+msgpack file (`cmctd.search.graph_file`) pair by pair, so a build resumes where it stopped.
 
 A query adds the start and the goal as nodes and grows a few trees on the back end: start -> goal,
 start -> the waypoints nearest the start, and the waypoints nearest the goal -> goal (the paper grows
@@ -24,14 +24,14 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd import graph_file
-from cmctd.connectivity import ConnectivityGraph, Edge
+from cmctd.search import graph_file
+from cmctd.search.connectivity import ConnectivityGraph, Edge
 from cmctd.errors import UserError
-from cmctd.execution import Episode
-from cmctd.graph_file import PlanGraph
-from cmctd.knowledge import Knowledge
-from cmctd.maze import GOAL_TOLERANCE
-from cmctd.tree import SearchSpec
+from cmctd.planning.episode import Episode
+from cmctd.search.graph_file import PlanGraph
+from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.tree import SearchSpec
 from cmctd.runtime.backend import Backend
 from cmctd.runtime.distributed import GraphComposer, tree_seed
 from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings

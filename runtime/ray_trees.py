@@ -20,7 +20,7 @@ import numpy as np
 import ray
 from ray.exceptions import RayActorError
 
-from cmctd.sampler import SampleCall
+from cmctd.diffusion.sampler import SampleCall
 from cmctd.runtime.tree_worker import TreeJob, TreeReport
 from cmctd.runtime.trees import LOOKAHEAD
 

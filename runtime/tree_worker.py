@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cmctd.knowledge import Knowledge
-from cmctd.sampler import Sampler
-from cmctd.tree import SearchSpec, SearchTree
+from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.diffusion.sampler import Sampler
+from cmctd.search.tree import SearchSpec, SearchTree
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from collections import deque
 from functools import partial
 from typing import Any, Iterator, Protocol
 
-from cmctd.sampler import Sampler
+from cmctd.diffusion.sampler import Sampler
 from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 
 #: Tree rounds, in the search's reading order, a parallel pool keeps started beyond the one the search

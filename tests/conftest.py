@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from cmctd.worlds import load_world
+from cmctd.pointmaze.world import load_world
 
 
 @pytest.fixture(autouse=True)
@@ -30,9 +30,9 @@ def tiny_model():
     """A 30-step model on 12 medium episodes: fixed weights for shape and plumbing tests."""
     import torch
 
-    from cmctd import dataset as ds
-    from cmctd.network import NetConfig
-    from cmctd.training import TrainConfig, train
+    from cmctd.pointmaze import dataset as ds
+    from cmctd.diffusion.network import NetConfig
+    from cmctd.diffusion.training import TrainConfig, train
 
     torch.set_num_threads(1)
     w = load_world("medium")
@@ -50,9 +50,9 @@ def move():
     """A real stretch of cube-single play data in which the cube travels 10+ cm: (world, knowledge, states)."""
     import numpy as np
 
-    from cmctd import play_data
-    from cmctd.cube import load_cube_world
-    from cmctd.cube_knowledge import CubeKnowledge, data_speed
+    from cmctd.cube import data as play_data
+    from cmctd.cube.world import load_cube_world
+    from cmctd.cube.knowledge import CubeKnowledge, data_speed
 
     world = load_cube_world("cube-single")
     data = play_data.play_episodes(world, seed=0, split="val", first=0, count=1)

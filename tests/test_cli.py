@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cmctd.cluster.cli import main
-from cmctd.knowledge_file import shipped_path
-from cmctd.worlds import MAZES
+from cmctd.pointmaze.knowledge_file import shipped_path
+from cmctd.pointmaze.world import MAZES
 
 
 def run_cli(capsys, *argv):
@@ -179,7 +179,7 @@ def test_graph_build_starts_one_tree_actor_per_pending_pair():
 
 
 def test_random_pairs_are_distinct_free_far_apart_and_seeded(medium):
-    from cmctd.worlds import RANDOM_PAIR_MIN_CELLS, random_queries
+    from cmctd.pointmaze.world import RANDOM_PAIR_MIN_CELLS, random_queries
 
     pairs = random_queries(medium, 12, seed=3)
     keys = [(q.start_ij, q.goal_ij) for q in pairs]

@@ -4,10 +4,12 @@ restored data states (the data's own actions reproduce the data: the judge is ex
 import numpy as np
 import pytest
 
-from cmctd import dataset as ds
-from cmctd import play_data
-from cmctd.cube import load_cube_world
-from cmctd.cube_controller import (ControllerTraining, evaluate_controller, hindsight_examples, load_controller,
+from cmctd.artifacts import val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.cube import data as play_data
+from cmctd.cube.world import load_cube_world
+from cmctd.cube.controller import (ControllerTraining, evaluate_controller, hindsight_examples, load_controller,
                                    save_controller, train_controller)
 from cmctd.errors import UserError
 
@@ -80,12 +82,12 @@ def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
 def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys):
     """`train --env`: the diffusion planner over planned cube states (effector, gripper, cubes)."""
     from cmctd.cluster.cli import main
-    from cmctd.model import load_checkpoint
+    from cmctd.diffusion.model import load_checkpoint
 
     world, data = single
     path = tmp_path / f"{world.dataset_name}.npz"
     ds.save_dataset(path, data, world.name)
-    ds.save_dataset(ds.val_path(path), data, world.name)
+    ds.save_dataset(val_path(path), data, world.name)
     out = tmp_path / "planner.pt"
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
                  "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(out)]) == 0
@@ -125,11 +127,11 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
 def test_a_cube_search_tree_runs_object_wise(single, tmp_path):
     """The PointMaze search tree over a cube world's objective: every candidate row guides one unsolved
     cube (mask on its position only); real data moving the cube to a goal is a valid arriving plan."""
-    from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
-    from cmctd.model_server import ModelServer
-    from cmctd.network import NetConfig
-    from cmctd.training import TrainConfig, train
-    from cmctd.tree import SearchSpec, SearchTree
+    from cmctd.cube.knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
+    from cmctd.diffusion.model_server import ModelServer
+    from cmctd.diffusion.network import NetConfig
+    from cmctd.diffusion.training import TrainConfig, train
+    from cmctd.search.tree import SearchSpec, SearchTree
 
     world, data = single
     states = world.plan_states(_episodes(data, "observations"))
@@ -162,7 +164,7 @@ def test_a_cube_search_tree_runs_object_wise(single, tmp_path):
 
 
 def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_plans(single):
-    from cmctd.cube_execution import STEP_LIMITS, CubeEpisode
+    from cmctd.cube.episode import STEP_LIMITS, CubeEpisode
 
     world, data = single
     eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
@@ -186,14 +188,14 @@ def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_pla
 def test_online_composer_and_replan_run_a_cube_task_end_to_end(single):
     """One planning call end to end on a tiny cube model: the Online Composer's tree and the Replan
     baseline over the object-wise objective, executed by the controller in MuJoCo."""
-    from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
-    from cmctd.evaluation import run_cube_task
-    from cmctd.model_server import ModelServer
-    from cmctd.network import NetConfig
-    from cmctd.online import OnlineComposer
-    from cmctd.replan import ReplanPlanner
-    from cmctd.training import TrainConfig, train
-    from cmctd.tree import SearchSpec
+    from cmctd.cube.knowledge import CUBE_GUIDANCE, CubeKnowledge, data_speed
+    from cmctd.planning.evaluation import run_cube_task
+    from cmctd.diffusion.model_server import ModelServer
+    from cmctd.diffusion.network import NetConfig
+    from cmctd.planning.online import OnlineComposer
+    from cmctd.planning.replan import ReplanPlanner
+    from cmctd.diffusion.training import TrainConfig, train
+    from cmctd.search.tree import SearchSpec
 
     world, data = single
     eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
@@ -223,12 +225,12 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     import json
 
     from cmctd.cluster.cli import main
-    from cmctd.model import load_checkpoint
+    from cmctd.diffusion.model import load_checkpoint
 
     world, data = single
     path = tmp_path / f"{world.dataset_name}.npz"
     ds.save_dataset(path, data, world.name)
-    ds.save_dataset(ds.val_path(path), data, world.name)
+    ds.save_dataset(val_path(path), data, world.name)
     planner, controller = tmp_path / "planner.pt", tmp_path / "controller.pt"
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
                  "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(planner)]) == 0

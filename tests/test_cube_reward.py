@@ -4,8 +4,8 @@ the oracle's real play data plausible."""
 import numpy as np
 import pytest
 
-from cmctd.cube import load_cube_world
-from cmctd.cube_reward import CUBE_SIZE, TABLE_Z, implausible, score_cube_plans
+from cmctd.cube.world import load_cube_world
+from cmctd.cube.reward import CUBE_SIZE, TABLE_Z, implausible, score_cube_plans
 
 T = 60
 
@@ -80,7 +80,7 @@ def test_a_held_cube_may_pause_in_the_air():
 
 
 def test_the_oracles_play_data_is_judged_plausible():
-    from cmctd import play_data
+    from cmctd.cube import data as play_data
 
     world = load_cube_world("cube-double")
     d = play_data.play_episodes(world, seed=0, split="train", first=0, count=1)

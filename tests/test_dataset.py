@@ -2,8 +2,10 @@ import numpy as np
 import ogbench
 import pytest
 
-from cmctd import dataset as ds
-from cmctd.worlds import MAZES, load_world
+from cmctd.artifacts import val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.pointmaze.world import MAZES, load_world
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +56,7 @@ def test_files_load_through_ogbench(maze, tmp_path):
     w = load_world(maze)
     path = tmp_path / f"{ds.dataset_name(maze)}.npz"
     ds.save_dataset(path, ds.generate_stitch(w, episodes=4, seed=0), maze)
-    ds.save_dataset(ds.val_path(path), ds.generate_stitch(w, episodes=2, seed=1), maze)
+    ds.save_dataset(val_path(path), ds.generate_stitch(w, episodes=2, seed=1), maze)
     env, train, val = ogbench.make_env_and_datasets(ds.dataset_name(maze), dataset_path=str(path))
     assert train["observations"].shape == (4 * (ds.EPISODE_STEPS - 1), 2)
     assert val["observations"].shape == (2 * (ds.EPISODE_STEPS - 1), 2)

@@ -5,12 +5,12 @@ import asyncio
 import numpy as np
 from line_sampler import LineSampler
 
-from cmctd.connectivity import ConnectivityGraph
-from cmctd.knowledge import from_geometry
-from cmctd.maze import MazeGeometry
-from cmctd.request import candidates_request
-from cmctd.sampler import SampleCall
-from cmctd.tree import SearchSpec
+from cmctd.search.connectivity import ConnectivityGraph
+from cmctd.pointmaze.knowledge import from_geometry
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.diffusion.request import candidates_request
+from cmctd.diffusion.sampler import SampleCall
+from cmctd.search.tree import SearchSpec
 from cmctd.runtime.backend import LocalBackend
 from cmctd.runtime.batching import RequestBatcher
 from cmctd.runtime.distributed import distributed_job
@@ -214,7 +214,7 @@ def test_batcher_cancel_drops_the_queued_calls_of_a_stopped_run():
 
 
 def test_model_server_merged_batch_matches_separate_calls(tiny_model):
-    from cmctd.model_server import ModelServer
+    from cmctd.diffusion.model_server import ModelServer
 
     server = ModelServer(tiny_model)
     reqs = [candidates_request([[0.0, 0.0]], (8.0, 0.0), (0.0, 1.0), 3),
@@ -231,13 +231,13 @@ def test_layers_cmctd_never_imports_ray_and_trees_never_import_torch():
     import subprocess
     import sys
 
-    code = ("import sys, cmctd.planners, cmctd.connectivity, cmctd.graph_file, cmctd.waypoints; "
+    code = ("import sys, cmctd.planning.registry, cmctd.search.connectivity, cmctd.search.graph_file, cmctd.search.waypoints; "
             "assert 'ray' not in sys.modules, 'cmctd imported ray'; "
             "import cmctd.runtime.tree_worker, cmctd.runtime.graph_search, cmctd.runtime.preplan; "
             "assert 'ray' not in sys.modules, 'runtime logic imported ray'")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).returncode == 0
     tree_only = ("import sys, cmctd.runtime.tree_worker, cmctd.runtime.trees, cmctd.runtime.backend, "
-                 "cmctd.runtime.batching, cmctd.cube_knowledge; assert 'torch' not in sys.modules and 'ray' not in sys.modules; "
+                 "cmctd.runtime.batching, cmctd.cube.knowledge; assert 'torch' not in sys.modules and 'ray' not in sys.modules; "
                  # a tree actor imports the model-server actor's module too (to use its handle): a torch
                  # import there cost 1-2 s in each of 71 tree processes (start-up 124 s instead of 31 s)
                  "import cmctd.actors.tree_actor, cmctd.actors.model_server; assert 'torch' not in sys.modules")

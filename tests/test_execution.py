@@ -1,10 +1,10 @@
 import numpy as np
 
-from cmctd.controller import WaypointTracker
-from cmctd.execution import Episode
-from cmctd.oracle import oracle_plan
-from cmctd.paths import densify
-from cmctd.worlds import cell_query, task_query
+from cmctd.pointmaze.controller import WaypointTracker
+from cmctd.planning.episode import Episode
+from cmctd.pointmaze.oracle import oracle_plan
+from cmctd.pointmaze.paths import densify
+from cmctd.pointmaze.world import cell_query, task_query
 
 
 def test_densify_respects_speed_limit():
@@ -56,8 +56,8 @@ def test_oracle_reaches_goal_and_episode_limit_holds(medium):
 
 
 def test_shortcut_drops_detours_but_keeps_the_route(medium):
-    from cmctd.maze import SAFE_CLEARANCE as CLEARANCE
-    from cmctd.paths import shortcut
+    from cmctd.pointmaze.maze import SAFE_CLEARANCE as CLEARANCE
+    from cmctd.pointmaze.paths import shortcut
 
     g = medium.geometry
     route = densify(g.ij_to_xy([(1, 1), (2, 1), (2, 2), (3, 2), (3, 3)]), 0.2)  # around the wall at (2, 3)... a bend
@@ -88,8 +88,8 @@ RING = np.array([[1, 1, 1, 1, 1],
 
 
 def test_shortcut_keeps_the_way_round_a_wall_the_plan_took():
-    from cmctd.maze import MazeGeometry
-    from cmctd.paths import shortcut
+    from cmctd.pointmaze.maze import MazeGeometry
+    from cmctd.pointmaze.paths import shortcut
 
     g = MazeGeometry("ring", RING)
     long_way = densify(g.ij_to_xy([(1, 1), (2, 1), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3)]), 0.2)
@@ -102,8 +102,8 @@ def test_shortcut_keeps_the_way_round_a_wall_the_plan_took():
 
 
 def test_shortcut_of_a_plan_through_a_wall_keeps_its_points():
-    from cmctd.maze import MazeGeometry
-    from cmctd.paths import corridor, shortcut, straight_shortcut
+    from cmctd.pointmaze.maze import MazeGeometry
+    from cmctd.pointmaze.paths import corridor, shortcut, straight_shortcut
 
     g = MazeGeometry("ring", RING)
     through = densify(g.ij_to_xy([(1, 1), (3, 3)]), 0.2)           # straight through the middle block

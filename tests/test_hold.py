@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from cmctd.cube import load_cube_world
-from cmctd.cube_knowledge import CubeKnowledge
-from cmctd.guidance import hold_projection
-from cmctd.request import Hold, concat_requests, make_request
+from cmctd.cube.world import load_cube_world
+from cmctd.cube.knowledge import CubeKnowledge
+from cmctd.diffusion.guidance import hold_projection
+from cmctd.diffusion.request import Hold, concat_requests, make_request
 
 WORLD = load_cube_world("cube-double")
 HOLD = Hold(holder=0, objects=(4, 7), slide=0.003)

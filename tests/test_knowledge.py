@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 from line_sampler import LineSampler
 
-from cmctd import knowledge_file, occupancy
+from cmctd.pointmaze import knowledge_file
+
+from cmctd.pointmaze import occupancy
 from cmctd.errors import UserError
-from cmctd.knowledge import Knowledge, from_geometry, load_knowledge
-from cmctd.maze import MazeGeometry
-from cmctd.reward import score_plans
-from cmctd.tree import SearchSpec, SearchTree
+from cmctd.pointmaze.knowledge import Knowledge, from_geometry, load_knowledge
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.search.reward import score_plans
+from cmctd.search.tree import SearchSpec, SearchTree
 
 # world xy = (4j - 4, 4i - 4); the straight line from (1, 1) to (3, 1) crosses the wall row 2
 U_MAZE = np.array([[1, 1, 1, 1, 1],
@@ -170,7 +172,7 @@ def test_bad_knowledge_files_are_one_error(tmp_path, u_estimate):
 
 
 def test_shipped_knowledge_loads_for_every_maze():
-    from cmctd.worlds import MAZES, load_world
+    from cmctd.pointmaze.world import MAZES, load_world
 
     for maze in MAZES:
         world = load_world(maze)
@@ -199,7 +201,7 @@ def poisoned(world):
 
 def solve_plans(planner, world, query, seed=0):
     """The plans `planner` executes on `query` (its `solve` only: the evaluator reads the map)."""
-    from cmctd.execution import Episode
+    from cmctd.planning.episode import Episode
 
     episode = Episode(world, query, seed=seed)
     try:
@@ -219,14 +221,14 @@ def assert_same_plans_poisoned(planner, world, query):
 
 @pytest.fixture(scope="module")
 def medium_query(medium):
-    from cmctd.worlds import task_query
+    from cmctd.pointmaze.world import task_query
 
     return task_query(medium, 3)
 
 
 @pytest.mark.parametrize("name", ["online", "replan"])
 def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
-    from cmctd.planners import PlannerSettings, make_planner
+    from cmctd.planning.registry import PlannerSettings, make_planner
 
     settings = PlannerSettings(budget=6, max_concat=4, samples=10)
     planner = make_planner(name, "medium", settings)
@@ -238,8 +240,8 @@ def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
 
 def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_query, tmp_path):
     from cmctd.cluster.composers import RuntimeOptions, make_composer
-    from cmctd.planners import PlannerSettings, knowledge_of, search_spec
-    from cmctd.waypoints import load_waypoints
+    from cmctd.planning.registry import PlannerSettings, knowledge_of, search_spec
+    from cmctd.search.waypoints import load_waypoints
     from cmctd.runtime.backend import LocalBackend
     from cmctd.runtime.graph_search import SearchSettings
     from cmctd.runtime.preplan import BuildSettings, build_graph
@@ -272,8 +274,8 @@ def test_ray_tree_actors_receive_knowledge_not_the_map(medium, medium_query):
     from ray import cloudpickle
 
     from cmctd.cluster.ray_backend import RayBackend
-    from cmctd.planners import PlannerSettings, knowledge_of, search_spec
-    from cmctd.waypoints import load_waypoints
+    from cmctd.planning.registry import PlannerSettings, knowledge_of, search_spec
+    from cmctd.search.waypoints import load_waypoints
     from cmctd.runtime.distributed import DistributedComposer
     from cmctd.runtime.backend import LocalBackend
     from cmctd.runtime.graph_search import SearchSettings
@@ -303,7 +305,7 @@ def test_knowledge_travels_whole_and_small():
     """It rides in every Ray tree call: pickled with its masks as bits and without its caches."""
     import pickle
 
-    from cmctd.worlds import load_world
+    from cmctd.pointmaze.world import load_world
 
     k = load_knowledge(load_world("giant"), "data", None)
     k.distance(k.free.points[k.free.mask][0])          # fills a cache, which must not travel

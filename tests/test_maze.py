@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from cmctd.maze import MazeGeometry
-from cmctd.worlds import MAZES, load_world
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.pointmaze.world import MAZES, load_world
 from test_tree import U_MAZE
 
 # Measured on this machine (../shared/notes/measured-facts.md): mean physical minimum over the 5 tasks.
@@ -126,7 +126,7 @@ def _queue_bfs(mask: np.ndarray, sources: list[tuple[int, int]]) -> np.ndarray:
 
 
 def test_step_field_is_breadth_first_search_on_any_mask():
-    from cmctd.free_space import FreeSpace
+    from cmctd.pointmaze.free_space import FreeSpace
 
     rng = np.random.default_rng(3)
     most_sources = 0

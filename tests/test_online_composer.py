@@ -3,10 +3,10 @@ lost the cube) searches again from where it stopped, with the executed tail as t
 
 import numpy as np
 
-from cmctd.cube_knowledge import CUBE_GUIDANCE
-from cmctd.execution import FollowResult
-from cmctd.online import OnlineComposer
-from cmctd.tree import SearchSpec, SearchTree
+from cmctd.cube.knowledge import CUBE_GUIDANCE
+from cmctd.planning.episode import FollowResult
+from cmctd.planning.online import OnlineComposer
+from cmctd.search.tree import SearchSpec, SearchTree
 
 
 class RestOfMoveSampler:

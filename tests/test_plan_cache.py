@@ -4,10 +4,10 @@ cubes held, and a search tree takes a stored move instead of a denoising call.""
 
 import numpy as np
 
-from cmctd.cube import load_cube_world
-from cmctd.cube_knowledge import CUBE_GUIDANCE, CubeKnowledge
-from cmctd.plan_cache import PLAN_CACHE_EPSILON, PlanCache
-from cmctd.tree import SearchSpec, SearchTree
+from cmctd.cube.world import load_cube_world
+from cmctd.cube.knowledge import CUBE_GUIDANCE, CubeKnowledge
+from cmctd.cube.plan_cache import PLAN_CACHE_EPSILON, PlanCache
+from cmctd.search.tree import SearchSpec, SearchTree
 
 
 class ReplaySampler:

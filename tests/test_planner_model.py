@@ -6,11 +6,11 @@ import torch
 
 from cmctd.cluster.cli import main
 from cmctd.errors import UserError
-from cmctd.model import load_checkpoint, save_checkpoint, shipped_checkpoint
-from cmctd.reward import best_of, score_plans
-from cmctd.sampling import sample
-from cmctd.schedule import DDIMSchedule
-from cmctd.worlds import MAZES, load_world
+from cmctd.diffusion.model import load_checkpoint, save_checkpoint, shipped_checkpoint
+from cmctd.search.reward import best_of, score_plans
+from cmctd.diffusion.sampling import sample
+from cmctd.diffusion.schedule import DDIMSchedule
+from cmctd.pointmaze.world import MAZES, load_world
 
 
 def test_training_records_validation_and_shapes(tiny_model):
@@ -29,8 +29,8 @@ def test_sampling_is_deterministic_per_seed_and_rows_independent(tiny_model):
     c = sample(tiny_model, starts, [20.0, 20.0], 1.0, rng=np.random.default_rng(6), steps=6)
     assert np.array_equal(a, b) and not np.allclose(a, c)
     # a row's result depends only on its own inputs and noise, not on the rows beside it
-    from cmctd.request import make_request
-    from cmctd.sampling import denoise, draw_noise
+    from cmctd.diffusion.request import make_request
+    from cmctd.diffusion.sampling import denoise, draw_noise
     noise = draw_noise(tiny_model, 2, np.random.default_rng(9))
     both = denoise(tiny_model, make_request(starts, [20.0, 20.0], [0.0, 2.0], ["goal", "position"]), noise, 6)
     one = denoise(tiny_model, make_request(starts[1:], [20.0, 20.0], [2.0], ["position"]), noise[1:], 6)
@@ -63,8 +63,8 @@ def test_history_conditions_the_stitched_plan(tiny_model):
 
 def test_states_of_any_dimension_train_sample_and_round_trip(tmp_path):
     """The same network, trainer and sampler over 6-number states without a map grid (two cubes' xyz)."""
-    from cmctd.network import NetConfig
-    from cmctd.training import TrainConfig, train
+    from cmctd.diffusion.network import NetConfig
+    from cmctd.diffusion.training import TrainConfig, train
 
     rng = np.random.default_rng(0)
     episodes = np.cumsum(rng.normal(0, 0.05, (12, 120, 6)), axis=1)
@@ -92,9 +92,9 @@ def test_offset_features_see_relative_positions_and_extend_a_trained_network(tmp
     checkpoint keeps them."""
     from dataclasses import replace
 
-    from cmctd.cube import load_cube_world
-    from cmctd.network import Denoiser, NetConfig
-    from cmctd.training import TrainConfig, init_mismatch, train
+    from cmctd.cube.world import load_cube_world
+    from cmctd.diffusion.network import Denoiser, NetConfig
+    from cmctd.diffusion.training import TrainConfig, init_mismatch, train
 
     world = load_cube_world("cube-double")
     plain = NetConfig(state_dim=world.state_dim, grid_dim=0, fourier_period=1.0, plan_tokens=3, layers=1,
@@ -129,8 +129,8 @@ def test_offset_features_see_relative_positions_and_extend_a_trained_network(tmp
 
 def test_training_windows_start_at_resets_as_often_as_asked():
     """`first_frame`: that fraction of windows has s0 = an episode's first state (no real history)."""
-    from cmctd.network import NetConfig
-    from cmctd.training import WindowSampler
+    from cmctd.diffusion.network import NetConfig
+    from cmctd.diffusion.training import WindowSampler
 
     episodes = np.random.default_rng(0).normal(size=(5, 300, 3))
     config = NetConfig(state_dim=3, grid_dim=0, plan_tokens=5)
@@ -141,8 +141,8 @@ def test_training_windows_start_at_resets_as_often_as_asked():
 
 
 def test_object_wise_guidance_pulls_only_the_masked_numbers():
-    from cmctd.guidance import ascent_direction
-    from cmctd.request import concat_requests, make_request
+    from cmctd.diffusion.guidance import ascent_direction
+    from cmctd.diffusion.request import concat_requests, make_request
 
     frames = torch.randn(3, 7, 6)
     targets = torch.randn(3, 6)
@@ -176,7 +176,7 @@ def test_reward_zero_through_wall_and_time_discounted():
     wall = g.ij_to_xy((2, 2)) + t * (g.ij_to_xy((2, 4)) - g.ij_to_xy((2, 2)))  # through the block (2, 3)
     jumpy = clean.copy()
     jumpy[5] += [0.0, 1.5]
-    from cmctd.knowledge import from_geometry
+    from cmctd.pointmaze.knowledge import from_geometry
 
     s = score_plans(from_geometry(g), np.stack([clean, wall, jumpy]), np.stack([b, g.ij_to_xy((2, 4)), b]))
     assert s.valid.tolist() == [True, False, False]

@@ -4,9 +4,9 @@ import numpy as np
 import ogbench
 import pytest
 
-from cmctd import dataset as ds
-from cmctd import play_data
-from cmctd.cube import load_cube_world
+from cmctd.pointmaze import dataset as ds
+from cmctd.cube import data as play_data
+from cmctd.cube.world import load_cube_world
 
 
 @pytest.fixture(scope="module")

@@ -14,9 +14,9 @@ import pytest
 from line_sampler import LineSampler
 from test_distributed import GEOMETRY, KNOWLEDGE
 
-from cmctd import graph_file
+from cmctd.search import graph_file
 from cmctd.errors import UserError
-from cmctd.tree import SearchSpec
+from cmctd.search.tree import SearchSpec
 from cmctd.runtime.backend import LocalBackend
 from cmctd.runtime.graph_search import SearchSettings, run_search
 from cmctd.runtime.trees import LocalTrees

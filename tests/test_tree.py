@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from cmctd.knowledge import from_geometry
-from cmctd.maze import MazeGeometry
-from cmctd.tree import Node, SearchSpec, SearchTree
+from cmctd.pointmaze.knowledge import from_geometry
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.search.tree import Node, SearchSpec, SearchTree
 from line_sampler import LineSampler
 
 # a corridor of four free cells and a U-shaped maze, world xy = (4j - 4, 4i - 4)
@@ -127,7 +127,7 @@ class RecordingSampler(LineSampler):
 
 @pytest.mark.parametrize("greedy", [0, 1, 2])
 def test_greedy_children_take_the_candidate_that_ends_nearest(greedy):
-    from cmctd.reward import score_plans
+    from cmctd.search.reward import score_plans
 
     g = MazeGeometry("corridor", CORRIDOR)
     goal = (12.0, 0.0)                  # 12 away, a plan covers 4: no candidate arrives

@@ -10,12 +10,16 @@ import numpy as np
 import pytest
 import torch
 
-from cmctd import dataset as ds
-from cmctd import occupancy, visual_data, visual_knowledge
+from cmctd.artifacts import val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.pointmaze import occupancy
+from cmctd.visual import data as visual_data
+from cmctd.visual import knowledge as visual_knowledge
 from cmctd.cluster.cli import main
 from cmctd.errors import UserError
-from cmctd.vision import load_vision
-from cmctd.visual import load_visual_world
+from cmctd.visual.vision import load_vision
+from cmctd.visual.world import load_visual_world
 
 STEPS = 60
 NAME = "visual-pointmaze-medium"
@@ -34,7 +38,7 @@ def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("visual")
     data = root / f"{world.dataset_name}.npz"
     ds.save_dataset(data, visual_data.navigate_episodes(world, 0, "train", 0, 2), world.name)
-    ds.save_dataset(ds.val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
+    ds.save_dataset(val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
     vision, planner = root / "vision.pt", root / "planner.pt"
     assert main(["train-vision", "--env", NAME, "--dataset", str(data), "--vae-steps", "3", "--head-steps", "3",
                  "--reach", "4", "--threads", "1", "--out", str(vision)]) == 0
@@ -86,7 +90,7 @@ def test_navigate_episodes_follow_the_layout_and_load_through_ogbench(tiny):
     assert (world.world.geometry.wall_clearance(xy) > 0).all()
     assert np.linalg.norm(xy[STEPS - 1] - xy[0]) > 2.0              # the expert walks
     again = visual_data.navigate_episodes(world, 0, "val", 0, 1)
-    val = ds.load_dataset(ds.val_path(files["data"]), world.name, extra=())
+    val = ds.load_dataset(val_path(files["data"]), world.name, extra=())
     assert np.array_equal(again["observations"], val["observations"])   # deterministic per seed
 
 
@@ -126,7 +130,7 @@ def test_eval_plans_from_frames_end_to_end(tiny, tmp_path):
 def test_visual_graph_composers_plan_from_frames_over_the_vision_s_waypoints(tiny, tmp_path):
     """`train --env` wrote the waypoints beside the knowledge file: 3 whole states of its vision checkpoint;
     `build-graph --env` grew the Preplan graph over them (plans of states); eval runs both graph composers."""
-    from cmctd import graph_file
+    from cmctd.search import graph_file
 
     world, files = tiny
     record = json.loads((files["root"] / f"{NAME}-waypoints.json").read_text())
@@ -168,12 +172,12 @@ def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch, name):
     from test_knowledge import poisoned
 
     from cmctd.cluster.composers import RuntimeOptions, make_visual_composer
-    from cmctd.planners import PlannerSettings
+    from cmctd.planning.registry import PlannerSettings
     from cmctd.runtime.graph_search import SearchSettings
-    from cmctd.visual import VisualWorld
-    from cmctd.visual_execution import VisualEpisode
-    from cmctd.visual_planners import load_visual_setup
-    from cmctd.worlds import task_query
+    from cmctd.visual.world import VisualWorld
+    from cmctd.visual.episode import VisualEpisode
+    from cmctd.visual.planners import load_visual_setup
+    from cmctd.pointmaze.world import task_query
 
     world, files = tiny
     setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
@@ -196,7 +200,7 @@ def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch, name):
 
 
 def test_bad_visual_input_is_one_error_line(tiny, tmp_path, capsys):
-    from cmctd.model import shipped_checkpoint
+    from cmctd.diffusion.model import shipped_checkpoint
 
     world, files = tiny
     flags = _flags(files)
@@ -236,11 +240,11 @@ def test_visual_distributed_composer_plans_the_same_on_both_back_ends(tiny):
     embedded single-node Ray) find the in-process plan for the same seed."""
     pytest.importorskip("ray")
     from cmctd.cluster.composers import RuntimeOptions, make_visual_composer
-    from cmctd.planners import PlannerSettings
+    from cmctd.planning.registry import PlannerSettings
     from cmctd.runtime.graph_search import SearchSettings
-    from cmctd.visual_execution import VisualEpisode
-    from cmctd.visual_planners import load_visual_setup
-    from cmctd.worlds import task_query
+    from cmctd.visual.episode import VisualEpisode
+    from cmctd.visual.planners import load_visual_setup
+    from cmctd.pointmaze.world import task_query
 
     world, files = tiny
     setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
@@ -268,9 +272,9 @@ def test_visual_distributed_composer_plans_the_same_on_both_back_ends(tiny):
 def test_a_plan_that_ends_at_the_goal_is_finished_on_the_goal_frame(tiny, monkeypatch, offset, finishes_on_goal):
     """The controller's last target is the goal frame's own latent when the plan ends within the search's
     tolerance of the goal (by estimated position), and never otherwise."""
-    from cmctd.visual_execution import VisualEpisode
-    from cmctd.visual_planners import load_visual_setup
-    from cmctd.worlds import task_query
+    from cmctd.visual.episode import VisualEpisode
+    from cmctd.visual.planners import load_visual_setup
+    from cmctd.pointmaze.world import task_query
 
     world, files = tiny
     setup = load_visual_setup(NAME, files["planner"], files["vision"], files["knowledge"])
@@ -290,7 +294,7 @@ def test_a_plan_that_ends_at_the_goal_is_finished_on_the_goal_frame(tiny, monkey
 
 
 def test_top_speed_keeps_the_direction_and_lets_a_still_action_be():
-    from cmctd.visual_execution import top_speed
+    from cmctd.visual.episode import top_speed
 
     assert np.allclose(top_speed(np.array([0.3, -0.1])), [1.0, -1 / 3])
     assert np.allclose(top_speed(np.array([-0.5, 0.5])), [-1.0, 1.0])
@@ -301,7 +305,7 @@ def test_inverse_only_keeps_the_planned_states_so_the_planner_and_waypoints_serv
     """`train-vision --init V --inverse-only --reach 1` (the paper's one-step controller) keeps V's VAE
     and estimator: same planned states (`states_key`), so V's planner, knowledge and waypoints load with
     it; a full head retrain (`--init` alone) gives other states, and V's planner refuses it."""
-    from cmctd.visual_planners import load_visual_setup
+    from cmctd.visual.planners import load_visual_setup
 
     world, files = tiny
     one, heads = tmp_path / "one.pt", tmp_path / "heads.pt"
@@ -313,7 +317,7 @@ def test_inverse_only_keeps_the_planned_states_so_the_planner_and_waypoints_serv
     assert np.array_equal(new.states(frames), old.states(frames))
     setup = load_visual_setup(NAME, files["planner"], one, files["knowledge"])
     assert setup.vision.reach == 1
-    from cmctd.visual_files import load_visual_waypoints
+    from cmctd.visual.files import load_visual_waypoints
     assert load_visual_waypoints(world, setup.vision, files["knowledge"]).shape == (3, 10)
     assert main(["train-vision", "--env", NAME, "--dataset", str(files["data"]), "--init", str(files["vision"]),
                  "--head-steps", "2", "--threads", "1", "--out", str(heads)]) == 0

@@ -14,13 +14,13 @@ from tqdm import tqdm
 
 from cmctd.cluster.commands.options import MAX_BUDGET, MAX_SAMPLES, add_knowledge, add_maze, at_most, output_file
 from cmctd.cluster.composers import RuntimeOptions, check_backend, make_backend, maze_server
-from cmctd import graph_file
+from cmctd.search import graph_file
 from cmctd.errors import UserError
-from cmctd.knowledge import check_mode
-from cmctd.planners import PlannerSettings, knowledge_of, search_spec
-from cmctd.waypoints import load_waypoints
-from cmctd.visual import VISUAL_ENVS
-from cmctd.worlds import load_world
+from cmctd.pointmaze.knowledge import check_mode
+from cmctd.planning.registry import PlannerSettings, knowledge_of, search_spec
+from cmctd.search.waypoints import load_waypoints
+from cmctd.visual.world import VISUAL_ENVS
+from cmctd.pointmaze.world import load_world
 from cmctd.runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
 
 #: Most tree actors a build starts by default: each is a Python process of about 124 MB (measured), so
@@ -87,7 +87,7 @@ class GraphWorld:
 
 
 def maze_world(args: argparse.Namespace, planner: PlannerSettings) -> GraphWorld:
-    from cmctd.model import load_model
+    from cmctd.diffusion.model import load_model
 
     world = load_world(args.maze)
     knowledge = knowledge_of(world.name, planner)
@@ -97,8 +97,8 @@ def maze_world(args: argparse.Namespace, planner: PlannerSettings) -> GraphWorld
 
 
 def visual_world(args: argparse.Namespace, planner: PlannerSettings) -> GraphWorld:
-    from cmctd.visual_files import load_visual_waypoints
-    from cmctd.visual_planners import load_visual_server, load_visual_setup, visual_search_spec
+    from cmctd.visual.files import load_visual_waypoints
+    from cmctd.visual.planners import load_visual_server, load_visual_setup, visual_search_spec
 
     if planner.knowledge != "data":
         raise UserError(f"--knowledge {planner.knowledge} is for PointMaze; a visual env's planner knows what its "

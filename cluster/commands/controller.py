@@ -10,12 +10,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cmctd import dataset as ds
-from cmctd import play_data
+from cmctd.artifacts import cache_dir, val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.cube import data as play_data
 from cmctd.cluster.commands.options import at_most, output_file
 from cmctd.errors import UserError
-from cmctd.cube import CUBE_ENVS, load_cube_world
-from cmctd.cube_controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
+from cmctd.cube.world import CUBE_ENVS, load_cube_world
+from cmctd.cube.controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
                                    train_controller)
 
 
@@ -55,11 +57,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--eval-tolerance must be a positive distance in metres, got {args.eval_tolerance}")
     world = load_cube_world(args.env)
     path = args.dataset or play_data.default_path(world)
-    val = play_data.load_play(ds.val_path(path), world)
+    val = play_data.load_play(val_path(path), world)
     if args.evaluate is not None:
         controller = load_controller(args.evaluate, world)
     else:
-        out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
+        out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
         train = play_data.load_play(path, world)
         episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
         training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)

@@ -11,12 +11,14 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file
-from cmctd import dataset as ds
-from cmctd import play_data, visual_data
-from cmctd.cube import CUBE_ENVS, load_cube_world
-from cmctd.visual import VISUAL_ENVS, is_visual_env, load_visual_world
+from cmctd.artifacts import cache_dir, val_path
+from cmctd.pointmaze import dataset as ds
+from cmctd.cube import data as play_data
+from cmctd.visual import data as visual_data
+from cmctd.cube.world import CUBE_ENVS, load_cube_world
+from cmctd.visual.world import VISUAL_ENVS, is_visual_env, load_visual_world
 from cmctd.errors import UserError
-from cmctd.worlds import load_world
+from cmctd.pointmaze.world import load_world
 
 #: Play data (cube envs) by default: OGBench's play sets hold 1000 (single, double), 3000 (triple) and
 #: 5000 (quadruple) episodes; here fewer, sized by what 2 cores make in reasonable time (README).
@@ -34,7 +36,7 @@ def add_parser(sub) -> None:
     p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}", default=None,
                    help="cube manipulation env (play data) or visual maze env (navigate data, 64×64 frames)")
     p.add_argument("--out", type=Path, default=None,
-                   help=f"training file (default: {ds.cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz or "
+                   help=f"training file (default: {cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz or "
                         f"ENV-play-v0.npz)")
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     p.add_argument("--episodes", type=at_most(1_000_000, CAP), default=None,
@@ -63,7 +65,7 @@ def _files(args: argparse.Namespace, default: Path) -> tuple[Path, Path]:
     train = Path(args.out) if args.out else default
     if train.suffix != ".npz":
         train = train.with_suffix(".npz")
-    return train, ds.val_path(train)
+    return train, val_path(train)
 
 
 def _kept(args: argparse.Namespace, train: Path, val: Path) -> bool:

@@ -16,17 +16,17 @@ from cmctd.cluster.commands.options import (add_planner_options, add_query, add_
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import (COMPOSER_NAMES, VISUAL_COMPOSER_NAMES, check_planner_name, make_composer,
                                      make_visual_composer)
-from cmctd.cube import CUBE_ENVS
-from cmctd.cube_execution import TASKS, check_tasks
-from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
-from cmctd.cube_plotting import save_cube_episode
+from cmctd.cube.world import CUBE_ENVS
+from cmctd.cube.episode import TASKS, check_tasks
+from cmctd.cube.planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
+from cmctd.cube.plotting import save_cube_episode
 from cmctd.errors import UserError
-from cmctd.evaluation import Run, RunResult, Summary, evaluate, evaluate_cube
-from cmctd.execution import MAX_EPISODE_STEPS
-from cmctd.knowledge import mode_label
-from cmctd.plotting import save_episode
-from cmctd.visual import VISUAL_ENVS, is_visual_env
-from cmctd.worlds import MAZES, check_maze, load_world
+from cmctd.planning.evaluation import Run, RunResult, Summary, evaluate, evaluate_cube
+from cmctd.planning.episode import MAX_EPISODE_STEPS
+from cmctd.pointmaze.knowledge import mode_label
+from cmctd.pointmaze.plotting import save_episode
+from cmctd.visual.world import VISUAL_ENVS, is_visual_env
+from cmctd.pointmaze.world import MAZES, check_maze, load_world
 
 
 def add_parser(sub) -> None:
@@ -145,9 +145,9 @@ def run_cube(args: argparse.Namespace) -> int:
 
 def run_visual(args: argparse.Namespace) -> int:
     """`eval --env visual-pointmaze-*`: visual planners on the maze's queries x seeds, from frames."""
-    from cmctd.evaluation import evaluate_all, run_visual_query
-    from cmctd.visual import load_visual_world
-    from cmctd.visual_plotting import save_visual_episode
+    from cmctd.planning.evaluation import evaluate_all, run_visual_query
+    from cmctd.visual.world import load_visual_world
+    from cmctd.visual.plotting import save_visual_episode
 
     if args.noisy:
         raise UserError("--noisy is not supported for visual envs (the paper's protocol: no start/goal noise)")

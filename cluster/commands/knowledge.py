@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.commands.options import add_maze, output_file
-from cmctd import dataset as ds
-from cmctd import knowledge_file, occupancy
+from cmctd.pointmaze import dataset as ds
+from cmctd.pointmaze import knowledge_file
+from cmctd.pointmaze import occupancy
 from cmctd.errors import UserError
-from cmctd.worlds import check_maze
+from cmctd.pointmaze.world import check_maze
 
 
 def add_parser(sub) -> None:
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
 def compare_with_map(maze: str, free) -> dict:
     """The evaluator's check of an estimate: its free points against the env map's free lattice."""
-    from cmctd.worlds import load_world
+    from cmctd.pointmaze.world import load_world
 
     truth = load_world(maze).geometry
     pts = free.points.reshape(-1, 2)
@@ -83,9 +84,9 @@ def compare_with_map(maze: str, free) -> dict:
 
 def run_visual(args: argparse.Namespace) -> int:
     """`knowledge --env visual-*`: the estimate from the vision checkpoint's positions of the frames."""
-    from cmctd import visual_data
-    from cmctd.visual import load_visual_world
-    from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
+    from cmctd.visual import data as visual_data
+    from cmctd.visual.world import load_visual_world
+    from cmctd.visual.files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
 
     if args.compare:
         raise UserError("--compare is for PointMaze")

@@ -10,11 +10,11 @@ from pathlib import Path
 
 from cmctd.cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
-from cmctd.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
-from cmctd.planners import PlannerSettings
-from cmctd.schedule import NUM_LEVELS
+from cmctd.pointmaze.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
+from cmctd.planning.registry import PlannerSettings
+from cmctd.diffusion.schedule import NUM_LEVELS
 from cmctd.runtime.graph_search import SearchSettings
-from cmctd.worlds import MAZES
+from cmctd.pointmaze.world import MAZES
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -118,7 +118,7 @@ def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
 
 
 def add_knowledge(p: argparse.ArgumentParser) -> None:
-    """--knowledge MODE and --knowledge-file: what the planners know of the world (`cmctd.knowledge`)."""
+    """--knowledge MODE and --knowledge-file: what the planners know of the world (`cmctd.pointmaze.knowledge`)."""
     p.add_argument("--knowledge", default=DEFAULT_MODE, metavar="{" + ",".join(MODES) + "}",
                    help="what the planners know of the world: 'data' (default: free space and speed estimated "
                         "from the dataset), 'paper' (the paper's agent: warp-only reward, straight-line "
@@ -226,7 +226,7 @@ def add_visual_options(p: argparse.ArgumentParser) -> None:
 
 def refuse_visual_options(args: argparse.Namespace) -> None:
     """A PointMaze or cube command given a visual env's flag: one error."""
-    from cmctd.visual import VISUAL_ENVS
+    from cmctd.visual.world import VISUAL_ENVS
 
     for flag, given in (("--vision", args.vision is not None), ("--learned-speed", args.learned_speed)):
         if given:
@@ -234,9 +234,9 @@ def refuse_visual_options(args: argparse.Namespace) -> None:
 
 
 def visual_setup_from_args(args: argparse.Namespace, settings: PlannerSettings):
-    """A visual env's learned files (`cmctd.visual_planners.load_visual_setup`) as `eval` / `plan` name
+    """A visual env's learned files (`cmctd.visual.planners.load_visual_setup`) as `eval` / `plan` name
     them, after refusing the options that are not for visual envs."""
-    from cmctd.visual_planners import load_visual_setup
+    from cmctd.visual.planners import load_visual_setup
 
     if getattr(args, "controller", None) is not None:
         raise UserError("--controller is for cube envs; a visual env's controller is in its --vision checkpoint")

@@ -13,16 +13,16 @@ from cmctd.cluster.commands.options import (add_maze, add_planner_options, add_q
                                             runtime_from_args, settings_from_args, visual_setup_from_args)
 from cmctd.cluster.commands.queries import queries_from_args
 from cmctd.cluster.composers import COMPOSER_NAMES, VISUAL_COMPOSER_NAMES, make_composer, make_visual_composer
-from cmctd.cube import CUBE_ENVS
-from cmctd.cube_execution import TASKS, check_tasks
-from cmctd.cube_planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
-from cmctd.cube_plotting import save_cube_episode
+from cmctd.cube.world import CUBE_ENVS
+from cmctd.cube.episode import TASKS, check_tasks
+from cmctd.cube.planners import CUBE_PLANNERS, load_cube_setup, make_cube_planner
+from cmctd.cube.plotting import save_cube_episode
 from cmctd.errors import UserError
-from cmctd.evaluation import run_cube_task, run_query
-from cmctd.knowledge import mode_label
-from cmctd.plotting import save_episode
-from cmctd.visual import VISUAL_ENVS, is_visual_env
-from cmctd.worlds import load_world
+from cmctd.planning.evaluation import run_cube_task, run_query
+from cmctd.pointmaze.knowledge import mode_label
+from cmctd.pointmaze.plotting import save_episode
+from cmctd.visual.world import VISUAL_ENVS, is_visual_env
+from cmctd.pointmaze.world import load_world
 
 
 
@@ -129,8 +129,8 @@ def run_cube(args: argparse.Namespace) -> int:
 
 def run_visual(args: argparse.Namespace) -> int:
     """`plan --env visual-pointmaze-*`: one query planned from frames and executed; summary, JSON, PNG."""
-    from cmctd.evaluation import run_visual_query
-    from cmctd.visual_plotting import save_visual_episode
+    from cmctd.planning.evaluation import run_visual_query
+    from cmctd.visual.plotting import save_visual_episode
 
     settings = settings_from_args(args)
     setup = visual_setup_from_args(args, settings)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from cmctd.errors import UserError
-from cmctd.worlds import Query, World, cell_query, parse_cell, random_queries, task_query
+from cmctd.pointmaze.world import Query, World, cell_query, parse_cell, random_queries, task_query
 
 #: The most random pairs one command draws.
 MAX_RANDOM_PAIRS = 1000

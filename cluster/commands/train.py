@@ -10,16 +10,17 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file, positive_int
-from cmctd import dataset as ds
-from cmctd import play_data
-from cmctd.cube import CUBE_ENVS, load_cube_world
-from cmctd.visual import VISUAL_ENVS, is_visual_env
-from cmctd.cube_knowledge import data_speed
+from cmctd.artifacts import cache_dir, val_path
+from cmctd.pointmaze import dataset as ds
+from cmctd.cube import data as play_data
+from cmctd.cube.world import CUBE_ENVS, load_cube_world
+from cmctd.visual.world import VISUAL_ENVS, is_visual_env
+from cmctd.cube.knowledge import data_speed
 from cmctd.errors import UserError
-from cmctd.model import save_checkpoint, shipped_checkpoint
-from cmctd.network import NetConfig
-from cmctd.training import TrainConfig, init_mismatch, train
-from cmctd.worlds import load_world
+from cmctd.diffusion.model import save_checkpoint, shipped_checkpoint
+from cmctd.diffusion.network import NetConfig
+from cmctd.diffusion.training import TrainConfig, init_mismatch, train
+from cmctd.pointmaze.world import load_world
 
 
 def add_parser(sub) -> None:
@@ -90,16 +91,16 @@ def run(args: argparse.Namespace) -> int:
     if args.no_offsets:
         raise UserError("--no-offsets is for cube envs; PointMaze states have no objects to relate")
     world = load_world(args.maze)
-    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
+    out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or ds.default_dataset_path(world.name)
-    if args.dataset is None and not (path.exists() and ds.val_path(path).exists()):
+    if args.dataset is None and not (path.exists() and val_path(path).exists()):
         from cmctd.cluster.commands import dataset as dataset_cmd
         print(f"no dataset in {path.parent}; generating it first")
         dataset_cmd.run(argparse.Namespace(maze=world.name, env=None, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
                                            val_episodes=ds.VAL_EPISODES, workers=None, force=False,
                                            stats=False))
     data = {}
-    for split, p in (("train", path), ("val", ds.val_path(path))):
+    for split, p in (("train", path), ("val", val_path(path))):
         d = ds.load_dataset(p, world.name)
         ds.check_positions(world, d, p)
         data[split] = ds.episodes_of(d)
@@ -118,10 +119,10 @@ def run_cube(args: argparse.Namespace) -> int:
     horizon = args.horizon or CUBE_HORIZON
     if horizon % 10:
         raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
-    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
+    out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or play_data.default_path(world)
     data = {}
-    for split, p in (("train", path), ("val", ds.val_path(path))):
+    for split, p in (("train", path), ("val", val_path(path))):
         obs = play_data.load_play(p, world)["observations"].reshape(-1, play_data.EPISODE_STEPS, world.obs_dim)
         data[split] = world.plan_states(obs)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers, state_dim=world.state_dim, grid_dim=0,
@@ -140,7 +141,7 @@ def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config:
                                threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
     init = None
     if args.init is not None:
-        from cmctd.model import load_checkpoint
+        from cmctd.diffusion.model import load_checkpoint
 
         init = load_checkpoint(args.init, name)
         reason = init_mismatch(init.config, net_config)

@@ -6,14 +6,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cmctd import dataset as ds
-from cmctd import knowledge_file, visual_data
+from cmctd.artifacts import cache_dir, val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.pointmaze import knowledge_file
+from cmctd.visual import data as visual_data
 from cmctd.cluster.commands.options import output_file
 from cmctd.errors import UserError
-from cmctd.model import shipped_checkpoint
-from cmctd.network import NetConfig
-from cmctd.visual import load_visual_world
-from cmctd.visual_files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
+from cmctd.diffusion.model import shipped_checkpoint
+from cmctd.diffusion.network import NetConfig
+from cmctd.visual.world import load_visual_world
+from cmctd.visual.files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
 
 
 def run_visual(args: argparse.Namespace, train_and_save) -> int:
@@ -23,11 +26,11 @@ def run_visual(args: argparse.Namespace, train_and_save) -> int:
     if args.no_offsets:
         raise UserError("--no-offsets is for cube envs")
     horizon = args.horizon or 100
-    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}.pt")
+    out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}.pt")
     vision = load_world_vision(world, args.vision)
     path = args.dataset or visual_data.default_path(world)
     data, fingerprint = {}, ""
-    for split, p in (("train", path), ("val", ds.val_path(path))):
+    for split, p in (("train", path), ("val", val_path(path))):
         print(f"encoding the {split} frames of {p.name}")
         d = visual_data.load_visual(p, world)
         if split == "train":

@@ -1,5 +1,5 @@
 """`cmctd-cluster train-vision`: train a visual world's VAE, position estimator and inverse dynamics on
-its frames (`cmctd.vision`) and report their validation errors."""
+its frames (`cmctd.visual.vision`) and report their validation errors."""
 
 from __future__ import annotations
 
@@ -10,14 +10,16 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cmctd import dataset as ds
-from cmctd import visual_data
+from cmctd.artifacts import cache_dir, val_path
+
+from cmctd.pointmaze import dataset as ds
+from cmctd.visual import data as visual_data
 from cmctd.cluster.commands.options import at_most, output_file
 from cmctd.errors import UserError
-from cmctd.model import shipped_checkpoint
-from cmctd.vae import ENCODERS, VAEConfig
-from cmctd.visual import VISUAL_ENVS, load_visual_world
-from cmctd.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
+from cmctd.diffusion.model import shipped_checkpoint
+from cmctd.visual.vae import ENCODERS, VAEConfig
+from cmctd.visual.world import VISUAL_ENVS, load_visual_world
+from cmctd.visual.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
 
 #: Default reach of the inverse dynamics and weight of the VAE's auxiliary position loss (README: chosen
 #: on the validation frames).
@@ -71,13 +73,13 @@ def run(args: argparse.Namespace) -> int:
     if args.inverse_only and args.init is None:
         raise UserError("--inverse-only retrains the controller of the vision checkpoint --init names")
     path = args.dataset or visual_data.default_path(world)
-    val = visual_data.load_visual(ds.val_path(path), world)
+    val = visual_data.load_visual(val_path(path), world)
     if args.evaluate is not None:
         model = load_vision(args.evaluate, world.name)
         print(json.dumps({"env": world.name, "checkpoint": str(args.evaluate),
                           **validation_errors(model, val, visual_data.EPISODE_STEPS)}))
         return 0
-    out = output_file(args.out or ds.cache_dir() / "checkpoints" / f"{world.name}-vision.pt")
+    out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-vision.pt")
     train = visual_data.load_visual(path, world)
     cfg = VisionTraining(vae_steps=args.vae_steps, head_steps=args.head_steps, seed=args.seed, threads=args.threads,
                          reach=args.reach, position_weight=args.position_weight)

@@ -6,9 +6,9 @@ import argparse
 from pathlib import Path
 
 from cmctd.cluster.commands.options import add_maze, at_most, output_file
-from cmctd import dataset as ds
-from cmctd.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
-from cmctd.worlds import load_world
+from cmctd.pointmaze import dataset as ds
+from cmctd.search.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
+from cmctd.pointmaze.world import load_world
 
 
 def add_parser(sub) -> None:

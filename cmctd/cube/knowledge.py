@@ -1,0 +1,205 @@
+"""What a cube planner knows of its world, and the object-wise objective its search trees pursue.
+
+Everything here comes from the play dataset through the trained model (`PlannerModel.info["speed"]`:
+how far the data's effector and cubes ever move in one env step) and from the planned states
+themselves (`cmctd.cube.reward`); nothing is read from the simulator. `CubeKnowledge.objective` is the
+`cmctd.search.objective.Objective` a `cmctd.search.tree.SearchTree` asks for, so the Online Composer's tree is the
+PointMaze one.
+
+Object-wise guidance (paper, appendix on robot arm manipulation; after MCTD): each candidate plan is
+guided to move one cube, the candidates of an expansion spread over the cubes not yet at their goals
+and over the guidance set; guidance pulls only that cube's position (`SampleRequest.mask`) toward its
+goal, so the arm's part of the plan (reaching the cube, grasping, letting go) is the model's own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.cube.world import CubeWorld
+from cmctd.cube.reward import CubeRules, implausible
+from cmctd.pointmaze.knowledge import content_key
+from cmctd.cube.plan_cache import PlanCache
+from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
+from cmctd.search.reward import PlanScores
+
+#: The paper's object-wise guidance set.
+CUBE_GUIDANCE = (1.0, 2.0, 4.0)
+#: At guidance scale 1 a plan's last frame is pushed this far (metres) toward the guided cube's goal over
+#: one sampling pass (the request's scales are in `cmctd.diffusion.request.GUIDE_TOTAL` units, PointMaze's).
+CUBE_PUSH = 0.1
+#: A step of the effector or a cube above this many times the data's top speed is a warp.
+WARP_SLACK = 1.25
+
+
+@dataclass(frozen=True, eq=False)
+class CubeKnowledge:
+    """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
+    (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
+    hold rule (`hold_rule`; off is the ablation); key: a content hash (workers cache by it)."""
+
+    world: CubeWorld
+    speed: float
+    rules: CubeRules = CubeRules()
+    hold: bool = True
+    mode: str = "data"
+    key: str = ""
+    source: str = ""
+
+    @classmethod
+    def from_model(cls, world: CubeWorld, model, hold: bool = True) -> "CubeKnowledge":
+        speed = float(model.info["speed"])
+        key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
+        return cls(world, speed, hold=hold, key=key, source=f"planner checkpoint {model.content_hash[:12]}")
+
+    @property
+    def label(self) -> str:
+        return "data: learned from the play dataset"
+
+    @property
+    def privileged(self) -> bool:
+        return False
+
+    @property
+    def warp(self) -> float:
+        return WARP_SLACK * self.speed
+
+    @property
+    def step_limit(self) -> float | None:
+        return None            # positions and the gripper opening have different units: no projection
+
+    @property
+    def hold_rule(self) -> Hold | None:
+        """A cube moves only in the gripper: while one moves faster than the untouched test's `slide`
+        (what the data's carried cubes do), the effector is drawn onto it (`cmctd.diffusion.guidance.hold_projection`).
+        None when `hold` is off."""
+        if not self.hold:
+            return None
+        cubes = tuple(self.world.cube_dims(i).start for i in range(self.world.cubes))
+        return Hold(holder=0, objects=cubes, slide=self.rules.slide)
+
+    def describe(self) -> dict:
+        return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
+                "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold}
+
+    def shortcut(self, plan: np.ndarray) -> np.ndarray:
+        """The plan to execute: as planned (a cube plan's timing is the controller's schedule)."""
+        return np.asarray(plan, dtype=np.float64)
+
+    def objective(self, spec) -> "CubeObjective":
+        return CubeObjective(self, spec, PlanCache() if spec.plan_cache else None)
+
+
+def data_speed(states: np.ndarray, world: CubeWorld) -> float:
+    """The top per-step, per-axis displacement of the effector and the cubes in planned-state episodes
+    [E, L, D] (the 99.9th percentile: a few contact jolts are not the arm's speed)."""
+    pos = np.concatenate([states[..., :3]] + [states[..., world.cube_dims(i)] for i in range(world.cubes)], axis=-1)
+    return float(np.percentile(np.abs(np.diff(pos, axis=1)), 99.9))
+
+
+class CubeObjective:
+    """The goal: every cube at its position in `spec.target` (3 numbers per cube). Candidates move one
+    unsolved cube each; a plan is valid when it passes the five cube tests and never warps; it arrives
+    when all cubes are within `spec.tolerance` of their goals; progress is the cubes' summed distance to
+    their goals plus the effector's distance to the nearest cube still away from its goal. With a `cache`, successful one-cube moves are stored and reused (`cmctd.cube.plan_cache`)."""
+
+    def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
+        self.knowledge = knowledge
+        self.cache = cache
+        self.world = knowledge.world
+        self.spec = spec
+        self.dim = self.world.state_dim
+        self.goal = np.asarray(spec.target, dtype=np.float64).reshape(self.world.cubes, 3)
+        self.tolerance = spec.tolerance
+
+    def cubes_of(self, states: np.ndarray) -> np.ndarray:
+        """[..., cubes, 3] cube positions of planned states [..., D]."""
+        return np.asarray(states)[..., 4:].reshape(np.shape(states)[:-1] + (self.world.cubes, 3))
+
+    def unsolved(self, state: np.ndarray) -> list[int]:
+        far = np.linalg.norm(self.cubes_of(state) - self.goal, axis=-1) > self.tolerance
+        return [int(i) for i in np.flatnonzero(far)] or list(range(self.world.cubes))
+
+    def request(self, history: np.ndarray, n: int) -> SampleRequest:
+        history = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)
+        state = history[-1]
+        cubes = self.unsolved(state)
+        levels = np.asarray(self.spec.guidance, dtype=np.float64)
+        which = np.resize(np.repeat(cubes, len(levels)), n)                 # cube of each row
+        scales = np.resize(np.tile(levels, len(cubes)), n) * CUBE_PUSH / GUIDE_TOTAL
+        targets = np.repeat(state[None], n, axis=0)
+        mask = np.zeros((n, self.dim))
+        for row, i in enumerate(which):
+            dims = self.world.cube_dims(int(i))
+            targets[row, dims] = self.goal[i]
+            mask[row, dims] = 1.0
+        return make_request(np.repeat(state[None], n, 0), targets, scales, "goal",
+                            history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
+                            limit=None, dim=self.dim, mask=mask, hold=self.knowledge.hold_rule)
+
+    def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
+        plans = np.asarray(plans, dtype=np.float64)
+        b, t, _ = plans.shape
+        cubes = self.cubes_of(plans)                                                    # [B, T, n, 3]
+        dist = np.linalg.norm(cubes - self.goal, axis=-1)                               # [B, T, n]
+        reached = (dist <= self.tolerance).all(axis=-1)
+        arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
+        upto = np.where(arrival >= 0, arrival, t - 1)
+        bad = np.zeros((b, t), dtype=bool)
+        for verdict in implausible(cubes, self.knowledge.rules, effector=plans[..., :3]).values():
+            bad |= verdict
+        positions = np.concatenate([plans[..., :3], plans[..., 4:]], axis=-1)
+        bad[:, 1:] |= np.abs(np.diff(positions, axis=1)).max(axis=-1) > self.knowledge.warp
+        valid = ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
+        reward = np.where(valid & (arrival >= 0), (t - 1 - arrival) / (t - 1), 0.0)
+        total = self._remaining(plans[..., :3], cubes, dist)
+        return PlanScores(reward, valid, arrival, total[:, -1], total.min(axis=1))
+
+    def _remaining(self, effector: np.ndarray, cubes: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """[...]: what is left to do: the cubes' summed distance to their goals, plus the effector's
+        distance to the nearest cube not at its goal (a cube moves only in the gripper: the arm's way to
+        the next cube is progress too); effector [..., 3], cubes [..., n, 3], dist [..., n]."""
+        reach = np.linalg.norm(cubes - effector[..., None, :], axis=-1)
+        open_ = dist > self.tolerance
+        nearest = np.where(open_, reach, np.inf).min(axis=-1)
+        return dist.sum(axis=-1) + np.where(open_.any(axis=-1), nearest, 0.0)
+
+    def distance(self, states: np.ndarray) -> np.ndarray:
+        states = np.asarray(states, dtype=np.float64)
+        cubes = self.cubes_of(states)
+        return self._remaining(states[..., :3], cubes, np.linalg.norm(cubes - self.goal, axis=-1))
+
+    def reaches(self, frames: np.ndarray) -> bool:
+        cubes = self.cubes_of(np.asarray(frames).reshape(-1, self.dim))
+        return bool((np.linalg.norm(cubes - self.goal, axis=-1) <= self.tolerance).all(axis=-1).any())
+
+    def recall(self, history: np.ndarray) -> np.ndarray | None:
+        """A stored move from the last of `history` (of the first unsolved cube that has one), shifted
+        onto that state with every other cube held where it is; None without a cache or a match."""
+        if self.cache is None:
+            return None
+        state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
+        for i in self.unsolved(state):
+            move = self.cache.find(i, state, self.goal[i])
+            if move is not None:
+                self.cache.hits += 1
+                plan = move.plan + (state - move.start)
+                for j in range(self.world.cubes):
+                    if j != i:
+                        plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+                return plan
+        return None
+
+    def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
+        """Store every valid candidate whose guided cube ends at its goal."""
+        if self.cache is None or request.mask is None:
+            return
+        for row in np.flatnonzero(scores.valid):
+            i = (int(np.flatnonzero(request.mask[row])[0]) - 4) // 3
+            if np.linalg.norm(plans[row, -1, self.world.cube_dims(i)] - self.goal[i]) <= self.tolerance:
+                self.cache.add(i, plans[row], self.goal[i])
+
+    def stats(self) -> dict:
+        return self.cache.stats() if self.cache is not None else {}

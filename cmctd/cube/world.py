@@ -1,0 +1,126 @@
+"""The four cube-manipulation worlds (OGBench `cube-single` ... `cube-quadruple`) and their state layout.
+
+A `CubeWorld` names the env and says where things sit in its 19 + 9 n dimensional state observation:
+the arm's proprioception (joint positions and velocities, the effector's position, yaw and gripper),
+then per cube its position, quaternion and yaw. Positions in the observation are OGBench's
+`(xyz - (0.425, 0, 0)) * 10`; `world_xyz` undoes that. Everything here is what the observation shows,
+so a planner may read it; OGBench's `info` fields are for the data generator and the evaluator only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.errors import UserError
+
+CUBE_ENVS = ("cube-single", "cube-double", "cube-triple", "cube-quadruple")
+_COUNTS = {"cube-single": 1, "cube-double": 2, "cube-triple": 3, "cube-quadruple": 4}
+
+#: OGBench's observation scaling of positions: ob = (xyz - XYZ_CENTER) * XYZ_SCALE.
+XYZ_CENTER = np.array([0.425, 0.0, 0.0])
+XYZ_SCALE = 10.0
+PROPRIO_DIMS = 19
+CUBE_DIMS = 9
+EFFECTOR = slice(12, 15)
+GRIPPER_OPENING = 17
+#: OGBench's observation scaling of the gripper opening (0 open .. 1 closed, times 3).
+GRIPPER_SCALE = 3.0
+
+#: Play-data stacking probability per episode, drawn uniformly from this range (OGBench's play protocol).
+STACK_PROBABILITY = {1: (0.0, 0.0), 2: (0.0, 0.25), 3: (0.05, 0.35), 4: (0.1, 0.5)}
+
+
+@dataclass(frozen=True)
+class CubeWorld:
+    """name: e.g. 'cube-double'; cubes: how many; env_id: OGBench's id."""
+
+    name: str
+    cubes: int
+
+    @property
+    def env_id(self) -> str:
+        return f"{self.name}-v0"
+
+    @property
+    def dataset_name(self) -> str:
+        return f"{self.name}-play-v0"
+
+    @property
+    def obs_dim(self) -> int:
+        return PROPRIO_DIMS + CUBE_DIMS * self.cubes
+
+    def cube_position(self, i: int) -> slice:
+        """Where cube `i`'s (scaled) position sits in the observation."""
+        start = PROPRIO_DIMS + CUBE_DIMS * i
+        return slice(start, start + 3)
+
+    def cube_positions(self, obs: np.ndarray) -> np.ndarray:
+        """World xyz of every cube, [..., cubes, 3], read from observations [..., obs_dim]."""
+        obs = np.asarray(obs)
+        scaled = np.stack([obs[..., self.cube_position(i)] for i in range(self.cubes)], axis=-2)
+        return world_xyz(scaled)
+
+    def effector_position(self, obs: np.ndarray) -> np.ndarray:
+        """World xyz of the gripper's pinch point, [..., 3]."""
+        return world_xyz(np.asarray(obs)[..., EFFECTOR])
+
+    @property
+    def state_dim(self) -> int:
+        """Numbers in a planned state (`plan_states`): effector xyz, gripper opening, each cube's xyz."""
+        return 4 + 3 * self.cubes
+
+    def cube_dims(self, i: int) -> slice:
+        """Where cube `i`'s xyz sits in a planned state."""
+        return slice(4 + 3 * i, 7 + 3 * i)
+
+    @property
+    def offset_pairs(self) -> tuple[tuple[int, int], ...]:
+        """The position pairs of a planned state whose offsets the planner's network sees (first dims):
+        each cube against the effector (may it move?), each cube against each later one (stacking,
+        collisions)."""
+        cubes = [self.cube_dims(i).start for i in range(self.cubes)]
+        return tuple((c, 0) for c in cubes) + tuple((a, b) for i, a in enumerate(cubes) for b in cubes[i + 1:])
+
+    def plan_states(self, obs: np.ndarray) -> np.ndarray:
+        """The states the planner models, from observations [..., obs_dim]: the effector's xyz and the
+        gripper's opening (so a plan says where the arm goes to move a cube), then every cube's xyz;
+        positions in world metres. Orientations and velocities are left to the controller."""
+        obs = np.asarray(obs)
+        cubes = self.cube_positions(obs).reshape(obs.shape[:-1] + (3 * self.cubes,))
+        return np.concatenate([self.effector_position(obs), obs[..., GRIPPER_OPENING:GRIPPER_OPENING + 1]
+                               / GRIPPER_SCALE, cubes], axis=-1)
+
+    def make_env(self, **kwargs):
+        """A fresh real OGBench env of this world (MuJoCo, headless). Gymnasium's passive checker is off:
+        OGBench's float64 bounds trip its float32 warning on every first reset."""
+        from cmctd.pointmaze.world import make_env
+
+        return make_env(self.env_id, disable_env_checker=True, **kwargs)
+
+
+def quiet_reset(env, **kwargs):
+    """`env.reset(**kwargs)` without the float32-bounds warning OGBench's manipulation envs raise as they
+    rebuild their spaces on reset."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return env.reset(**kwargs)
+
+
+def world_xyz(scaled: np.ndarray) -> np.ndarray:
+    """Observation positions back to world metres."""
+    return np.asarray(scaled, dtype=np.float64) / XYZ_SCALE + XYZ_CENTER
+
+
+def is_cube_env(name: str) -> bool:
+    return name in _COUNTS
+
+
+def load_cube_world(name: str) -> CubeWorld:
+    """The cube world `name` (cube-single, cube-double, cube-triple or cube-quadruple)."""
+    if name not in _COUNTS:
+        raise UserError(f"unknown env {name!r}; choose one of: {', '.join(CUBE_ENVS)}")
+    return CubeWorld(name, _COUNTS[name])

@@ -1,0 +1,197 @@
+"""Training the planner model on a stitch dataset (Diffusion Forcing style, x0 objective).
+
+Samples are windows of the 201-frame episodes: the history token (the `frame_stack` steps ending at a
+state s0) and the `horizon` steps after it, encoded as increments (`Normalizer`). Noise levels: the plan tokens share one
+level half of the time and draw one each otherwise (Diffusion Forcing); the history is clean 40 % of the
+time (stitching), fully noised 30 % (a root plan with no past) and at a random level 30 %. Windows whose
+s0 lies in the first frames have no full history and always get the noised one. A fraction
+`TrainConfig.first_frame` of the windows starts at an episode's first state (a reset): where every cube
+evaluation task starts, and otherwise one window in ~800 of a 1001-step episode. The loss is the MSE of
+the predicted clean plan tokens. AdamW with warm-up and cosine decay; the saved weights are an EMA.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from cmctd.diffusion.model import Normalizer, PlannerModel
+from cmctd.diffusion.network import Denoiser, NetConfig
+from cmctd.diffusion.schedule import NUM_LEVELS, add_noise, alpha_bars
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    steps: int = 10000
+    batch: int = 256
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    warmup: int = 500
+    ema: float = 0.999
+    val_every: int = 1000
+    val_batch: int = 2048
+    seed: int = 0
+    threads: int = 2
+    #: fraction of training windows whose s0 is an episode's first state
+    first_frame: float = 0.0
+
+
+class WindowSampler:
+    """Random training windows from episodes [E, L, D]: world frames s_{-k} .. s_h around a state s0
+    (index k), whether the history is real (s0 at least k frames into its episode), and s0."""
+
+    def __init__(self, episodes: np.ndarray, config: NetConfig, first_frame: float = 0.0):
+        self.episodes = episodes.astype(np.float64)
+        self.first_frame = first_frame
+        self.k = config.frame_stack
+        self.h = config.horizon
+        if self.episodes.shape[1] < self.h + 1:
+            raise ValueError(f"episodes of {self.episodes.shape[1]} frames are shorter than a plan "
+                             f"({self.h + 1} frames)")
+
+    def draw(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        e = rng.integers(len(self.episodes), size=n)
+        t0 = rng.integers(0, self.episodes.shape[1] - self.h, size=n)          # index of s0
+        if self.first_frame:
+            t0 = np.where(rng.random(n) < self.first_frame, 0, t0)
+        idx = np.clip(t0[:, None] + np.arange(-self.k, self.h + 1)[None], 0, None)
+        frames = self.episodes[e[:, None], idx]                                 # [n, 1 + k + h, D]
+        return frames, t0 >= self.k, frames[:, self.k]
+
+
+def fit_normalizer(episodes: np.ndarray) -> Normalizer:
+    """Start statistics over all positions, increment statistics over all steps."""
+    dim = episodes.shape[-1]
+    flat = episodes.reshape(-1, dim)
+    steps = np.diff(episodes, axis=1).reshape(-1, dim)
+    return Normalizer(flat.mean(0), flat.std(0), steps.std(0))
+
+
+def _levels(rng: torch.Generator, n: int, config: NetConfig, full_history: torch.Tensor) -> torch.Tensor:
+    p = config.plan_tokens
+    shared = torch.randint(0, NUM_LEVELS, (n, 1), generator=rng).expand(n, p)
+    independent = torch.randint(0, NUM_LEVELS, (n, p), generator=rng)
+    use_shared = torch.rand(n, 1, generator=rng) < 0.5
+    plan = torch.where(use_shared, shared, independent)
+    u = torch.rand(n, generator=rng)
+    hist = torch.where(u < 0.4, torch.zeros(n, dtype=torch.long),
+                       torch.where(u < 0.7, torch.full((n,), NUM_LEVELS - 1),
+                                   torch.randint(0, NUM_LEVELS, (n,), generator=rng)))
+    hist = torch.where(full_history, hist, torch.full((n,), NUM_LEVELS - 1))
+    return torch.cat([hist.unsqueeze(1), plan], dim=1)
+
+
+def init_mismatch(init: NetConfig, net: NetConfig) -> str | None:
+    """Why a model with network `init` cannot start a training of network `net` (None: it can: the same
+    network, or `net` is `init` with offset features added)."""
+    if init == net or net.extends(init):
+        return None
+    return (f"the initial model has another network ({init.layers} layers, width {init.d_model}, "
+            f"{init.plan_tokens} plan tokens, {len(init.offsets)} offset pairs) than this run's ({net.layers}, "
+            f"{net.d_model}, {net.plan_tokens}, {len(net.offsets)})")
+
+
+class Trainer:
+    """Holds the network, its EMA copy and the optimiser; `step()` is one gradient step."""
+
+    def __init__(self, episodes: np.ndarray, val_episodes: np.ndarray, net_config: NetConfig,
+                 train_config: TrainConfig, maze: str, init: PlannerModel | None = None):
+        torch.set_num_threads(train_config.threads)
+        torch.manual_seed(train_config.seed)
+        self.cfg = train_config
+        self.net_config = net_config
+        self.maze = maze
+        self.rng = np.random.default_rng(train_config.seed)
+        self.trng = torch.Generator().manual_seed(train_config.seed)
+        self.norm = fit_normalizer(episodes)
+        self.sampler = WindowSampler(episodes, net_config, train_config.first_frame)
+        self.net = Denoiser(net_config)
+        if init is not None:              # go on from a trained model (same data's normaliser)
+            reason = init_mismatch(init.config, net_config)
+            if reason:
+                raise ValueError(reason)
+            if init.config == net_config:
+                self.net.load_state_dict(init.net.state_dict())
+            else:
+                self.net.load_extended(init.net.state_dict(), init.config)
+            self.norm = init.norm
+        self.ema = copy.deepcopy(self.net).eval()
+        self.opt = torch.optim.AdamW(self.net.parameters(), lr=train_config.lr,
+                                     weight_decay=train_config.weight_decay)
+        self.abar = alpha_bars()
+        self.steps_done = 0
+        vrng = np.random.default_rng(10_000 + train_config.seed)
+        self.val_batch = self._batch(WindowSampler(val_episodes, net_config), vrng,
+                                     torch.Generator().manual_seed(10_000 + train_config.seed),
+                                     train_config.val_batch)
+
+    def _batch(self, sampler: WindowSampler, rng: np.random.Generator, trng: torch.Generator, n: int):
+        frames, full, s0 = sampler.draw(rng, n)
+        x0 = self.norm.encode(torch.as_tensor(frames, dtype=torch.float32)).reshape(n, self.net_config.tokens, -1)
+        levels = _levels(trng, n, self.net_config, torch.as_tensor(full))
+        noise = torch.randn(x0.shape, generator=trng)
+        x_t = add_noise(x0, noise, levels, self.abar)
+        start, world = self.norm.net_inputs(x_t, torch.as_tensor(s0, dtype=torch.float32),
+                                            self.net_config.frame_stack)
+        return x_t, levels, start, world, x0
+
+    def _loss(self, net: Denoiser, batch) -> torch.Tensor:
+        x_t, levels, start, world, x0 = batch
+        pred = net(x_t, levels, start, world)
+        return ((pred[:, 1:] - x0[:, 1:]) ** 2).mean()
+
+    def lr_at(self, step: int) -> float:
+        if step < self.cfg.warmup:
+            return self.cfg.lr * (step + 1) / self.cfg.warmup
+        frac = (step - self.cfg.warmup) / max(1, self.cfg.steps - self.cfg.warmup)
+        return self.cfg.lr * 0.5 * (1 + np.cos(np.pi * min(1.0, frac)))
+
+    def step(self) -> float:
+        for group in self.opt.param_groups:
+            group["lr"] = self.lr_at(self.steps_done)
+        self.net.train()
+        loss = self._loss(self.net, self._batch(self.sampler, self.rng, self.trng, self.cfg.batch))
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)
+        self.opt.step()
+        with torch.no_grad():
+            decay = min(self.cfg.ema, (1 + self.steps_done) / (10 + self.steps_done))
+            for pe, p in zip(self.ema.parameters(), self.net.parameters()):
+                pe.mul_(decay).add_(p.detach(), alpha=1 - decay)
+        self.steps_done += 1
+        return float(loss.detach())
+
+    @torch.no_grad()
+    def val_loss(self) -> float:
+        return float(self._loss(self.ema, self.val_batch))
+
+    def model(self, info: dict) -> PlannerModel:
+        return PlannerModel(copy.deepcopy(self.ema).eval(), self.norm, self.maze, info)
+
+
+def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_config: NetConfig = NetConfig(),
+          train_config: TrainConfig = TrainConfig(), init: PlannerModel | None = None,
+          on_step: Callable[[int, float, float | None], None] | None = None) -> PlannerModel:
+    """Train and return the EMA model; `on_step(step, loss, val_loss_or_None)` reports progress. With
+    `init`, training starts from that model's (EMA) weights with a fresh schedule."""
+    t0 = time.perf_counter()
+    trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
+    val_history = []
+    for s in range(train_config.steps):
+        loss = trainer.step()
+        val = None
+        if (s + 1) % train_config.val_every == 0 or s + 1 == train_config.steps:
+            val = trainer.val_loss()
+            val_history.append([s + 1, val])
+        if on_step is not None:
+            on_step(s + 1, loss, val)
+    info = {"train_steps": train_config.steps, "batch": train_config.batch, "seed": train_config.seed,
+            "train_seconds": round(time.perf_counter() - t0, 1), "val_loss": val_history,
+            "final_val_loss": val_history[-1][1], "episodes": int(len(episodes))}
+    return trainer.model(info)

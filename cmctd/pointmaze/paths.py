@@ -1,0 +1,77 @@
+"""Paths at the speed limit: densifying polylines, and shortcutting plans.
+
+Shortcutting: the composed plan's route, without its detours, at the agent's top speed.
+
+Diffusion plans trained on noisy stitch data wander (the expert's actions carry N(0, 0.5²) noise), so a
+plan that reaches the goal can take several times the physical minimum. Shortcutting keeps the plan's
+route through the maze (the search's answer: which corridors, which way round each wall) and drops the
+wandering: it takes the fewest-steps path that stays inside the plan's corridor (every point within
+`width` of a plan point) and inside the known free space's `safe` part (`cmctd.pointmaze.free_space`: estimated
+from the dataset by default). Steps are counted as the env moves, up to the speed limit per axis at
+once, so the path runs diagonally where it can (a straight-line shortcut between plan points does not:
+measured on the Preplan plans of 5 tasks x 2 seeds per maze, 1.16-1.17 x the physical minimum for the
+straight-line version, 1.03-1.05 x for this one). It is the "corridor" post-processing of sampled robot
+paths; a plan that leaves free space (no corridor joins its ends) falls back to straight segments
+between plan points, and `--no-shortcut` turns shortcutting off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from cmctd.pointmaze.free_space import FreeSpace
+
+
+def densify(waypoints: np.ndarray, step: float) -> np.ndarray:
+    """Points along the polyline `waypoints` [K, 2], at most `step` apart per axis, ends included."""
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    out = [waypoints[:1]]
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        n = int(np.ceil(np.abs(b - a).max() / step - 1e-9))
+        if n > 0:
+            t = np.arange(1, n + 1)[:, None] / n
+            out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+#: How far from the plan's own points the shortcut may go: across most of the corridor the plan travels
+#: (2.5 wide for the agent's centre at 0.75 clearance), never through a wall (4 thick). 1.5 and 2.5 gave
+#: the same executed steps on the 30 Preplan plans measured in the module docstring.
+WIDTH = 1.5
+
+
+def corridor(free: FreeSpace, plan: np.ndarray, width: float = WIDTH) -> np.ndarray:
+    """The lattice mask of safe free points within `width` of a point of `plan` [T, 2]."""
+    visited = np.zeros(free.shape, dtype=bool)
+    index = free.indices(plan)
+    inside = (index >= 0).all(axis=1) & (index < visited.shape).all(axis=1)
+    visited[index[inside, 0], index[inside, 1]] = True
+    near = ndimage.distance_transform_edt(~visited) * free.step <= width
+    return near & free.safe
+
+
+def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH) -> np.ndarray:
+    """The shortcut of `plan` [T, 2] (first and last point kept), one env step at top speed apart."""
+    plan = np.asarray(plan, dtype=np.float64)
+    if len(plan) < 3:
+        return densify(plan, free.step)
+    fastest = free.fastest_path(plan[0], plan[-1], corridor(free, plan, width))
+    return fastest if fastest is not None else straight_shortcut(free, plan)
+
+
+def straight_shortcut(free: FreeSpace, plan: np.ndarray) -> np.ndarray:
+    """From each kept point of `plan`, a straight segment to the farthest later point that stays in safe
+    free space (a plan leaving free space keeps that step), at the speed limit."""
+    plan = np.asarray(plan, dtype=np.float64)
+    kept = [0]
+    i = 0
+    last = len(plan) - 1
+    while i < last:
+        ahead = np.arange(i + 1, last + 1)
+        blocked = free.segments_leave(plan[i], plan[ahead], "safe")
+        ok = ahead[~blocked]
+        j = int(ok.max()) if len(ok) else i + 1
+        kept.append(j)
+        i = j
+    return densify(plan[kept], free.step)

@@ -1,0 +1,1 @@
+"""The search, shared by every world family: the Monte Carlo tree over plans, the objective protocol it searches through, plan scores, the graph composers' connectivity graph and graph file, k-means waypoints."""
