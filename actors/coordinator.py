@@ -13,7 +13,7 @@ import os
 import ray
 
 from cmctd.runtime.graph_search import GraphSearchJob, SearchOutcome, run_search
-from cmctd.runtime.ray_trees import RayTrees, run_id_now
+from cmctd.actors.ray_trees import RayTrees, run_id_now
 from cmctd.runtime.trees import LOOKAHEAD
 
 

@@ -10,7 +10,7 @@ import os
 
 import ray
 
-from cmctd.runtime.ray_trees import RemoteSampler
+from cmctd.actors.ray_trees import RemoteSampler
 from cmctd.runtime.tree_worker import TreeJob, TreeReport, TreeWorker
 
 

@@ -24,10 +24,11 @@ import numpy as np
 
 from cmctd.cluster.commands.options import int_list
 from cmctd.cluster.composers import RuntimeOptions, make_composer
-from cmctd.planning.evaluation import run_query
+from cmctd.families import resolve_world
+from cmctd.planning.evaluation import run_item
 from cmctd.planning.registry import PlannerSettings
 from cmctd.runtime.trees import LOOKAHEAD
-from cmctd.pointmaze.world import load_world, task_query
+from cmctd.pointmaze.world import task_query
 
 
 def server_totals(planner) -> tuple[int, int, float]:
@@ -38,15 +39,16 @@ def server_totals(planner) -> tuple[int, int, float]:
 
 
 def run_backend(maze: str, name: str, backend: str, tasks: list[int], seed: int, lookahead: int) -> list[dict]:
-    world = load_world(maze)
+    family, name_ = resolve_world(f"pointmaze-{maze}")
+    setup = family.load(name_, PlannerSettings(), {})
     options = RuntimeOptions(backend=backend, lookahead=lookahead)
-    planner = make_composer(name, maze, PlannerSettings(), options)
+    planner = make_composer(name, setup, PlannerSettings(), options)
     rows = []
     try:
         planner.prepare()
         for task in tasks:
             passes0, samples0, busy0 = server_totals(planner)
-            run = run_query(world, task_query(world, task), planner, seed)
+            run = run_item(setup, task_query(setup.world, task), planner, seed)
             passes1, samples1, busy1 = server_totals(planner)
             read = int(run.result.stats.get("samples", 0))
             rows.append({"planner": name, "backend": backend, "task": task, "success": run.result.success,

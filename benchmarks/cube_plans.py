@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cmctd.cube.episode import CubeEpisode
-from cmctd.cube.planners import cube_search_spec, load_cube_setup
+from cmctd.cube.family import FAMILY as CUBE
 from cmctd.cube.reward import CubeRules, fast, implausible
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.registry import PlannerSettings, search_spec
 from cmctd.diffusion.sampling import denoise, draw_noise
 
 LEVELS = (0.0, 1.0, 2.0, 4.0)
@@ -41,13 +40,13 @@ def held_share(cubes: np.ndarray, effector: np.ndarray, rules: CubeRules = CubeR
 
 
 def measure(env: str, checkpoint: Path | None, samples: int, hold: bool) -> dict:
-    setup = load_cube_setup(env, checkpoint, hold=hold)
-    world = setup.world
+    settings = PlannerSettings(checkpoint=checkpoint)
+    setup = CUBE.load(env, settings, {"no_hold": not hold})
     rows = {g: [] for g in LEVELS}
     for task in range(1, 6):
-        episode = CubeEpisode(world, task, setup.controller, seed=0)
+        episode = CUBE.episode(setup, task, 0, max_steps=None, noisy=False)
         for g in LEVELS:
-            spec = replace(cube_search_spec(world, PlannerSettings()), target=tuple(episode.target), guidance=(g,))
+            spec = replace(search_spec(setup, settings), target=tuple(episode.target), guidance=(g,))
             objective = setup.knowledge.objective(spec)
             request = objective.request(np.array(episode.states[-1:]), samples)
             plans = denoise(setup.model, request, draw_noise(setup.model, samples, np.random.default_rng(task)), 10)

@@ -28,7 +28,7 @@ import numpy as np
 import ray
 
 from cmctd.diffusion.guidance import guidance_set
-from cmctd.pointmaze.knowledge import load_knowledge
+from cmctd.pointmaze.knowledge_file import load_knowledge
 from cmctd.diffusion.request import DEFAULT_STEPS, candidates_request
 from cmctd.diffusion.sampler import SampleCall
 from cmctd.pointmaze.world import load_world

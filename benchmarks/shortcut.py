@@ -21,16 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.composers import RuntimeOptions, make_composer
-from cmctd.planning.evaluation import run_query
-from cmctd.planning.episode import Episode
+from cmctd.families import resolve_world
+from cmctd.planning.evaluation import run_item
+from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.pointmaze.paths import shortcut, straight_shortcut
 from cmctd.pointmaze.knowledge import mode_label
-from cmctd.planning.registry import PlannerSettings, knowledge_of
+from cmctd.planning.registry import PlannerSettings
 from cmctd.pointmaze.world import load_world, task_query
 
 
 def execute(world, query, seed: int, plan: np.ndarray) -> tuple[int, bool]:
-    episode = Episode(world, query, seed=seed)
+    episode = MazeEpisode(world, query, seed=seed)
     try:
         episode.follow(plan)
         return episode.steps, episode.success
@@ -49,15 +50,17 @@ def main() -> None:
     for maze in args.maze.split(","):
         world = load_world(maze)
         settings = PlannerSettings(shortcut=False, knowledge=args.knowledge)
-        free = knowledge_of(maze, settings).free
-        composer = make_composer("preplan", maze, settings, RuntimeOptions(backend="inprocess"))
+        family, name = resolve_world(f"pointmaze-{maze}")
+        setup = family.load(name, settings, {})
+        free = setup.knowledge.free
+        composer = make_composer("preplan", setup, settings, RuntimeOptions(backend="inprocess"))
         ratios = {"straight": [], "corridor": []}
         success = {"straight": 0, "corridor": 0}
         seconds = []
         for task in range(1, 6):
             query = task_query(world, task)
             for seed in range(args.seeds):
-                run = run_query(world, query, composer, seed)
+                run = run_item(setup, query, composer, seed)
                 result, episode = run.result, run.episode
                 raw = episode.plans[0]
                 t0 = time.perf_counter()

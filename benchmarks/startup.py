@@ -6,7 +6,7 @@ For each worker start-up concurrency (0: Ray's default, the machine's CPU count;
 `RAY_worker_maximum_startup_concurrency`), in a fresh embedded Ray per run (a subprocess): seconds to
 `ray.init`, to the model server's first answer (its model loaded), and to each tree actor's first
 answer (the times when 25 / 50 / 75 / 100 % of them were up), as the back end's own `prepare` records
-them (`cmctd.cluster.ray_backend.RayBackend.startup`). Prints JSON lines and a table; medians over
+them (`cmctd.actors.ray_backend.RayBackend.startup`). Prints JSON lines and a table; medians over
 `--repeats`.
 """
 
@@ -23,11 +23,11 @@ RUN = r"""
 import json, sys, time
 t0 = time.perf_counter()
 from functools import partial
-from cmctd.cluster.ray_backend import RayBackend
+from cmctd.cluster.composers import ray_backend
 from cmctd.diffusion.model_server import load_server
 maze, trees = sys.argv[1], int(sys.argv[2])
 t_import = time.perf_counter() - t0
-backend = RayBackend(partial(load_server, maze), trees)
+backend = ray_backend(partial(load_server, maze), trees)
 backend.prepare()
 s = backend.startup
 shift = lambda t: t_import + t  # noqa: E731  (from the script's start)

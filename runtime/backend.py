@@ -4,7 +4,7 @@ A `Backend` runs a graph search (`search`: the Distributed Composer's query, a P
 batch of independent tree jobs (`run_jobs`: the Preplan graph build's waypoint pairs), owns whatever
 it runs them on (`prepare` starts it before the first query is timed, `close` removes it), says where
 that is (`description`) and reports its model servers' statistics (`stats`). `LocalBackend` runs
-everything in this process; the Ray back end (`cmctd.cluster.ray_backend.RayBackend`) runs every tree in a
+everything in this process; the Ray back end (`cmctd.actors.ray_backend.RayBackend`) runs every tree in a
 Ray actor, the searches in a coordinator actor and the denoising in a model-server actor. Both run the
 same `cmctd.runtime.graph_search.run_search` over a tree pool (`cmctd.runtime.trees`), so the same seed gives the
 same plan on either.

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from cmctd.planning.episode import Episode
-from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.tree import SearchSpec
 from cmctd.planning.planner import Planner, SearchTrace, Solution
 from cmctd.runtime.backend import Backend
@@ -22,7 +22,7 @@ def tree_seed(seed: int, *key: int) -> int:
     return int(np.random.SeedSequence([seed, *key]).generate_state(1)[0])
 
 
-def distributed_job(search: str, knowledge: Knowledge, origins, goal, spec: SearchSpec, seed: int,
+def distributed_job(search: str, knowledge: WorldKnowledge, origins, goal, spec: SearchSpec, seed: int,
                     settings: SearchSettings = SearchSettings()) -> GraphSearchJob:
     """origins [N, D], row 0 the start; graph nodes: the origins, then the goal state (node N). D is
     the world's state size (PointMaze: 2; a visual world: estimated position, then the latent)."""
@@ -41,7 +41,7 @@ class GraphComposer(Planner):
 
     name = "graph"
 
-    def __init__(self, backend: Backend, spec: SearchSpec, settings: SearchSettings, knowledge: Knowledge, *,
+    def __init__(self, backend: Backend, spec: SearchSpec, settings: SearchSettings, knowledge: WorldKnowledge, *,
                  shortcut: bool = True, retry: bool = False):
         self.backend = backend
         self.retry = retry
@@ -102,7 +102,7 @@ class DistributedComposer(GraphComposer):
 
     name = "distributed"
 
-    def __init__(self, backend: Backend, waypoints, spec: SearchSpec, knowledge: Knowledge,
+    def __init__(self, backend: Backend, waypoints, spec: SearchSpec, knowledge: WorldKnowledge,
                  settings: SearchSettings = SearchSettings(), *, shortcut: bool = True, retry: bool = False):
         super().__init__(backend, spec, settings, knowledge, shortcut=shortcut, retry=retry)
         waypoints = np.asarray(waypoints, dtype=np.float64)
@@ -115,5 +115,5 @@ class DistributedComposer(GraphComposer):
         start = np.asarray(episode.states[-1], dtype=np.float64).reshape(1, -1)
         goal = np.asarray(episode.target, dtype=np.float64)
         origins = np.concatenate([start, self.waypoints])
-        return distributed_job(f"dc:{k.maze}:{k.mode}:{start[0, :2].tolist()}->{goal[:2].tolist()}:{seed}",
+        return distributed_job(f"dc:{k.world_name}:{k.mode}:{start[0, :2].tolist()}->{goal[:2].tolist()}:{seed}",
                                k, origins, goal, spec, seed, self.settings)

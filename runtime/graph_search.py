@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from cmctd.search.connectivity import ConnectivityGraph, Edge
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.runtime.tree_worker import SearchStats, TreeJob
 from cmctd.runtime.trees import Trees, canonical_reports
 

@@ -29,16 +29,14 @@ from cmctd.search.connectivity import ConnectivityGraph, Edge
 from cmctd.errors import UserError
 from cmctd.planning.episode import Episode
 from cmctd.search.graph_file import PlanGraph
-from cmctd.pointmaze.knowledge import Knowledge
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import WorldKnowledge
+from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.search.tree import SearchSpec
 from cmctd.runtime.backend import Backend
 from cmctd.runtime.distributed import GraphComposer, tree_seed
 from cmctd.runtime.graph_search import GraphSearchJob, SearchSettings
 from cmctd.runtime.tree_worker import SearchStats, TreeJob
 
-#: The paper's per-edge limits (appendix C): (iterations, concatenations).
-PAPER_EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
 
 
 @dataclass(frozen=True)
@@ -53,8 +51,10 @@ class BuildSettings:
     seed: int = 0
 
     @classmethod
-    def paper(cls, maze: str, **kw) -> "BuildSettings":
-        it, concat = PAPER_EDGE_LIMITS.get(maze, PAPER_EDGE_LIMITS["medium"])
+    def of(cls, limits: tuple[int, int], **kw) -> "BuildSettings":
+        """`limits` (iterations, concatenations: a family's `PlannerDefaults.edge_limits`, the paper's
+        per-edge limits) unless `iterations` / `max_concat` are given."""
+        it, concat = limits
         return cls(iterations=kw.pop("iterations", None) or it, max_concat=kw.pop("max_concat", None) or concat, **kw)
 
 
@@ -69,7 +69,7 @@ DETOUR = 1.1
 PAIR_RULES = ("neighbours", "reach", "all")
 
 
-def waypoint_pairs(knowledge: Knowledge, waypoints, reach_steps: int, rule: str = "neighbours",
+def waypoint_pairs(knowledge: WorldKnowledge, waypoints, reach_steps: int, rule: str = "neighbours",
                    epsilon: float = GOAL_TOLERANCE) -> list[tuple[int, int]]:
     """Unordered pairs (i < j) to grow edge trees for (edges are reversible, so one order suffices).
     'all': every pair (the paper, up to order). 'reach': pairs whose known top-speed distance d(i, j)
@@ -103,7 +103,7 @@ def pair_edges(waypoints, i: int, plans, epsilon: float) -> list[Edge]:
     return g.edge_list()
 
 
-def open_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def open_graph(knowledge: WorldKnowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
                path: Path, checkpoint: str, *, force: bool = False) -> PlanGraph:
     """The plan graph in `path`: resumed (a half-written tail dropped) or, new or with `force`, created
     with its pair list and no finished pair yet. The header records the knowledge it was built with."""
@@ -112,14 +112,14 @@ def open_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, 
               "knowledge": knowledge.mode, "knowledge_key": knowledge.key}
     path = Path(path)
     if path.exists() and not force:
-        graph = graph_file.read(path, knowledge.maze, checkpoint, allow_partial=True)
+        graph = graph_file.read(path, knowledge.world_name, checkpoint, allow_partial=True)
         if graph.settings != record or not np.allclose(graph.waypoints, waypoints):
             raise UserError(f"graph file {path} was built with other settings or waypoints; pass --force to "
                             f"rebuild it, or --out another file")
         graph_file.drop_partial_tail(path, graph)
         return graph
     pairs = waypoint_pairs(knowledge, waypoints, settings.max_concat * horizon, settings.pairs, settings.epsilon)
-    graph = PlanGraph(knowledge.maze, checkpoint, waypoints, record, pairs)
+    graph = PlanGraph(knowledge.world_name, checkpoint, waypoints, record, pairs)
     graph_file.create(path, graph)
     return graph
 
@@ -129,7 +129,7 @@ def pending_pairs(graph: PlanGraph) -> list[tuple[int, int]]:
     return [p for p in graph.pairs if p not in graph.done]
 
 
-def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def grow_pairs(graph: PlanGraph, knowledge: WorldKnowledge, spec: SearchSpec, horizon: int, settings: BuildSettings,
                backend: Backend, path: Path, *,
                on_pair: Callable[[PlanGraph, tuple, list], None] | None = None) -> PlanGraph:
     """Grow a tree for every pending pair of `graph` on `backend`. Each finished pair is on disk before
@@ -137,7 +137,7 @@ def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon
     waypoints = np.asarray(graph.waypoints, dtype=np.float64)
     todo = pending_pairs(graph)
     tree_spec = edge_spec(spec, settings, horizon)
-    jobs = [TreeJob(f"pair:{knowledge.maze}:{knowledge.mode}:{i}-{j}:{settings.seed}", knowledge,
+    jobs = [TreeJob(f"pair:{knowledge.world_name}:{knowledge.mode}:{i}-{j}:{settings.seed}", knowledge,
                     tuple(map(float, waypoints[i])), replace(tree_spec, target=tuple(map(float, waypoints[j]))),
                     tree_seed(settings.seed, i, j)) for i, j in todo]
     for report in backend.run_jobs(jobs, settings.iterations):
@@ -150,7 +150,7 @@ def grow_pairs(graph: PlanGraph, knowledge: Knowledge, spec: SearchSpec, horizon
     return graph
 
 
-def build_graph(knowledge: Knowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
+def build_graph(knowledge: WorldKnowledge, waypoints, spec: SearchSpec, horizon: int, settings: BuildSettings,
                 backend: Backend, path: Path, checkpoint: str, *, force: bool = False,
                 on_start: Callable[[PlanGraph], None] | None = None,
                 on_pair: Callable[[PlanGraph, tuple, list], None] | None = None) -> PlanGraph:
@@ -172,7 +172,7 @@ class PreplanComposer(GraphComposer):
 
     name = "preplan"
 
-    def __init__(self, backend: Backend, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: Knowledge,
+    def __init__(self, backend: Backend, graph: PlanGraph, spec: SearchSpec, horizon: int, knowledge: WorldKnowledge,
                  settings: SearchSettings = SearchSettings(iterations=20, per_call=1), *, neighbours: int = 4,
                  max_concat: int = 2, shortcut: bool = True, retry: bool = False):
         super().__init__(backend, spec, settings, knowledge, shortcut=shortcut, retry=retry)
@@ -194,7 +194,7 @@ class PreplanComposer(GraphComposer):
                        max_concat=self.max_concat, full_horizon=self.max_concat * self.horizon, tolerance=eps)
         steps_start = k.steps_from(start, np.vstack([w, goal]), eps)      # waypoints, then the goal
         steps_goal = k.steps_from(goal, w, eps)
-        search = f"pc:{k.maze}:{k.mode}:{start[:2].tolist()}->{goal[:2].tolist()}:{seed}"
+        search = f"pc:{k.world_name}:{k.mode}:{start[:2].tolist()}->{goal[:2].tolist()}:{seed}"
         trees, nodes = [], []
 
         def add(origin_node: int, target) -> None:

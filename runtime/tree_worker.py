@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.search.knowledge import WorldKnowledge
 from cmctd.diffusion.sampler import Sampler
 from cmctd.search.tree import SearchSpec, SearchTree
 
@@ -24,7 +24,7 @@ class TreeJob:
     rng. `search` names the query the tree belongs to (a new search rebuilds the tree)."""
 
     search: str
-    knowledge: Knowledge
+    knowledge: WorldKnowledge
     origin: tuple[float, float]
     spec: SearchSpec
     seed: int
@@ -91,7 +91,7 @@ class TreeWorker:
     def __init__(self, sampler: Sampler):
         self.sampler = sampler
         self.stopped_run = -1
-        self._knowledge: dict[str, Knowledge] = {}    # by key: keeps its cached distance fields
+        self._knowledge: dict[str, WorldKnowledge] = {}    # by key: keeps its cached distance fields
         self._key: tuple | None = None
         self.tree: SearchTree | None = None
         self.rng: np.random.Generator | None = None

@@ -60,3 +60,36 @@ def move():
     cube = states[:, world.cube_dims(0)]
     t0 = int(np.argmax(np.linalg.norm(cube[50:] - cube[:-50], axis=-1) > 0.1))
     return world, CubeKnowledge(world, data_speed(states[None], world)), states[t0: t0 + 51]
+
+
+@pytest.fixture(scope="session")
+def single():
+    """Two held-out cube-single play episodes: (world, data); the cube tests and the cube CLI tests read it."""
+    from cmctd.cube import data as play_data
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world("cube-single")
+    data = play_data.play_episodes(world, seed=0, split="val", first=0, count=2)
+    return world, data
+
+
+@pytest.fixture(scope="session")
+def tiny_visual_files(tmp_path_factory):
+    """The tiny Visual PointMaze files (`tests/tiny_visual.py`), built once a session: (world, files)."""
+    from tests.tiny_visual import make_files, small_data
+
+    mp = small_data()
+    try:
+        return make_files(tmp_path_factory.mktemp("visual"))
+    finally:
+        mp.undo()
+
+
+@pytest.fixture(scope="module")
+def tiny(tiny_visual_files):
+    """The tiny Visual PointMaze files, with the small-data limits in force for the rest of the module."""
+    from tests.tiny_visual import small_data
+
+    mp = small_data()
+    yield tiny_visual_files
+    mp.undo()

@@ -5,23 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
-from typing import Callable
 
 from tqdm import tqdm
 
-from cmctd.cluster.commands.options import MAX_BUDGET, MAX_SAMPLES, add_knowledge, add_maze, at_most, output_file
-from cmctd.cluster.composers import RuntimeOptions, check_backend, make_backend, maze_server
-from cmctd.search import graph_file
-from cmctd.errors import UserError
+from cmctd.cluster.commands.options import MAX_BUDGET, MAX_SAMPLES, add_knowledge, at_most, output_file
+from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
+from cmctd.cluster.composers import RuntimeOptions, check_backend, make_backend
+from cmctd.families import FAMILIES
+from cmctd.planning.registry import PlannerSettings, search_spec
 from cmctd.pointmaze.knowledge import check_mode
-from cmctd.planning.registry import PlannerSettings, knowledge_of, search_spec
-from cmctd.search.waypoints import load_waypoints
-from cmctd.visual.world import VISUAL_ENVS
-from cmctd.pointmaze.world import load_world
 from cmctd.runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
+from cmctd.search import graph_file
 
 #: Most tree actors a build starts by default: each is a Python process of about 124 MB (measured), so
 #: 100 is about 12 GB; a longer pair list (`--pairs all`) is worked through by that many actors.
@@ -40,12 +35,8 @@ def add_parser(sub) -> None:
                                    "guidance toward the other waypoint), on Ray tree actors sharing the "
                                    "model server, and write the edges to a msgpack graph file pair by pair. "
                                    "Run it again to resume an interrupted build.")
-    add_maze(p, required=False)
-    p.add_argument("--env", default=None, metavar="{" + ",".join(VISUAL_ENVS) + "}",
-                   help="a visual maze env instead of --maze: the graph over its waypoints (written with its "
-                        "knowledge file), planned in its vision checkpoint's states")
-    p.add_argument("--vision", type=Path, default=None,
-                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
+    add_world(p, families=tuple(f.name for f in FAMILIES if "preplan" in f.planners))
+    add_world_options(p, "build-graph")
     add_knowledge(p)
     p.add_argument("--out", type=Path, default=None,
                    help="graph file (default: $CMCTD_HOME/graphs/MAZE.msgpack; MAZE-MODE.msgpack for the "
@@ -72,66 +63,25 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-@dataclass(frozen=True)
-class GraphWorld:
-    """What a build needs of its world, PointMaze's or a visual one's."""
-
-    name: str
-    maze: str               # the map (the paper's edge limits are per map)
-    flag: str               # how this command names the world
-    knowledge: object
-    model: object
-    waypoints: object
-    spec: object
-    server: Callable
-
-
-def maze_world(args: argparse.Namespace, planner: PlannerSettings) -> GraphWorld:
-    from cmctd.diffusion.model import load_model
-
-    world = load_world(args.maze)
-    knowledge = knowledge_of(world.name, planner)
-    return GraphWorld(world.name, world.name, f"--maze {world.name}", knowledge, load_model(world.name, args.checkpoint),
-                      load_waypoints(world.name), search_spec(world.name, planner),
-                      maze_server(world.name, args.checkpoint))
-
-
-def visual_world(args: argparse.Namespace, planner: PlannerSettings) -> GraphWorld:
-    from cmctd.visual.files import load_visual_waypoints
-    from cmctd.visual.planners import load_visual_server, load_visual_setup, visual_search_spec
-
-    if planner.knowledge != "data":
-        raise UserError(f"--knowledge {planner.knowledge} is for PointMaze; a visual env's planner knows what its "
-                        f"estimator read off the dataset's frames (data)")
-    setup = load_visual_setup(args.env, args.checkpoint, args.vision, args.knowledge_file)
-    w = setup.world
-    return GraphWorld(w.name, w.maze, f"--env {w.name}", setup.knowledge, setup.model,
-                      load_visual_waypoints(w, setup.vision, setup.files.knowledge), visual_search_spec(setup, planner),
-                      partial(load_visual_server, w.name, setup.files))
-
-
 def run(args: argparse.Namespace) -> int:
     import torch
 
     check_backend(args.backend)
-    if (args.maze is None) == (args.env is None):
-        raise UserError("name one world: --maze MAZE or --env " + "|".join(VISUAL_ENVS))
-    if args.vision is not None and args.env is None:
-        raise UserError("--vision is for visual envs (--env " + "|".join(VISUAL_ENVS) + ")")
+    (family, world), = worlds_from_args(args)
     torch.set_num_threads(args.threads)
-    planner = PlannerSettings(samples=args.samples, knowledge=check_mode(args.knowledge),
+    planner = PlannerSettings(checkpoint=args.checkpoint, samples=args.samples, knowledge=check_mode(args.knowledge),
                               knowledge_file=args.knowledge_file)
-    gw = maze_world(args, planner) if args.env is None else visual_world(args, planner)
-    knowledge, model, waypoints, spec = gw.knowledge, gw.model, gw.waypoints, gw.spec
+    setup = family.load(world, planner, world_options(args, family))
+    knowledge, model, waypoints, spec = setup.knowledge, setup.model, family.waypoints(setup), search_spec(setup, planner)
     pairs = args.pairs or ("all" if knowledge.mode == "paper" else "neighbours")
-    settings = BuildSettings.paper(gw.maze, iterations=args.edge_iterations, max_concat=args.edge_concat,
-                                   pairs=pairs, seed=args.seed)
-    path = output_file(args.out or graph_file.default_path(gw.name, knowledge.mode))
+    settings = BuildSettings.of(setup.defaults.edge_limits, iterations=args.edge_iterations,
+                                max_concat=args.edge_concat, pairs=pairs, seed=args.seed)
+    path = output_file(args.out or graph_file.default_path(knowledge.world_name, knowledge.mode))
     graph = open_graph(knowledge, waypoints, spec, model.horizon, settings, path, model.content_hash,
                        force=args.force)
     trees = tree_actors(len(pending_pairs(graph)), args.trees)
     options = RuntimeOptions(backend="inprocess" if trees == 0 else args.backend, address=args.address)
-    backend = make_backend(gw.server, model, trees, options, args.threads, coordinator=False)
+    backend = make_backend(setup.server, model, trees, options, args.threads, coordinator=False)
     try:
         backend.prepare()
     except BaseException:
@@ -141,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     resumed = len(graph.done)
     state = {"edges": len(graph.edges())}
-    bar = tqdm(total=len(graph.pairs), initial=resumed, desc=f"{gw.name} pairs", unit="pair")
+    bar = tqdm(total=len(graph.pairs), initial=resumed, desc=f"{setup.name} pairs", unit="pair")
     bar.set_postfix(edges=state["edges"])
 
     def on_pair(graph, pair, edges) -> None:
@@ -161,11 +111,11 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - t0
     edges = graph.edges()
     connected = len({e.a for e in edges} | {e.b for e in edges})
-    summary = {"maze": gw.name, "knowledge": knowledge.describe(), "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
+    summary = {"world": setup.name, "knowledge": knowledge.describe(), "file": str(path), "bytes": path.stat().st_size, "pairs": len(graph.pairs),
                "pairs_built_now": len(graph.pairs) - resumed, "edges": len(edges),
                "waypoints_connected": connected, "waypoints": len(waypoints), "seconds": round(seconds, 1),
                "runtime": where, "settings": graph.settings}
     path.with_suffix(".json").write_text(json.dumps(summary, indent=1))
-    print(f"{gw.name} [{knowledge.label}]: {len(graph.pairs)} pairs, {len(edges)} edges, {connected}/{len(waypoints)} waypoints "
+    print(f"{setup.name} [{knowledge.label}]: {len(graph.pairs)} pairs, {len(edges)} edges, {connected}/{len(waypoints)} waypoints "
           f"connected, {seconds:.1f} s ({where}); wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0

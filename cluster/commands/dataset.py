@@ -1,5 +1,5 @@
 """`cmctd-cluster dataset`: generate an offline dataset (train + validation) in the real env: a PointMaze
-stitch dataset (`--maze`) or a cube play dataset (`--env`)."""
+stitch dataset, a cube play dataset or a visual navigate dataset (`--env`)."""
 
 from __future__ import annotations
 
@@ -7,16 +7,20 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Callable
 
 from tqdm import tqdm
 
-from cmctd.cluster.commands.options import add_maze, at_most, output_file
+from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.cluster.commands.worlds import add_world, dispatch
+from cmctd.planning.data_parts import default_workers
 from cmctd.artifacts import cache_dir, val_path
 from cmctd.pointmaze import dataset as ds
 from cmctd.cube import data as play_data
 from cmctd.visual import data as visual_data
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
-from cmctd.visual.world import VISUAL_ENVS, is_visual_env, load_visual_world
+from cmctd.visual.world import load_visual_world
+from cmctd.pointmaze.family import maze_of
 from cmctd.errors import UserError
 from cmctd.pointmaze.world import load_world
 
@@ -32,9 +36,7 @@ def add_parser(sub) -> None:
                                    "(--maze, OGBench's stitch protocol) or a cube play dataset (--env, "
                                    "OGBench's play protocol with its scripted plan oracle). Writes NAME.npz "
                                    "and NAME-val.npz.")
-    add_maze(p, required=False)
-    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}", default=None,
-                   help="cube manipulation env (play data) or visual maze env (navigate data, 64×64 frames)")
+    add_world(p)
     p.add_argument("--out", type=Path, default=None,
                    help=f"training file (default: {cache_dir()}/datasets/pointmaze-MAZE-stitch-v0.npz or "
                         f"ENV-play-v0.npz)")
@@ -54,11 +56,7 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if (args.maze is None) == (args.env is None):
-        raise UserError("name one world: --maze MAZE (PointMaze stitch data) or --env ENV (cube play data)")
-    if args.env and is_visual_env(args.env):
-        return run_visual(args)
-    return run_play(args) if args.env else run_stitch(args)
+    return dispatch(args, {"pointmaze": run_stitch, "cube": run_play, "visual": run_visual})
 
 
 def _files(args: argparse.Namespace, default: Path) -> tuple[Path, Path]:
@@ -77,8 +75,8 @@ def _kept(args: argparse.Namespace, train: Path, val: Path) -> bool:
     return False
 
 
-def run_stitch(args: argparse.Namespace) -> int:
-    world = load_world(args.maze)
+def run_stitch(args: argparse.Namespace, name: str) -> int:
+    world = load_world(maze_of(name))
     train, val = _files(args, ds.default_dataset_path(world.name))
     if args.stats:
         for path in (train, val):
@@ -101,46 +99,40 @@ def run_stitch(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_play(args: argparse.Namespace) -> int:
-    world = load_cube_world(args.env)
-    train, val = _files(args, play_data.default_path(world))
+def run_play(args: argparse.Namespace, name: str) -> int:
+    world = load_cube_world(name)
+    return _run_parts(args, world, play_data.default_path(world), play_data.load_play, play_data.play_stats,
+                      play_data.generate_play, PLAY_EPISODES[world.name], "play",
+                      f"{play_data.EPISODE_STEPS} steps")
+
+
+def run_visual(args: argparse.Namespace, name: str) -> int:
+    world = load_visual_world(name)
+    return _run_parts(args, world, visual_data.default_path(world), visual_data.load_visual,
+                      visual_data.visual_stats, visual_data.generate_visual, visual_data.TRAIN_EPISODES, "frames",
+                      f"{visual_data.EPISODE_STEPS} frames", check=lambda: world.make_env().close())
+
+
+def _run_parts(args: argparse.Namespace, world, default: Path, load: Callable, stats: Callable, generate: Callable,
+               episodes: int, label: str, each: str, check: Callable[[], None] | None = None) -> int:
+    """A dataset made in parallel, resumable part files (`cmctd.planning.data_parts`): `--stats` reads
+    the files with `load` and prints `stats`; else `generate` writes them (a tenth for validation by
+    default), after `check` (e.g. that frames can be rendered: one error line before any process starts)."""
+    train, val = _files(args, default)
     if args.stats:
         for path in (train, val):
-            data = play_data.load_play(path, world)
-            print(json.dumps({"file": str(path), **play_data.play_stats(world, data)}))
+            print(json.dumps({"file": str(path), **stats(world, load(path, world))}))
         return 0
     if _kept(args, train, val):
         return 0
-    episodes = args.episodes or PLAY_EPISODES[world.name]
+    episodes = args.episodes or episodes
     val_episodes = args.val_episodes or max(1, episodes // 10)
-    workers = args.workers or play_data.default_workers()
+    workers = args.workers or default_workers()
+    if check is not None:
+        check()
     t0 = time.perf_counter()
-    with tqdm(total=episodes + val_episodes, desc=f"{world.name} play", unit="ep") as bar:
-        play_data.generate_play(world, train, episodes, val_episodes, args.seed, workers,
-                                progress=lambda k: bar.update(k - bar.n))
-    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {play_data.EPISODE_STEPS} "
-          f"steps, {workers} processes) in {time.perf_counter() - t0:.0f} s")
-    return 0
-
-
-def run_visual(args: argparse.Namespace) -> int:
-    world = load_visual_world(args.env)
-    train, val = _files(args, visual_data.default_path(world))
-    if args.stats:
-        for path in (train, val):
-            data = visual_data.load_visual(path, world)
-            print(json.dumps({"file": str(path), **visual_data.visual_stats(world, data)}))
-        return 0
-    if _kept(args, train, val):
-        return 0
-    episodes = args.episodes or visual_data.TRAIN_EPISODES
-    val_episodes = args.val_episodes or max(1, episodes // 10)
-    workers = args.workers or play_data.default_workers()
-    world.make_env().close()                       # no renderer: one error line before any process starts
-    t0 = time.perf_counter()
-    with tqdm(total=episodes + val_episodes, desc=f"{world.name} frames", unit="ep") as bar:
-        visual_data.generate_visual(world, train, episodes, val_episodes, args.seed, workers,
-                                    progress=lambda k: bar.update(k - bar.n))
-    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {visual_data.EPISODE_STEPS} "
-          f"frames, {workers} processes) in {time.perf_counter() - t0:.0f} s")
+    with tqdm(total=episodes + val_episodes, desc=f"{world.name} {label}", unit="ep") as bar:
+        generate(world, train, episodes, val_episodes, args.seed, workers, progress=lambda k: bar.update(k - bar.n))
+    print(f"wrote {train} and {val.name} ({episodes} + {val_episodes} episodes of {each}, {workers} processes) "
+          f"in {time.perf_counter() - t0:.0f} s")
     return 0

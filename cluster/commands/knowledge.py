@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cmctd.cluster.commands.options import add_maze, output_file
+from cmctd.cluster.commands.options import output_file
+from cmctd.cluster.commands.worlds import add_world, dispatch
+from cmctd.pointmaze.family import maze_of
 from cmctd.pointmaze import dataset as ds
 from cmctd.pointmaze import knowledge_file
 from cmctd.pointmaze import occupancy
@@ -24,10 +26,7 @@ def add_parser(sub) -> None:
                                    "knowledge file the planners read in the default `data` mode (npz, "
                                    "content-hashed). The env's map is only used, with --compare, to report how "
                                    "the estimate differs from it.")
-    add_maze(p, required=False)
-    p.add_argument("--env", default=None, metavar="{visual-pointmaze-medium,visual-pointmaze-large}",
-                   help="a visual maze env: estimate from the positions its vision checkpoint reads off the frames, "
-                        "and write the graph composers' waypoints (3 / 5 states) beside the knowledge file")
+    add_world(p, families=("pointmaze", "visual"))
     p.add_argument("--vision", type=Path, default=None,
                    help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
@@ -40,11 +39,13 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if (args.maze is None) == (args.env is None):
-        raise UserError("name one world: --maze MAZE or --env visual-pointmaze-medium|visual-pointmaze-large")
-    if args.env is not None:
-        return run_visual(args)
-    maze = check_maze(args.maze)
+    return dispatch(args, {"pointmaze": run_maze, "visual": run_visual})
+
+
+def run_maze(args: argparse.Namespace, name: str) -> int:
+    if args.vision is not None:
+        raise UserError("--vision is for visual envs (visual-pointmaze-medium, visual-pointmaze-large)")
+    maze = maze_of(name)
     out = output_file(args.out or knowledge_file.default_path(maze))
     path = args.dataset or ds.default_dataset_path(maze)
     if not Path(path).is_file():
@@ -82,7 +83,7 @@ def compare_with_map(maze: str, free) -> dict:
             "map_free_missed": int((~est & real).sum())}
 
 
-def run_visual(args: argparse.Namespace) -> int:
+def run_visual(args: argparse.Namespace, name: str) -> int:
     """`knowledge --env visual-*`: the estimate from the vision checkpoint's positions of the frames."""
     from cmctd.visual import data as visual_data
     from cmctd.visual.world import load_visual_world
@@ -90,7 +91,7 @@ def run_visual(args: argparse.Namespace) -> int:
 
     if args.compare:
         raise UserError("--compare is for PointMaze")
-    world = load_visual_world(args.env)
+    world = load_visual_world(name)
     vision = load_world_vision(world, args.vision)
     out = output_file(args.out or knowledge_file.default_path(world.name))
     data = visual_data.load_visual(args.dataset or visual_data.default_path(world), world)

@@ -151,10 +151,6 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "instead of distance through the known free space")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
-    p.add_argument("--no-plan-cache", action="store_true",
-                   help="cube envs, ablation: sample every move instead of reusing moves the search solved before")
-    p.add_argument("--no-hold", action="store_true",
-                   help="cube envs, ablation: sample plans without drawing the effector onto the cube it moves")
     p.add_argument("--no-shortcut", action="store_true",
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=1,
@@ -211,36 +207,4 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
                            progress="straight" if args.straight_progress else "free",
                            fast_replanning=not args.no_fast_replanning,
-                           shortcut=not args.no_shortcut, plan_cache=not args.no_plan_cache,
-                           hold=not args.no_hold)
-
-
-def add_visual_options(p: argparse.ArgumentParser) -> None:
-    """The flags of eval and plan for visual envs only."""
-    p.add_argument("--vision", type=Path, default=None,
-                   help="visual envs: vision checkpoint (default: the one train-vision wrote, else the shipped one)")
-    p.add_argument("--learned-speed", action="store_true",
-                   help="visual envs, ablation: execute the inverse dynamics' actions as they come (default: their "
-                        "direction at top speed while the plan's target is a full reach ahead)")
-
-
-def refuse_visual_options(args: argparse.Namespace) -> None:
-    """A PointMaze or cube command given a visual env's flag: one error."""
-    from cmctd.visual.world import VISUAL_ENVS
-
-    for flag, given in (("--vision", args.vision is not None), ("--learned-speed", args.learned_speed)):
-        if given:
-            raise UserError(f"{flag} is for visual envs ({', '.join(VISUAL_ENVS)})")
-
-
-def visual_setup_from_args(args: argparse.Namespace, settings: PlannerSettings):
-    """A visual env's learned files (`cmctd.visual.planners.load_visual_setup`) as `eval` / `plan` name
-    them, after refusing the options that are not for visual envs."""
-    from cmctd.visual.planners import load_visual_setup
-
-    if getattr(args, "controller", None) is not None:
-        raise UserError("--controller is for cube envs; a visual env's controller is in its --vision checkpoint")
-    if settings.knowledge != "data":
-        raise UserError(f"--knowledge {settings.knowledge} is for PointMaze; a visual env's planner knows what its "
-                        f"estimator read off the dataset's frames (data)")
-    return load_visual_setup(args.env, args.checkpoint, args.vision, settings.knowledge_file)
+                           shortcut=not args.no_shortcut)

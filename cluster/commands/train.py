@@ -1,5 +1,5 @@
-"""`cmctd-cluster train`: train the diffusion planner of one maze on its stitch dataset (`--maze`), or of
-a cube env on its play dataset (`--env`: plans of `CubeWorld.plan_states`)."""
+"""`cmctd-cluster train`: train the diffusion planner of one world (`--env`): a maze on its stitch dataset,
+a cube env on its play dataset (plans of `CubeWorld.plan_states`), a visual maze on its frames' states."""
 
 from __future__ import annotations
 
@@ -9,12 +9,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cmctd.cluster.commands.options import add_maze, at_most, output_file, positive_int
+from cmctd.cluster.commands.options import at_most, output_file, positive_int
+from cmctd.cluster.commands.worlds import add_world, dispatch
+from cmctd.cluster.commands.train_visual import run_visual
+from cmctd.pointmaze.family import maze_of
 from cmctd.artifacts import cache_dir, val_path
 from cmctd.pointmaze import dataset as ds
 from cmctd.cube import data as play_data
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
-from cmctd.visual.world import VISUAL_ENVS, is_visual_env
 from cmctd.cube.knowledge import data_speed
 from cmctd.errors import UserError
 from cmctd.diffusion.model import save_checkpoint, shipped_checkpoint
@@ -30,9 +32,7 @@ def add_parser(sub) -> None:
                        description="Train the Diffusion Forcing planner of one maze on its stitch dataset "
                                    "(generated first if missing), or of a cube env on its play dataset "
                                    "(--env). Writes a checkpoint with EMA weights.")
-    add_maze(p, required=False)
-    p.add_argument("--env", metavar="{" + ",".join(CUBE_ENVS + VISUAL_ENVS) + "}", default=None,
-                   help="cube manipulation env, or visual maze env (plans of estimated positions and VAE latents)")
+    add_world(p)
     p.add_argument("--vision", type=Path, default=None, metavar="CHECKPOINT",
                    help="visual envs: the vision checkpoint whose latents the planner plans (default: the one "
                         "train-vision wrote, else the shipped one)")
@@ -72,33 +72,29 @@ CUBE_PERIOD = 1.0
 
 
 def run(args: argparse.Namespace) -> int:
-    if (args.maze is None) == (args.env is None):
-        raise UserError("name one world: --maze MAZE (PointMaze) or --env ENV (cube manipulation)")
     if args.lr <= 0:
         raise UserError(f"--lr must be positive, got {args.lr}")
     if args.first_frames is not None and not 0 <= args.first_frames <= 1:
         raise UserError(f"--first-frames is a fraction in [0, 1], got {args.first_frames}")
-    if args.env and is_visual_env(args.env):
-        from cmctd.cluster.commands.train_visual import run_visual
+    return dispatch(args, {"pointmaze": run_maze, "cube": run_cube, "visual": lambda a, w: run_visual(a, w, _train_and_save)})
 
-        return run_visual(args, _train_and_save)
+
+def run_maze(args: argparse.Namespace, name: str) -> int:
     if args.vision is not None:
         raise UserError("--vision is for visual envs (visual-pointmaze-medium, visual-pointmaze-large)")
-    if args.env:
-        return run_cube(args)
     if args.horizon is not None:
         raise UserError("--horizon is for cube envs; PointMaze plans are 100 steps")
     if args.no_offsets:
         raise UserError("--no-offsets is for cube envs; PointMaze states have no objects to relate")
-    world = load_world(args.maze)
+    world = load_world(maze_of(name))
     out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}.pt")
     path = args.dataset or ds.default_dataset_path(world.name)
     if args.dataset is None and not (path.exists() and val_path(path).exists()):
         from cmctd.cluster.commands import dataset as dataset_cmd
         print(f"no dataset in {path.parent}; generating it first")
-        dataset_cmd.run(argparse.Namespace(maze=world.name, env=None, out=path, seed=0, episodes=ds.TRAIN_EPISODES,
-                                           val_episodes=ds.VAL_EPISODES, workers=None, force=False,
-                                           stats=False))
+        dataset_cmd.run_stitch(argparse.Namespace(out=path, seed=0, episodes=ds.TRAIN_EPISODES,
+                                                  val_episodes=ds.VAL_EPISODES, workers=None, force=False,
+                                                  stats=False), name)
     data = {}
     for split, p in (("train", path), ("val", val_path(path))):
         d = ds.load_dataset(p, world.name)
@@ -110,12 +106,14 @@ def run(args: argparse.Namespace) -> int:
     lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
     net_config = NetConfig(d_model=args.d_model, layers=args.layers,
                            extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
-    return _train_and_save(args, world.name, data, net_config, out, f"--maze {world.name}",
+    return _train_and_save(args, world.name, data, net_config, out, f"--env {name}",
                            shipped_checkpoint(world.name))
 
 
-def run_cube(args: argparse.Namespace) -> int:
-    world = load_cube_world(args.env)
+def run_cube(args: argparse.Namespace, name: str) -> int:
+    if args.vision is not None:
+        raise UserError("--vision is for visual envs (visual-pointmaze-medium, visual-pointmaze-large)")
+    world = load_cube_world(name)
     horizon = args.horizon or CUBE_HORIZON
     if horizon % 10:
         raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
@@ -129,14 +127,15 @@ def run_cube(args: argparse.Namespace) -> int:
                            plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD,
                            offsets=() if args.no_offsets else world.offset_pairs)
     return _train_and_save(args, world.name, data, net_config, out, f"--env {world.name} --horizon {horizon}" + (" --no-offsets" if args.no_offsets else ""), None,
-                           {"speed": data_speed(data["train"], world)})
+                           {"speed": data_speed(data["train"], world)}, first_frames=CUBE_FIRST_FRAMES)
 
 
 def _train_and_save(args: argparse.Namespace, name: str, data: dict, net_config: NetConfig, out: Path,
-                    world_flags: str, shipped: Path | None, extra_info: dict | None = None) -> int:
+                    world_flags: str, shipped: Path | None, extra_info: dict | None = None,
+                    first_frames: float = 0.0) -> int:
     """Train, record the command (and `extra_info`: what the planner learned of its world beside the
     network) in the checkpoint, save it."""
-    first = args.first_frames if args.first_frames is not None else (CUBE_FIRST_FRAMES if args.env and not is_visual_env(args.env) else 0.0)
+    first = args.first_frames if args.first_frames is not None else first_frames
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
                                threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
     init = None

@@ -19,8 +19,8 @@ from cmctd.visual.world import load_visual_world
 from cmctd.visual.files import frames_fingerprint, load_world_vision, plan_states, write_visual_knowledge
 
 
-def run_visual(args: argparse.Namespace, train_and_save) -> int:
-    world = load_visual_world(args.env)
+def run_visual(args: argparse.Namespace, name: str, train_and_save) -> int:
+    world = load_visual_world(name)
     if args.horizon is not None and args.horizon % 10:
         raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {args.horizon}")
     if args.no_offsets:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cmctd.cluster.commands.options import add_maze, at_most, output_file
+from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.cluster.commands.worlds import add_world, dispatch
+from cmctd.pointmaze.family import maze_of
 from cmctd.pointmaze import dataset as ds
 from cmctd.search.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
 from cmctd.pointmaze.world import load_world
@@ -18,7 +20,7 @@ def add_parser(sub) -> None:
                                    "origins. Writes the file the composers read (the shipped one by default). "
                                    "A visual env's waypoints are written with its knowledge file "
                                    "(`cmctd-cluster knowledge --env ENV`, or `train --env ENV`).")
-    add_maze(p)
+    add_world(p, families=("pointmaze",))
     p.add_argument("--count", type=at_most(10000, "a tree actor per waypoint"), default=None,
                    help="number of waypoints (default: 10 / 30 / 70 for medium / large / giant)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
@@ -28,7 +30,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    world = load_world(args.maze)
+    return dispatch(args, {"pointmaze": run_maze})
+
+
+def run_maze(args: argparse.Namespace, name: str) -> int:
+    world = load_world(maze_of(name))
     out = output_file(args.out or waypoints_path(world.name))
     path = args.dataset or ds.default_dataset_path(world.name)
     data = ds.load_dataset(path, world.name)

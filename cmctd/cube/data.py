@@ -21,8 +21,11 @@ from typing import Callable
 import numpy as np
 
 from cmctd.cube.world import STACK_PROBABILITY, CubeWorld, load_cube_world, quiet_reset
-from cmctd.planning.data_parts import default_workers, episode_seed, generate_parts  # noqa: F401  (default_workers: the CLI's)
-from cmctd.pointmaze.dataset import FIELDS, cache_dir, load_dataset
+from cmctd.planning.data_parts import episode_seed, generate_parts
+from cmctd.artifacts import cache_dir
+from cmctd.planning.dataset_file import FIELDS, load_dataset
+from cmctd.errors import UserError
+from cmctd.cube.reward import implausible
 
 EPISODE_STEPS = 1001
 ORACLE_NOISE = 0.1
@@ -40,8 +43,6 @@ def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:
     world's size)."""
     data = load_dataset(path, world.name, extra=())
     if data["observations"].shape[1:] != (world.obs_dim,):
-        from cmctd.errors import UserError
-
         raise UserError(f"dataset file {path} has {data['observations'].shape[1:]} observations; "
                         f"{world.name} has {world.obs_dim}")
     return data
@@ -106,7 +107,6 @@ def play_stats(world: CubeWorld, data: dict[str, np.ndarray]) -> dict[str, float
     move, how often one is lifted or stacked (from the observations; qpos agrees); and how often the cube
     reward (`cmctd.cube.reward`) would call a stretch of this real, physical data implausible, per test
     (its thresholds' false alarms: ideally 0)."""
-    from cmctd.cube.reward import implausible
     obs = data["observations"]
     ends = np.flatnonzero(data["terminals"])
     cubes = world.cube_positions(obs)                                    # [N, cubes, 3]

@@ -9,14 +9,13 @@ one to four cubes.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
 from cmctd.cube.world import CubeWorld, quiet_reset
 from cmctd.cube.controller import CubeController, subgoal
 from cmctd.errors import UserError
-from cmctd.planning.episode import EpisodeClock, FollowResult
+from cmctd.planning.episode import Episode
 
 STEP_LIMITS = {1: 200, 2: 500, 3: 1000, 4: 1000}
 TASKS = 5
@@ -33,8 +32,9 @@ def check_tasks(tasks: list[int]) -> list[int]:
     return list(tasks)
 
 
-class CubeEpisode(EpisodeClock):
-    """A running cube episode; planners call `follow` with plans [T, state_dim] from the current state."""
+class CubeEpisode(Episode):
+    """A running cube episode; its states are the planned states (`CubeWorld.plan_states`) of what the
+    env observed; plans [T, state_dim] are tracked by the learned controller (`SubgoalTracking`)."""
 
     def __init__(self, world: CubeWorld, task_id: int, controller: CubeController, *, max_steps: int | None = None,
                  seed: int = 0):
@@ -51,30 +51,29 @@ class CubeEpisode(EpisodeClock):
         self.target = self.goal_cubes.reshape(-1)
         self.states: list[np.ndarray] = [self.start_state.copy()]
         self.plans: list[np.ndarray] = []
-        self.steps = 0
-        self.success = False
-        self.exec_time = 0.0
 
-    def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
-        """Track `plan` [T, D]: at env step k of the plan the controller drives toward the planned state
-        `SUBGOAL_STEPS` ahead, to be there in that many steps (the last one once the plan runs out, in the
-        steps the plan has left; then for `SETTLE_STEPS` more steps, in one).
-        Stops at success, at the episode limit, or after the plan."""
-        t0 = time.perf_counter()
-        plan = np.asarray(plan, dtype=np.float64)
-        self.plans.append(plan)
-        budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
-        length = len(plan) - 1 + SETTLE_STEPS
-        taken = 0
-        while taken < min(budget, length) and not self.success:
-            ahead, togo = subgoal(taken, len(plan), SUBGOAL_STEPS)
-            action = self.controller.act(self.ob[None], plan[ahead][None], togo)[0]
-            self.ob, _, terminated, truncated, info = self.env.step(np.clip(action, -1.0, 1.0))
-            self.states.append(self.world.plan_states(self.ob))
-            taken += 1
-            self.steps += 1
-            self.success = bool(info.get("success", 0.0))
-            if terminated:
-                break
-        self.exec_time += time.perf_counter() - t0
-        return FollowResult(taken, self.success)
+    def track(self, plan: np.ndarray) -> "SubgoalTracking":
+        return SubgoalTracking(self, plan)
+
+
+class SubgoalTracking:
+    """At env step k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
+    to be there in that many steps (the last one once the plan runs out, in the steps the plan has left;
+    then for `SETTLE_STEPS` more steps, in one). Done after the plan, or when the env terminates."""
+
+    def __init__(self, episode: CubeEpisode, plan: np.ndarray):
+        self.episode, self.plan = episode, plan
+        self.limit = len(plan) - 1 + SETTLE_STEPS
+        self.taken = 0
+
+    def action(self) -> np.ndarray:
+        ep = self.episode
+        ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
+        return np.clip(ep.controller.act(ep.ob[None], self.plan[ahead][None], togo)[0], -1.0, 1.0)
+
+    def observe(self, ob: np.ndarray, terminated: bool) -> bool:
+        ep = self.episode
+        ep.ob = ob
+        ep.states.append(ep.world.plan_states(ob))
+        self.taken += 1
+        return bool(terminated)

@@ -38,21 +38,29 @@ WARP_SLACK = 1.25
 class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
     (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
-    hold rule (`hold_rule`; off is the ablation); key: a content hash (workers cache by it)."""
+    hold rule (`hold_rule`; off is the ablation); plan_cache: whether a search's objective reuses the
+    one-cube moves it solved before (`cmctd.cube.plan_cache`; off is the ablation); key: a content hash
+    (workers cache by it)."""
 
     world: CubeWorld
     speed: float
     rules: CubeRules = CubeRules()
     hold: bool = True
+    plan_cache: bool = True
     mode: str = "data"
     key: str = ""
     source: str = ""
 
     @classmethod
-    def from_model(cls, world: CubeWorld, model, hold: bool = True) -> "CubeKnowledge":
+    def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = True) -> "CubeKnowledge":
         speed = float(model.info["speed"])
         key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
-        return cls(world, speed, hold=hold, key=key, source=f"planner checkpoint {model.content_hash[:12]}")
+        return cls(world, speed, hold=hold, plan_cache=plan_cache, key=key,
+                   source=f"planner checkpoint {model.content_hash[:12]}")
+
+    @property
+    def world_name(self) -> str:
+        return self.world.name
 
     @property
     def label(self) -> str:
@@ -89,7 +97,7 @@ class CubeKnowledge:
         return np.asarray(plan, dtype=np.float64)
 
     def objective(self, spec) -> "CubeObjective":
-        return CubeObjective(self, spec, PlanCache() if spec.plan_cache else None)
+        return CubeObjective(self, spec, PlanCache() if self.plan_cache else None)
 
 
 def data_speed(states: np.ndarray, world: CubeWorld) -> float:
@@ -104,6 +112,8 @@ class CubeObjective:
     unsolved cube each; a plan is valid when it passes the five cube tests and never warps; it arrives
     when all cubes are within `spec.tolerance` of their goals; progress is the cubes' summed distance to
     their goals plus the effector's distance to the nearest cube still away from its goal. With a `cache`, successful one-cube moves are stored and reused (`cmctd.cube.plan_cache`)."""
+
+    bounded = True
 
     def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
         self.knowledge = knowledge

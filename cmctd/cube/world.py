@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cmctd.errors import UserError
+from cmctd.envs import make_env
 
 CUBE_ENVS = ("cube-single", "cube-double", "cube-triple", "cube-quadruple")
 _COUNTS = {"cube-single": 1, "cube-double": 2, "cube-triple": 3, "cube-quadruple": 4}
@@ -95,8 +96,6 @@ class CubeWorld:
     def make_env(self, **kwargs):
         """A fresh real OGBench env of this world (MuJoCo, headless). Gymnasium's passive checker is off:
         OGBench's float64 bounds trip its float32 warning on every first reset."""
-        from cmctd.pointmaze.world import make_env
-
         return make_env(self.env_id, disable_env_checker=True, **kwargs)
 
 

@@ -19,6 +19,7 @@ from cmctd.diffusion.model import PlannerModel
 from cmctd.diffusion.request import concat_requests
 from cmctd.diffusion.sampler import MAX_BATCH, SampleCall, ServerStats, schedule_batches
 from cmctd.diffusion.sampling import denoise, draw_noise
+from cmctd.diffusion.model import load_model
 
 
 class ModelServer:
@@ -59,6 +60,4 @@ class ModelServer:
 def load_server(maze: str, checkpoint=None) -> ModelServer:
     """A server over `maze`'s model (the shipped checkpoint unless `checkpoint`): the factory that the
     model-server actor is built from, so a restarted actor rebuilds it."""
-    from cmctd.diffusion.model import load_model
-
     return ModelServer(load_model(maze, checkpoint))

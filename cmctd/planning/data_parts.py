@@ -17,7 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.pointmaze.dataset import FIELDS, load_dataset, save_dataset, val_path
+from cmctd.artifacts import val_path
+from cmctd.planning.dataset_file import FIELDS, load_dataset, save_dataset
 
 SPLITS = {"train": 0, "val": 1}
 

@@ -1,18 +1,18 @@
-"""One episode in the real MuJoCo env: reset to a query, follow plans, record what happened.
+"""One episode in a real MuJoCo env: the one loop every family's episode runs plans through.
 
-Follows the paper's protocol by default (start and goal noise removed, 1000 steps, success = the env's
-own success flag); `noisy=True` keeps OGBench's noisy start and goal, drawn from a seeded generator.
+Planners call `follow(plan)` once (open loop) or repeatedly (closed loop). The loop is shared; what
+differs per family is a small hook: `track(plan)` returns a `Tracking`, which gives each env step's
+action and reads what the step observed (recording the family's states and saying whether the plan is
+done). Success is the env's own flag; the step limit is the episode's.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
-
-from cmctd.pointmaze.controller import WaypointTracker
-from cmctd.pointmaze.world import Query, World
 
 MAX_EPISODE_STEPS = 1000
 
@@ -25,12 +25,32 @@ class FollowResult:
     success: bool
 
 
-class EpisodeClock:
-    """What every world's episode shares: its step count against the limit, success, and its env."""
+class Tracking(Protocol):
+    """How one plan is tracked: at most `limit` env steps (None: no limit of its own), an `action()` per
+    step, and `observe(ob, terminated)` after it, which records the step and returns True when the plan
+    is done."""
 
-    max_steps: int
+    limit: int | None
+
+    def action(self) -> np.ndarray: ...
+
+    def observe(self, ob: np.ndarray, terminated: bool) -> bool: ...
+
+
+class Episode:
+    """A running episode. A family's episode resets its env in `__init__` and sets `env`, `max_steps`,
+    `states` (what the planner perceives, the last is where the agent is), `start_state` and `target`
+    (the goal as the planner perceives it); the loop keeps `steps`, `success`, `plans` and `exec_time`."""
+
+    env = None
+    max_steps: int = MAX_EPISODE_STEPS
     steps: int = 0
     success: bool = False
+    exec_time: float = 0.0
+    states: list[np.ndarray]
+    plans: list[np.ndarray]
+    start_state: np.ndarray
+    target: np.ndarray
 
     @property
     def steps_left(self) -> int:
@@ -43,74 +63,27 @@ class EpisodeClock:
     def close(self) -> None:
         self.env.close()
 
-
-class Episode(EpisodeClock):
-    """A running episode. Planners call `follow` (open loop: once; replanning: repeatedly)."""
-
-    def __init__(self, world: World, query: Query, *, max_steps: int = MAX_EPISODE_STEPS,
-                 noisy: bool = False, seed: int = 0):
-        self.world = world
-        self.query = query
-        self.max_steps = max_steps
-        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
-        u = self.env.unwrapped
-        options = dict(task_info=dict(init_ij=query.start_ij, goal_ij=query.goal_ij))
-        # OGBench draws start (and goal) noise from the global numpy RNG: seed it, then restore it.
-        state = np.random.get_state()
-        np.random.seed(seed)
-        try:
-            ob, _ = self.env.reset(seed=seed, options=options)
-        finally:
-            np.random.set_state(state)
-        if not noisy:
-            u.set_xy(np.asarray(query.start_xy))
-            ob = u.get_ob()
-        self.start_xy = np.array(ob[:2], dtype=np.float64)
-        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
-        self.path: list[np.ndarray] = [self.start_xy.copy()]
-        self.plans: list[np.ndarray] = []
-        self.steps = 0
-        self.success = False
-        self.exec_time = 0.0
-
-    @property
-    def xy(self) -> np.ndarray:
-        return self.path[-1].copy()
-
-    # what planners read of any world's episode (a cube episode has the same three)
-    @property
-    def start_state(self) -> np.ndarray:
-        return self.start_xy
-
-    @property
-    def target(self) -> np.ndarray:
-        return self.goal_xy
-
-    @property
-    def states(self) -> list[np.ndarray]:
-        """The states the agent has been in so far (here: its positions)."""
-        return self.path
+    def track(self, plan: np.ndarray) -> Tracking:
+        """The family's hook: how `plan` [T, D] is tracked from the current state."""
+        raise NotImplementedError
 
     def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
-        """Track `plan` [T, 2] from the current state for at most `max_steps` env steps.
-
-        Stops at success, at the episode limit, or when the plan's end is reached.
-        """
+        """Track `plan` [T, D] from the current state for at most `max_steps` env steps. Stops at success,
+        at the episode limit, at the tracking's own limit, or when the tracking says the plan is done."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
-        tracker = WaypointTracker(plan)
+        tracking = self.track(plan)
         budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
+        if tracking.limit is not None:
+            budget = min(budget, tracking.limit)
         taken = 0
         while taken < budget and not self.success:
-            xy = self.path[-1]
-            ob, _, terminated, truncated, info = self.env.step(tracker.act(xy))
-            new = np.array(ob[:2], dtype=np.float64)
-            self.path.append(new)
+            ob, _, terminated, _, info = self.env.step(tracking.action())
             taken += 1
             self.steps += 1
             self.success = bool(info.get("success", 0.0))
-            if tracker.finished(new, float(np.abs(new - xy).max())):
+            if tracking.observe(ob, terminated):
                 break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)

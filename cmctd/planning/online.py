@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from cmctd.planning.episode import Episode
-from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.search.knowledge import WorldKnowledge
 from cmctd.planning.planner import Planner, SearchTrace, Solution
 from cmctd.diffusion.sampler import Sampler
 from cmctd.search.tree import SearchSpec, SearchTree
@@ -27,7 +27,7 @@ class OnlineComposer(Planner):
 
     name = "online"
 
-    def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: Knowledge, *, shortcut: bool = True,
+    def __init__(self, sampler: Sampler, spec: SearchSpec, knowledge: WorldKnowledge, *, shortcut: bool = True,
                  retry: bool = False):
         self.sampler = sampler
         self.spec = spec

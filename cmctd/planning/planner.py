@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cmctd.planning.episode import Episode
-from cmctd.pointmaze.knowledge import Knowledge
+from cmctd.search.knowledge import WorldKnowledge
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class Solution:
 
 class Planner:
     name: str = "planner"
-    knowledge: Knowledge | None = None
+    knowledge: WorldKnowledge | None = None
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
         raise NotImplementedError

@@ -1,35 +1,39 @@
-"""Planner registry: the names `cmctd-cluster eval --planner` accepts.
+"""The planner registry: the names `cmctd-cluster plan --composer` / `eval --planner` accept for every
+family's worlds, built from a world's `Setup` and the shared settings (`PlannerSettings`).
 
-A planner is a `cmctd.planning.planner.Planner`. Factories take the maze, the shared settings
-(`PlannerSettings`) and what the planner knows of the world (`cmctd.pointmaze.knowledge`: by default estimated
-from the dataset).
+`online` (the Online Composer), `replan` (MCTD-Replan-style closed loop: best-of-N over the guidance
+set, replanned every `execute` steps) and `df` (Diffusion Forcing: one guided plan at a time, executed
+whole) are shared; a family may add its own (`Family.planner`: PointMaze's scripted oracle). The graph
+composers (`distributed`, `preplan`) need a back end and are built in `cmctd.cluster.composers`. Which
+names a world takes is its family's `planners`; the defaults that differ per family (guidance set,
+tolerance, shortcut, retry, replan samples, horizon, progress rule) are its `PlannerDefaults`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
-import numpy as np
-
-from cmctd.errors import UserError
-from cmctd.planning.episode import Episode
-from cmctd.diffusion.guidance import guidance_set
-from cmctd.pointmaze.knowledge import DEFAULT_MODE, Knowledge, load_knowledge
-from cmctd.diffusion.model import load_model
-from cmctd.planning.online import OnlineComposer
-from cmctd.planning.planner import Planner
-from cmctd.pointmaze.oracle import OraclePlanner
-from cmctd.planning.replan import EXECUTE_STEPS, ReplanPlanner
 from cmctd.diffusion.model_server import ModelServer
 from cmctd.diffusion.request import DEFAULT_STEPS
+from cmctd.errors import UserError
+from cmctd.planning.family import Setup
+from cmctd.planning.online import OnlineComposer
+from cmctd.planning.planner import Planner
+from cmctd.planning.replan import EXECUTE_STEPS, DiffusionForcingPlanner, ReplanPlanner
 from cmctd.search.tree import SearchSpec
+
+#: Modes of what a planner knows (`--knowledge`); `data` is every family's default.
+DEFAULT_KNOWLEDGE = "data"
+#: Guidance of the Diffusion Forcing baseline (the paper's).
+DF_GUIDANCE = 2.0
+#: The graph composers: built over a back end (`cmctd.cluster.composers`).
+GRAPH_COMPOSERS = ("distributed", "preplan")
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    """Settings shared by the learned planners (each takes what it needs)."""
+    """Settings shared by the learned planners of every family (each takes what it needs)."""
 
     checkpoint: Path | None = None
     samples: int | None = None
@@ -42,54 +46,49 @@ class PlannerSettings:
     progress: str = "free"
     fast_replanning: bool = True
     shortcut: bool = True
-    knowledge: str = DEFAULT_MODE
+    knowledge: str = DEFAULT_KNOWLEDGE
     knowledge_file: Path | None = None
-    plan_cache: bool = True            # cube envs: reuse successful moves (`cmctd.cube.plan_cache`)
-    hold: bool = True                  # cube envs: sample plans under the hold rule (`CubeKnowledge.hold_rule`)
 
 
-def search_spec(maze: str, s: PlannerSettings) -> SearchSpec:
-    """The search spec of a composer's trees on `maze` (the target is set per query)."""
-    if s.fixed_guidance is not None:
-        levels = (s.fixed_guidance,)
-    else:
-        levels = tuple(s.guidance_set) if s.guidance_set else guidance_set(maze)
-    return SearchSpec(target=(0.0, 0.0), guidance=levels, samples=s.samples or 50, budget=s.budget,
-                      max_concat=s.max_concat, ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning,
-                      progress=s.progress)
-
-
-def knowledge_of(maze: str, s: PlannerSettings) -> Knowledge:
-    """The knowledge `s` names for `maze` (its mode and, for `data`, its file)."""
-    from cmctd.pointmaze.world import load_world
-
-    return load_knowledge(load_world(maze), s.knowledge, s.knowledge_file)
-
-
-def _online(maze: str, s: PlannerSettings, k: Knowledge) -> Planner:
-    return OnlineComposer(ModelServer(load_model(maze, s.checkpoint)), search_spec(maze, s), k, shortcut=s.shortcut)
-
-
-def _replan(maze: str, s: PlannerSettings, k: Knowledge) -> Planner:
-    return ReplanPlanner(load_model(maze, s.checkpoint), k, samples=s.samples or 1, steps=s.ddim_steps,
-                         execute=s.execute, shortcut=s.shortcut)
-
-
-PLANNERS: dict[str, Callable[[str, PlannerSettings, Knowledge], Planner]] = {
-    "oracle": lambda maze, s, k: OraclePlanner(),
-    "replan": _replan,
-    "online": _online,
-}
-
-
-def check_planner(name: str) -> str:
-    if name not in PLANNERS:
-        raise UserError(f"unknown planner {name!r}; choose one of: {', '.join(PLANNERS)}")
+def check_planner(name: str, setup: Setup) -> str:
+    """`name` if `setup`'s family takes it, else a `UserError` listing the ones it takes."""
+    if name not in setup.family.planners:
+        raise UserError(f"unknown planner {name!r} for {setup.name}; choose one of: "
+                        f"{', '.join(setup.family.planners)}")
     return name
 
 
-def make_planner(name: str, maze: str, settings: PlannerSettings = PlannerSettings(),
-                 knowledge: Knowledge | None = None) -> Planner:
-    """Build planner `name` for `maze`, knowing `knowledge` (default: what `settings` names)."""
-    factory = PLANNERS[check_planner(name)]
-    return factory(maze, settings, knowledge if knowledge is not None else knowledge_of(maze, settings))
+def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
+    """The search spec of a composer's trees on `setup`'s world (the target is set per query)."""
+    d = setup.defaults
+    levels = (s.fixed_guidance,) if s.fixed_guidance is not None else tuple(s.guidance_set or d.guidance)
+    dim = setup.model.config.state_dim
+    return SearchSpec(target=(0.0,) * dim, guidance=levels, tolerance=d.tolerance, budget=s.budget,
+                      max_concat=s.max_concat, full_horizon=d.horizon, samples=s.samples or 50,
+                      ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=d.progress or s.progress)
+
+
+def shortcut(setup: Setup, s: PlannerSettings) -> bool:
+    """Whether executed plans are shortcut: the family's default, unless `--no-shortcut`."""
+    return setup.defaults.shortcut and s.shortcut
+
+
+def make_planner(name: str, setup: Setup, settings: PlannerSettings = PlannerSettings()) -> Planner:
+    """Planner `name` (an in-process one: not a graph composer) for `setup`'s world."""
+    check_planner(name, setup)
+    own = setup.family.planner(name, setup, settings)
+    if own is not None:
+        return own
+    d, s = setup.defaults, settings
+    if name == "online":
+        return OnlineComposer(ModelServer(setup.model), search_spec(setup, s), setup.knowledge,
+                              shortcut=shortcut(setup, s), retry=d.retry)
+    if name == "replan":
+        return ReplanPlanner(setup.model, setup.knowledge, samples=s.samples or d.replan_samples, steps=s.ddim_steps,
+                             execute=s.execute, scales=tuple(s.guidance_set or d.guidance),
+                             shortcut=shortcut(setup, s), tolerance=d.tolerance)
+    if name == "df":
+        return DiffusionForcingPlanner(setup.model, setup.knowledge, samples=1, steps=s.ddim_steps,
+                                       execute=setup.model.horizon, scales=(DF_GUIDANCE,),
+                                       shortcut=shortcut(setup, s), tolerance=d.tolerance)
+    raise UserError(f"planner {name!r} needs a back end: build it with `cmctd.cluster.composers.make_composer`")

@@ -12,8 +12,8 @@ import numpy as np
 
 from cmctd.planning.episode import Episode
 from cmctd.diffusion.guidance import guidance_set
-from cmctd.pointmaze.knowledge import Knowledge
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import WorldKnowledge
+from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.diffusion.model import PlannerModel
 from cmctd.planning.planner import Planner, Solution
 from cmctd.search.reward import best_of
@@ -29,7 +29,7 @@ class ReplanPlanner(Planner):
 
     name = "replan"
 
-    def __init__(self, model: PlannerModel, knowledge: Knowledge, *, samples: int = 1, steps: int = DEFAULT_STEPS,
+    def __init__(self, model: PlannerModel, knowledge: WorldKnowledge, *, samples: int = 1, steps: int = DEFAULT_STEPS,
                  execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True,
                  tolerance: float = GOAL_TOLERANCE):
         self.knowledge = knowledge
@@ -64,3 +64,9 @@ class ReplanPlanner(Planner):
             if result.steps == 0:  # cannot happen unless the episode is over; guard against a stall
                 break
         return Solution({"rounds": rounds, "samples": rounds * self.samples})
+
+
+class DiffusionForcingPlanner(ReplanPlanner):
+    """One guided plan at a time, executed whole: the replanning loop with one sample and no early replan."""
+
+    name = "df"

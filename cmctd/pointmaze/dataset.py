@@ -22,6 +22,7 @@ import numpy as np
 from cmctd.errors import UserError
 from cmctd.pointmaze.world import World
 from cmctd.artifacts import cache_dir, val_path
+from cmctd.planning.dataset_file import FIELDS, load_dataset, save_dataset
 
 EPISODE_STEPS = 201
 TRAIN_EPISODES = 5000
@@ -29,7 +30,6 @@ VAL_EPISODES = 500
 HOP_CELLS = 4
 ACTION_NOISE = 0.5
 START_NOISE = 1.0
-FIELDS = ("observations", "actions", "terminals", "qpos", "qvel")
 
 
 def dataset_name(maze: str) -> str:
@@ -101,48 +101,6 @@ def generate_stitch(world: World, episodes: int, seed: int,
             progress(ep + 1)
     env.close()
     return out
-
-
-#: The entries that record which world a file is for (the first is written; older files have the second).
-WORLD_RECORDS = ("cmctd_world", "cmctd_maze")
-
-
-def _make_command(world: str) -> str:
-    from cmctd.cube.world import is_cube_env
-
-    return f"`cmctd-cluster dataset --{'env' if is_cube_env(world) else 'maze'} {world}`"
-
-
-def save_dataset(path: Path, data: dict[str, np.ndarray], world: str) -> None:
-    """Write one split atomically (a temp file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **data, cmctd_world=np.array(world))
-    os.replace(tmp, path)
-
-
-def load_dataset(path: Path, world: str, extra: tuple[str, ...] = ("cmctd_goal_ij",)) -> dict[str, np.ndarray]:
-    """One split, checked: readable, OGBench fields present, and recorded for world `world` (a maze or a
-    cube env); `extra` entries are read too where present."""
-    path = Path(path)
-    make = _make_command(world)
-    if not path.is_file():
-        raise UserError(f"dataset file {path} does not exist; create it with {make}")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            missing = [k for k in FIELDS if k not in f.files]
-            if missing:
-                raise UserError(f"dataset file {path} lacks {', '.join(missing)}; it is not an OGBench dataset")
-            data = {k: f[k] for k in FIELDS + tuple(extra) if k in f.files}
-            records = [str(f[k]) for k in WORLD_RECORDS if k in f.files]
-    except UserError:
-        raise
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise UserError(f"cannot read dataset file {path} ({type(e).__name__}); regenerate it with {make}") from None
-    if records and records[0] != world:
-        raise UserError(f"dataset file {path} is for {records[0]!r}, not {world!r}")
-    return data
 
 
 def check_positions(world: World, data: dict[str, np.ndarray], path: Path) -> None:

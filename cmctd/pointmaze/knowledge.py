@@ -24,6 +24,8 @@ import numpy as np
 
 from cmctd.errors import UserError
 from cmctd.pointmaze.free_space import FreeSpace
+from cmctd.pointmaze.paths import shortcut
+from cmctd.search.objective import TargetObjective
 
 if TYPE_CHECKING:
     from cmctd.pointmaze.maze import MazeGeometry
@@ -56,11 +58,11 @@ def check_mode(mode: str) -> str:
 
 @dataclass(frozen=True, eq=False)
 class Knowledge:
-    """maze: the world's name; mode: one of MODES; speed: the per-axis top speed per env step;
+    """world_name: the maze's name; mode: one of MODES; speed: the per-axis top speed per env step;
     free: free space (None in paper mode); walls: the env map's exact wall test (map mode only);
     key: a content hash of all of it (workers cache derived tables by it); source: where it came from."""
 
-    maze: str
+    world_name: str
     mode: str
     speed: float
     free: FreeSpace | None = None
@@ -112,8 +114,6 @@ class Knowledge:
     def objective(self, spec):
         """What a search tree with `spec` searches toward (`cmctd.search.objective`): its target point, with
         progress through known free space (`spec.progress == "free"`) or in a straight line."""
-        from cmctd.search.objective import TargetObjective
-
         target = np.asarray(spec.target, dtype=np.float64)
         distance = (self.distance(target, spec.tolerance) if spec.progress == "free"
                     else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))
@@ -138,8 +138,6 @@ class Knowledge:
         the raw plan in paper mode (which knows no free space)."""
         if self.free is None:
             return np.asarray(plan, dtype=np.float64)
-        from cmctd.pointmaze.paths import shortcut
-
         return shortcut(self.free, plan)
 
 
@@ -168,16 +166,5 @@ def from_geometry(geometry: MazeGeometry, source: str = "") -> Knowledge:
 def paper(data: Knowledge) -> Knowledge:
     """The paper's agent: no free space, MCTD's warp test; the speed (for straight-line step counts)
     from the dataset."""
-    return Knowledge(data.maze, "paper", data.speed, key=content_key("paper", data.maze, data.speed),
+    return Knowledge(data.world_name, "paper", data.speed, key=content_key("paper", data.world_name, data.speed),
                      source="no free space (the paper's reward)")
-
-
-def load_knowledge(world, mode: str = DEFAULT_MODE, path=None) -> Knowledge:
-    """The knowledge of `mode` for `world`: the data estimate from `path` (default: the shipped file),
-    the paper's agent, or the env map (privileged)."""
-    from cmctd.pointmaze import knowledge_file
-
-    if check_mode(mode) == "map":
-        return from_map(world)
-    data = knowledge_file.read(knowledge_file.find(world.name, path), world.name)
-    return data if mode == "data" else paper(data)

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cmctd.artifacts import find_artifact
+from cmctd.artifacts import SHIPPED_CHECKPOINTS, cache_dir, find_artifact
 from cmctd.errors import UserError
 from cmctd.pointmaze.free_space import FreeSpace
-from cmctd.pointmaze.knowledge import Knowledge, content_key
-from cmctd.pointmaze.occupancy import OccupancyEstimate, free_space
-from cmctd.artifacts import SHIPPED_CHECKPOINTS
+from cmctd.pointmaze.dataset import dataset_name
+from cmctd.pointmaze.knowledge import DEFAULT_MODE, Knowledge, check_mode, content_key, from_map, paper
+from cmctd.pointmaze.occupancy import PLAN_TOLERANCE, OccupancyEstimate, free_space
 
 FORMAT = "cmctd-knowledge"
 VERSION = 1
@@ -42,8 +42,6 @@ def shipped_path(maze: str) -> Path:
 
 def default_path(maze: str) -> Path:
     """Where `cmctd-cluster knowledge` writes by default, and the first place planners look."""
-    from cmctd.pointmaze.dataset import cache_dir
-
     return cache_dir() / "knowledge" / f"{maze}-knowledge.npz"
 
 
@@ -91,14 +89,10 @@ def read(path: Path, maze: str, dataset: str | None = None) -> Knowledge:
     header, free = _read(path)
     if header["maze"] != maze:
         raise UserError(f"knowledge file {path} is for maze {header['maze']!r}, not {maze!r}")
-    from cmctd.pointmaze.dataset import dataset_name
-
     dataset = dataset or dataset_name(maze)
     if not str(header["dataset"]).startswith(dataset):
         raise UserError(f"knowledge file {path} was estimated from dataset {header['dataset']!r}, not from a "
                         f"{dataset} dataset; rebuild it with `cmctd-cluster knowledge --maze {maze}`")
-    from cmctd.pointmaze.occupancy import PLAN_TOLERANCE
-
     return Knowledge(maze, "data", float(free.step), free, key=content_key(header["key"], PLAN_TOLERANCE),
                      source=f"{path.name}: estimated from {header['dataset']} ({header['episodes']} episodes)")
 
@@ -133,3 +127,12 @@ def _read(path: Path) -> tuple[dict, FreeSpace]:
         raise UserError(f"{what} fails its content hash; it is damaged (rebuild it with "
                         f"`cmctd-cluster knowledge --maze {header.get('maze', 'MAZE')}`)")
     return header, free
+
+
+def load_knowledge(world, mode: str = DEFAULT_MODE, path=None) -> Knowledge:
+    """The knowledge of `mode` for `world`: the data estimate from `path` (default: the shipped file),
+    the paper's agent, or the env map (privileged)."""
+    if check_mode(mode) == "map":
+        return from_map(world)
+    data = read(find(world.name, path), world.name)
+    return data if mode == "data" else paper(data)

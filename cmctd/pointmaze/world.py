@@ -12,7 +12,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from cmctd.envs import make_env
 from cmctd.errors import UserError
+from cmctd.planning.family import ItemSpec
 from cmctd.pointmaze.maze import GOAL_TOLERANCE, MazeGeometry
 
 MAZES = ("medium", "large", "giant")
@@ -42,14 +44,6 @@ class World:
         return make_env(self.env_id, **kwargs)
 
 
-def make_env(env_id: str, **kwargs):
-    """`gymnasium.make` of an OGBench env id, with OGBench's registrations loaded."""
-    import gymnasium
-    import ogbench  # noqa: F401  (registers the env ids)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return gymnasium.make(env_id, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -149,3 +143,28 @@ def parse_cell(text: str) -> tuple[int, int]:
     except ValueError:
         raise UserError(f"cannot read cell {text!r}: write it as ROW,COLUMN, e.g. 1,1") from None
     return i, j
+
+
+#: The most random pairs one command draws.
+MAX_RANDOM_PAIRS = 1000
+
+
+def queries_of(world: World, spec: ItemSpec) -> list[Query]:
+    """The queries `spec` names on `world`, checked: OGBench's tasks (default: all five), one cell pair
+    or random cell pairs."""
+    tasks, start_cell, goal_cell = spec.tasks, spec.start_cell, spec.goal_cell
+    random_pairs, pairs_seed = spec.random_pairs, spec.pairs_seed
+    if (start_cell is None) != (goal_cell is None):
+        raise UserError("give both --start-cell and --goal-cell, or neither")
+    if random_pairs:
+        if tasks or start_cell is not None:
+            raise UserError("give either --random-pairs or tasks / --start-cell, not both")
+        if random_pairs > MAX_RANDOM_PAIRS:
+            raise UserError(f"--random-pairs {random_pairs} is too many; at most {MAX_RANDOM_PAIRS}")
+        return random_queries(world, random_pairs, pairs_seed)
+    if start_cell is not None:
+        if tasks:
+            raise UserError("give either tasks or --start-cell/--goal-cell, not both")
+        return [cell_query(world, parse_cell(start_cell), parse_cell(goal_cell))]
+    ids = tasks if tasks else [t.task_id for t in world.tasks]
+    return [task_query(world, k) for k in ids]

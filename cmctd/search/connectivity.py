@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import GOAL_TOLERANCE
 
 
 @dataclass(frozen=True)

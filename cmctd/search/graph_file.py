@@ -18,9 +18,8 @@ import msgpack
 import numpy as np
 
 from cmctd.search.connectivity import Edge
-from cmctd.artifacts import find_artifact
+from cmctd.artifacts import SHIPPED_GRAPHS, cache_dir, find_artifact
 from cmctd.errors import UserError
-from cmctd.artifacts import SHIPPED_GRAPHS
 
 FORMAT = "cmctd-plan-graph"
 VERSION = 1
@@ -34,8 +33,6 @@ def _name(maze: str, knowledge: str) -> str:
 
 def default_path(maze: str, knowledge: str = "data") -> Path:
     """Where `build-graph` writes by default, and the first place a query looks."""
-    from cmctd.artifacts import cache_dir
-
     return cache_dir() / "graphs" / _name(maze, knowledge)
 
 

@@ -20,6 +20,10 @@ from cmctd.search.reward import PlanScores, score_plans
 class Objective(Protocol):
     #: numbers per state
     dim: int
+    #: plans are executed as planned (cube worlds), so no node past the spec's `full_horizon` steps is
+    #: expanded and a plan that arrives only after them is no goal (False: PointMaze and visual worlds, whose
+    #: plans are shortcut or tracked at top speed, so their planned steps over-count)
+    bounded: bool
 
     def request(self, history: np.ndarray, n: int) -> SampleRequest:
         """`n` candidate plans from the last of `history` [m, D] (the frames that led there)."""
@@ -59,6 +63,8 @@ class TargetObjective:
     guidance pulls the position alone (the request's mask), everything is judged on the position, and the
     speed limit bounds the masked numbers' steps alone (`cmctd.diffusion.sampling.denoise`). `leave_start`: see
     `cmctd.search.reward.score_plans`."""
+
+    bounded = False
 
     def __init__(self, knowledge, spec, distance: Callable[[np.ndarray], np.ndarray], dim: int = 2,
                  leave_start: bool = False):

@@ -16,8 +16,8 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.pointmaze.knowledge import Knowledge
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import WorldKnowledge
+from cmctd.search.knowledge import GOAL_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class PlanScores:
         return np.where(self.valid, self.reward * 1e3 + tie, -1e9)
 
 
-def score_plans(knowledge: Knowledge, plans: np.ndarray, targets: np.ndarray, *,
+def score_plans(knowledge: WorldKnowledge, plans: np.ndarray, targets: np.ndarray, *,
                 tolerance: float = GOAL_TOLERANCE, horizon: int | None = None,
                 distance: Callable[[np.ndarray], np.ndarray] | None = None,
                 leave_start: bool = False) -> PlanScores:

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cmctd.pointmaze.knowledge import Knowledge
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.search.knowledge import WorldKnowledge
+from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS
 from cmctd.diffusion.sampler import SampleCall, Sampler
 
@@ -55,13 +55,12 @@ class SearchSpec:
     plans that do not arrive (rollout progress, their reward, best-of-N for rollouts, the best node):
     'free' = distance through the free space the planner knows (`Knowledge.distance`; our addition: a
     plan that turns away from the target to go round a wall is progress; in the paper mode, which knows
-    no free space, the straight line), 'straight' = straight-line distance (MCTD's). bounded: plans
-    are executed as planned (cube envs), so no node past `full_horizon` steps is expanded and a plan
-    that arrives only after them is no goal (False: PointMaze, whose plans are shortcut at top speed
-    before execution, so their planned steps over-count).
+    no free space, the straight line), 'straight' = straight-line distance (MCTD's).
+    Whether plans are executed as planned, so that `full_horizon` bounds what is expanded and what
+    counts as arriving, is the objective's (`Objective.bounded`).
     """
 
-    target: tuple[float, float]
+    target: tuple[float, ...]
     guidance: tuple[float, ...]
     kind: str = "goal"
     tolerance: float = GOAL_TOLERANCE
@@ -81,8 +80,6 @@ class SearchSpec:
     progress_reward: float = 1.0
     progress: str = "free"
     uct_c: float = UCT_C
-    plan_cache: bool = False
-    bounded: bool = False
 
 
 @dataclass(eq=False)
@@ -133,7 +130,7 @@ class SearchTree:
     the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`,
     which makes the tree's `Objective` from the spec."""
 
-    def __init__(self, knowledge: Knowledge, origin, spec: SearchSpec, *, history=None):
+    def __init__(self, knowledge: WorldKnowledge, origin, spec: SearchSpec, *, history=None):
         self.knowledge = knowledge
         self.spec = spec
         if spec.progress not in PROGRESS:
@@ -177,7 +174,7 @@ class SearchTree:
         node = self.nodes[index]
         return (len(node.children) < self.spec.children and node.attempts < self.spec.children + RETRIES
                 and node.depth < self.spec.max_concat and not node.reached
-                and not (self.spec.bounded and self.steps_of(index) >= self.spec.full_horizon))
+                and not (self.objective.bounded and self.steps_of(index) >= self.spec.full_horizon))
 
     def select(self) -> int | None:
         """Descend from the root by UCT until a node with room for a child; None if nothing is left."""
@@ -226,7 +223,7 @@ class SearchTree:
                 continue
             segment = plans[best]
             reached = bool(scores.arrival[best] >= 0)
-            if reached and spec.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
+            if reached and self.objective.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
                 reached = False            # arrives after the episode's last step: a plan like any other
             if reached:
                 segment = segment[: scores.arrival[best] + 1]

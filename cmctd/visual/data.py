@@ -19,7 +19,9 @@ from typing import Callable
 import numpy as np
 
 from cmctd.planning.data_parts import episode_seed, generate_parts
-from cmctd.pointmaze.dataset import START_NOISE, cache_dir, expert_action, load_dataset, next_cell_tables
+from cmctd.artifacts import cache_dir
+from cmctd.planning.dataset_file import load_dataset
+from cmctd.pointmaze.dataset import START_NOISE, expert_action, next_cell_tables
 from cmctd.errors import UserError
 from cmctd.visual.world import FRAME, RENDERING, VisualWorld, load_visual_world
 

@@ -8,13 +8,12 @@ flag. The true positions (`path`) are recorded for the evaluator and the picture
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from cmctd.pointmaze.controller import WaypointTracker
-from cmctd.planning.episode import MAX_EPISODE_STEPS, EpisodeClock, FollowResult
-from cmctd.pointmaze.maze import GOAL_TOLERANCE
+from cmctd.pointmaze.episode import reset_to
+from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
+from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.visual.vision import VisionModel
 from cmctd.visual.world import VisualWorld
 from cmctd.pointmaze.world import Query
@@ -39,8 +38,8 @@ def top_speed(action: np.ndarray) -> np.ndarray:
 STALL_STEPS = 20
 
 
-class VisualEpisode(EpisodeClock):
-    """A running episode; planners call `follow` with plans [T, 2 + latent] from the current state."""
+class VisualEpisode(Episode):
+    """A running episode; its states are `VisionModel.states` of its frames (estimated position, latent)."""
 
     def __init__(self, world: VisualWorld, query: Query, vision: VisionModel, *, max_steps: int = MAX_EPISODE_STEPS,
                  seed: int = 0, full_speed: bool = True):
@@ -51,13 +50,7 @@ class VisualEpisode(EpisodeClock):
         self.full_speed = full_speed
         self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=False)
         u = self.env.unwrapped
-        options = dict(task_info=dict(init_ij=query.start_ij, goal_ij=query.goal_ij))
-        state = np.random.get_state()          # OGBench's reset draws from numpy's global generator
-        np.random.seed(seed)
-        try:
-            _, info = self.env.reset(seed=seed, options=options)
-        finally:
-            np.random.set_state(state)
+        _, info = reset_to(self.env, query, seed)
         u.set_xy(np.asarray(query.start_xy))   # the paper's protocol: no start noise
         frame = u.get_ob()
         self.goal_frame = np.asarray(info["goal"])
@@ -68,60 +61,62 @@ class VisualEpisode(EpisodeClock):
         self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
         self.path: list[np.ndarray] = [self.start_xy.copy()]
         self.plans: list[np.ndarray] = []
-        self.steps = 0
-        self.success = False
-        self.exec_time = 0.0
 
     @property
     def start_state(self) -> np.ndarray:
         return self.states[0]
 
-    def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
-        """Track `plan` [T, D]: progress along it by estimated position (`WaypointTracker`'s window), and
-        at each step the inverse dynamics' action from the last two latents toward the planned latent
+    def track(self, plan: np.ndarray) -> "LatentTracking":
+        """Progress along `plan` [T, D] by estimated position (`WaypointTracker`'s window), and at each step
+        the inverse dynamics' action from the last two latents toward the planned latent
         `VisionModel.reach` steps after the one reached (fewer at the plan's end; a plan that ends at
         the goal ends on the goal frame's state); with `full_speed` (default) the action's direction at
         top speed while that target is a full reach ahead (the inverse dynamics regresses the data's
         noisy actions to their mean: as it comes, the agent lags the plan, large executed 3.3x the
-        physical minimum and ran out of steps in 6 of 15 runs; at top speed 1.9x, 15 of 15). Stops at
-        success, at the episode limit, `SETTLE_STEPS` after the plan's end, or when progress stalls
-        (`STALL_STEPS`)."""
-        t0 = time.perf_counter()
-        plan = np.asarray(plan, dtype=np.float64)
-        self.plans.append(plan)
+        physical minimum and ran out of steps in 6 of 15 runs; at top speed 1.9x, 15 of 15). Done
+        `SETTLE_STEPS` after the plan's end, or when progress stalls (`STALL_STEPS`)."""
         if np.linalg.norm(plan[-1, :2] - self.target[:2]) <= GOAL_TOLERANCE:
             # a plan that ends at the goal (by estimated position, within the search's tolerance) is
             # finished on the goal frame itself: its latent places the agent where the frame shows it
             plan = np.vstack([plan, self.target[None]])
-        tracker = WaypointTracker(plan[:, :2])
-        budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
-        taken = settle = since = reached = 0
-        u = self.env.unwrapped
-        while taken < budget and not self.success:
-            now = self.states[-1]
-            before = self.states[-2] if len(self.states) > 1 else now
-            tracker.act(now[:2])
-            target = min(tracker.index + self.vision.reach, len(plan) - 1)
-            ahead = max(1, target - tracker.index)
-            action = self.vision.action(before[2:], now[2:], plan[target, 2:], ahead)[0]
-            if self.full_speed and ahead >= self.vision.reach:
-                action = top_speed(action)
-            frame, _, _, _, info = self.env.step(np.clip(action, -1.0, 1.0))
-            self.frames.append(frame)
-            self.states.append(self.vision.states(frame[None])[0])
-            self.path.append(np.array(u.get_xy(), dtype=np.float64))
-            taken += 1
-            self.steps += 1
-            self.success = bool(info.get("success", 0.0))
-            if tracker.index >= len(plan) - 2:
-                settle += 1
-                if settle > SETTLE_STEPS:
-                    break
-            if tracker.index > reached:
-                reached, since = tracker.index, 0
-            else:
-                since += 1
-                if since >= STALL_STEPS:
-                    break
-        self.exec_time += time.perf_counter() - t0
-        return FollowResult(taken, self.success)
+        return LatentTracking(self, plan)
+
+
+class LatentTracking:
+    """`VisualEpisode.track`: one plan of estimated positions and latents, tracked from frames."""
+
+    limit = None
+
+    def __init__(self, episode: VisualEpisode, plan: np.ndarray):
+        self.episode, self.plan = episode, plan
+        self.tracker = WaypointTracker(plan[:, :2])
+        self.settle = self.since = self.reached = 0
+
+    def action(self) -> np.ndarray:
+        ep, plan, tracker = self.episode, self.plan, self.tracker
+        now = ep.states[-1]
+        before = ep.states[-2] if len(ep.states) > 1 else now
+        tracker.act(now[:2])
+        target = min(tracker.index + ep.vision.reach, len(plan) - 1)
+        ahead = max(1, target - tracker.index)
+        action = ep.vision.action(before[2:], now[2:], plan[target, 2:], ahead)[0]
+        if ep.full_speed and ahead >= ep.vision.reach:
+            action = top_speed(action)
+        return np.clip(action, -1.0, 1.0)
+
+    def observe(self, frame: np.ndarray, terminated: bool) -> bool:
+        ep, tracker = self.episode, self.tracker
+        ep.frames.append(frame)
+        ep.states.append(ep.vision.states(frame[None])[0])
+        ep.path.append(np.array(ep.env.unwrapped.get_xy(), dtype=np.float64))
+        if tracker.index >= len(self.plan) - 2:
+            self.settle += 1
+            if self.settle > SETTLE_STEPS:
+                return True
+        if tracker.index > self.reached:
+            self.reached, self.since = tracker.index, 0
+        else:
+            self.since += 1
+            if self.since >= STALL_STEPS:
+                return True
+        return False

@@ -10,19 +10,20 @@ vision checkpoint, checked).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from cmctd.pointmaze import knowledge_file
-from cmctd.artifacts import find_artifact
-from cmctd.artifacts import cache_dir
+from cmctd.artifacts import cache_dir, find_artifact
 from cmctd.errors import UserError
 from cmctd.pointmaze.knowledge import Knowledge
 from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpoint
+from cmctd.diffusion.model_server import ModelServer
 from cmctd.visual.vision import VisionModel, load_vision
-from cmctd.visual.world import VisualWorld
-from cmctd.visual.knowledge import SMOOTH, estimate_from_states, smoothed_positions
+from cmctd.visual.world import VisualWorld, load_visual_world
+from cmctd.visual.knowledge import SMOOTH, VisualKnowledge, estimate_from_states, smoothed_positions
 from cmctd.search.waypoints import WAYPOINT_COUNTS, load_waypoints, save_waypoints, waypoint_states
 
 
@@ -105,3 +106,38 @@ def write_visual_knowledge(world: VisualWorld, vision: VisionModel, states: np.n
     return {"file": str(path), "key": key, "speed": round(est.speed, 6), "free_points": est.free_points,
             "visited_points": est.visited_points, "episodes": est.episodes, "waypoints_file": str(wpath),
             "waypoints": np.round(waypoints[:, :2], 3).tolist()}
+
+
+@dataclass(frozen=True)
+class VisualSetup:
+    """A visual env's learned files, loaded, and where they are (a model-server actor loads its own)."""
+
+    world: VisualWorld
+    vision: VisionModel
+    model: PlannerModel
+    knowledge: VisualKnowledge
+    files: VisualFiles
+
+
+@dataclass(frozen=True)
+class VisualFiles:
+    vision: Path
+    planner: Path
+    knowledge: Path
+
+
+def load_visual_setup(env: str, checkpoint: Path | None = None, vision: Path | None = None,
+                      knowledge: Path | None = None) -> VisualSetup:
+    world = load_visual_world(env)
+    files = VisualFiles(vision_path(world, vision), planner_path(world, checkpoint), knowledge_path(world, knowledge))
+    v = load_world_vision(world, files.vision)
+    model = load_visual_planner(world, v, files.planner)
+    k = VisualKnowledge(world, load_visual_knowledge(world, files.knowledge), v.state_dim)
+    return VisualSetup(world, v, model, k, files)
+
+
+def load_visual_server(env: str, files: VisualFiles) -> ModelServer:
+    """A model server over `env`'s planner (checked against its vision checkpoint): the factory a
+    model-server actor is built from, so a restarted actor rebuilds it."""
+    world = load_visual_world(env)
+    return ModelServer(load_visual_planner(world, load_world_vision(world, files.vision), files.planner))

@@ -66,7 +66,7 @@ class VisualKnowledge:
         return self.positions.key
 
     @property
-    def maze(self) -> str:
+    def world_name(self) -> str:
         return self.world.name
 
     @property

@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from cmctd.errors import UserError
+from cmctd.envs import make_env
+from cmctd.pointmaze.world import load_world
 
 VISUAL_ENVS = ("visual-pointmaze-medium", "visual-pointmaze-large")
 FRAME = (64, 64, 3)
@@ -42,14 +44,10 @@ class VisualWorld:
     @property
     def world(self):
         """The PointMaze world (map, tasks): for the evaluator, the data generator and pictures only."""
-        from cmctd.pointmaze.world import load_world
-
         return load_world(self.maze)
 
     def make_env(self, **kwargs):
         """A fresh real OGBench env observed as frames, rendered the project's way (`fast_renderer`)."""
-        from cmctd.pointmaze.world import make_env
-
         try:
             env = make_env(self.env_id, ob_type="pixels", width=FRAME[1], height=FRAME[0], **kwargs)
             fast_renderer(env)

@@ -1,0 +1,153 @@
+"""A world family behind one record: what shared code (planners, runtime, harness, CLI) asks of
+PointMaze, cube or Visual PointMaze, so that it never asks which family it serves.
+
+A family knows its world names (OGBench's dataset names and short forms), loads a `Setup` for one world
+and the planner settings (world, model, knowledge, model-server factory), turns the command line's
+queries or tasks into items, makes a fresh episode for an item and a seed, computes the evaluator's
+reference for executed steps (or has none), draws a run and carries its planners' defaults
+(`PlannerDefaults`). A new family is one sub-package with a `FAMILY` record and one line in
+`cmctd.families` (the checklist: docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from cmctd.search.knowledge import GOAL_TOLERANCE, WorldKnowledge
+
+if TYPE_CHECKING:
+    from cmctd.diffusion.model import PlannerModel
+    from cmctd.diffusion.model_server import ModelServer
+    from cmctd.planning.episode import Episode
+    from cmctd.planning.evaluation import Run
+    from cmctd.planning.planner import Planner
+    from cmctd.planning.registry import PlannerSettings
+
+
+@dataclass(frozen=True)
+class PlannerDefaults:
+    """What a family's planners default to. guidance: the guidance set; tolerance: the search's arrival
+    radius; shortcut: executed plans are shortcut through the known free space (off: as planned);
+    retry: a run that ends short searches again from where it stopped; replan_samples: candidates per
+    round of the `replan` baseline; horizon: the full plan horizon a search may fill (L); progress: the
+    progress rule every search uses (None: the settings' choice, `--straight-progress`); edge_limits:
+    the Preplan graph build's per-edge (iterations, concatenations), the paper's appendix C."""
+
+    guidance: tuple[float, ...]
+    tolerance: float = GOAL_TOLERANCE
+    shortcut: bool = True
+    retry: bool = False
+    replan_samples: int = 1
+    horizon: int = 1000
+    progress: str | None = None
+    edge_limits: tuple[int, int] = (20, 2)
+
+
+@dataclass(frozen=True)
+class WorldOption:
+    """A command-line flag that only one family's worlds take (`--controller`, `--vision`, ...): `dest` is
+    its key in the options a family's `load` reads; `path` takes a file, else it is a switch; `commands`
+    are the sub-commands that offer it."""
+
+    flag: str
+    dest: str
+    help: str
+    path: bool = False
+    commands: tuple[str, ...] = ("plan", "eval")
+
+
+@dataclass(frozen=True)
+class ItemSpec:
+    """What the command line asks to run: OGBench's tasks, one cell pair, or random cell pairs; and the
+    protocol (`noisy`: OGBench's start / goal noise)."""
+
+    tasks: tuple[int, ...] | None = None
+    start_cell: str | None = None
+    goal_cell: str | None = None
+    random_pairs: int = 0
+    pairs_seed: int = 0
+    noisy: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """One world's learned files, loaded: what every planner is built from. name: the world as results
+    record it ('pointmaze-giant', 'cube-double', 'visual-pointmaze-medium'); world: the family's world
+    record (episodes, pictures, the evaluator); server: a picklable factory of a model server over the
+    planner (a model-server actor builds its own, and rebuilds it on restart); about: what results
+    files record of the learned files; extras: the family's own loaded parts and settings (the cube
+    controller; the visual world's vision model)."""
+
+    family: "Family"
+    name: str
+    world: Any
+    model: "PlannerModel | None"
+    knowledge: WorldKnowledge | None
+    defaults: PlannerDefaults
+    server: Callable[[], "ModelServer"] | None = None
+    about: dict = field(default_factory=dict)
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+
+class Family(Protocol):
+    #: the family's name ('pointmaze', 'cube', 'visual')
+    name: str
+    #: the planners its worlds take; `plan_default` / `eval_default` are what `plan` / `eval` run unnamed
+    planners: tuple[str, ...]
+    plan_default: str
+    eval_default: str
+    #: flags only its worlds take
+    options: tuple[WorldOption, ...]
+
+    def worlds(self) -> tuple[str, ...]:
+        """Its worlds' short names, as `--env` takes them."""
+        ...
+
+    def resolve(self, name: str) -> str | None:
+        """The short name of world `name` (a short form or one of OGBench's dataset names), None if the
+        family has no such world."""
+        ...
+
+    def load(self, world: str, settings: "PlannerSettings", options: Mapping[str, Any]) -> Setup:
+        """The learned files of `world` (checked; bad ones are one `UserError`)."""
+        ...
+
+    def items(self, setup: Setup, spec: ItemSpec) -> list:
+        """The queries or tasks `spec` names, checked (what the family cannot run is one `UserError`)."""
+        ...
+
+    def label(self, item) -> str:
+        """An item as results name it ('task3', 'cells(1,1)->(5,5)')."""
+        ...
+
+    def episode(self, setup: Setup, item, seed: int, *, max_steps: int | None, noisy: bool) -> "Episode":
+        """A fresh episode in the real env (max_steps None: the family's limit)."""
+        ...
+
+    def physical_min(self, setup: Setup, episode: "Episode") -> int:
+        """The evaluator's reference for executed steps (0: none)."""
+        ...
+
+    def endpoints(self, episode: "Episode") -> tuple[Sequence[float], Sequence[float]]:
+        """The start and the goal as results record them."""
+        ...
+
+    def waypoints(self, setup: Setup) -> np.ndarray:
+        """The Distributed Composer's tree origins besides the start (states [K, D])."""
+        ...
+
+    def planner(self, name: str, setup: Setup, settings: "PlannerSettings") -> "Planner | None":
+        """A planner of the family's own (PointMaze's scripted oracle), None for the shared ones."""
+        ...
+
+    def record(self, setup: Setup, episode: "Episode") -> dict:
+        """What `plan` writes of an executed episode beside its result: plans, executed states."""
+        ...
+
+    def draw(self, path: Path, setup: Setup, run: "Run", planner: "Planner", title: str) -> None:
+        """A run's PNG."""
+        ...

@@ -1,0 +1,60 @@
+"""What a planner knows of its world, as the search and the runtime ask it: the protocol every family's
+knowledge answers (PointMaze's `cmctd.pointmaze.knowledge.Knowledge`, `cmctd.cube.knowledge.CubeKnowledge`,
+`cmctd.visual.knowledge.VisualKnowledge`).
+
+The setting is offline goal-conditioned RL: a planner learns the world from its dataset and nothing else,
+so everything shared code asks about the world goes through this seam, never through the env.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from cmctd.search.objective import Objective
+
+#: The search's default arrival radius, in the units of a plan's first two numbers (PointMaze's world
+#: units; OGBench's PointMaze success radius is the same 1.0).
+GOAL_TOLERANCE = 1.0
+
+
+class WorldKnowledge(Protocol):
+    #: the world's name (as its files record it); mode: 'data', 'paper' or 'map' (privileged)
+    world_name: str
+    mode: str
+    #: a content hash (workers cache derived tables by it; graph files record it)
+    key: str
+
+    @property
+    def label(self) -> str:
+        """How results print this knowledge."""
+        ...
+
+    @property
+    def privileged(self) -> bool:
+        """Whether it reads the env (an ablation only)."""
+        ...
+
+    @property
+    def step_limit(self) -> float | None:
+        """The per-axis increment bound sampling projects plans onto (None: no projection)."""
+        ...
+
+    def describe(self) -> dict:
+        """What results files record about it."""
+        ...
+
+    def objective(self, spec) -> "Objective":
+        """What a search tree with `spec` searches toward."""
+        ...
+
+    def shortcut(self, plan: np.ndarray) -> np.ndarray:
+        """The plan to execute."""
+        ...
+
+    def steps_between(self, states, tolerance: float = 0.0) -> np.ndarray:
+        """Fewest env steps at top speed between every pair of `states` [N, D] ([N, N], row = from):
+        the graph composers' waypoint distances."""
+        ...

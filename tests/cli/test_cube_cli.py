@@ -1,0 +1,113 @@
+"""The cube worlds through the command line: `train --env`, `train-controller`, `eval --env` and
+`plan --env` on tiny trained files, and bad input as one line."""
+
+import numpy as np
+
+from cmctd.artifacts import val_path
+
+from cmctd.pointmaze import dataset as ds
+
+
+def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
+    from cmctd.cluster.cli import main
+
+    assert main(["train-controller", "--env", "cube-nine"]) == 2
+    assert main(["train-controller", "--env", "cube-single", "--dataset", str(tmp_path / "none.npz")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("error: unknown env 'cube-nine'")
+    assert err[1].startswith("error: dataset file") and "cmctd-cluster dataset --env cube-single" in err[1]
+
+
+def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys):
+    """`train --env`: the diffusion planner over planned cube states (effector, gripper, cubes)."""
+    from cmctd.cluster.cli import main
+    from cmctd.diffusion.model import load_checkpoint
+
+    world, data = single
+    path = tmp_path / f"{world.dataset_name}.npz"
+    ds.save_dataset(path, data, world.name)
+    ds.save_dataset(val_path(path), data, world.name)
+    out = tmp_path / "planner.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
+                 "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(out)]) == 0
+    model = load_checkpoint(out, world.name)
+    assert model.config.state_dim == world.state_dim == 7 and model.horizon == 200
+    assert model.info["command"].startswith("cmctd-cluster train --env cube-single --horizon 200")
+    assert "--first-frames 0.2" in model.info["command"]           # windows from resets, by default
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--first-frames", "2"]) == 2
+    assert "--first-frames" in capsys.readouterr().err
+    assert main(["train", "--maze", "medium", "--no-offsets"]) == 2
+    assert "for cube envs" in capsys.readouterr().err
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--horizon", "15"]) == 2
+    assert "multiple of 10" in capsys.readouterr().err
+    # longer training in several runs: --init goes on from a checkpoint's weights
+    more = tmp_path / "more.pt"
+    tiny = ["--val-every", "2", "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1"]
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--init", str(out),
+                 "--out", str(more)]) == 0
+    again = load_checkpoint(more, world.name)
+    assert again.info["init"]["checkpoint"] == model.content_hash and again.info["command"].endswith(f"--init {out}")
+    assert not all(np.array_equal(a, b) for a, b in zip(again.net.state_dict().values(), model.net.state_dict().values()))
+    assert model.config.offsets == world.offset_pairs              # effector-cube offsets by default
+    # a checkpoint without offset features (the ablation) is extended with them by --init
+    plain, grown = tmp_path / "plain.pt", tmp_path / "grown.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--no-offsets",
+                 "--out", str(plain)]) == 0
+    assert load_checkpoint(plain, world.name).config.offsets == ()
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--init", str(plain),
+                 "--out", str(grown)]) == 0
+    assert load_checkpoint(grown, world.name).config.offsets == world.offset_pairs
+    capsys.readouterr()
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--layers", "2",
+                 "--init", str(out)]) == 2
+    assert capsys.readouterr().err.strip().startswith("error: checkpoint")
+
+
+def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
+    """`eval --env` and `plan --env` on tiny trained files: the table, results.json's schema, a PNG per
+    run, and bad input as one line."""
+    import json
+
+    from cmctd.cluster.cli import main
+    from cmctd.diffusion.model import load_checkpoint
+
+    world, data = single
+    path = tmp_path / f"{world.dataset_name}.npz"
+    ds.save_dataset(path, data, world.name)
+    ds.save_dataset(val_path(path), data, world.name)
+    planner, controller = tmp_path / "planner.pt", tmp_path / "controller.pt"
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
+                 "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(planner)]) == 0
+    assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5", "--batch", "32",
+                 "--threads", "1", "--eval-starts", "2", "--out", str(controller)]) == 0
+    files = ["--checkpoint", str(planner), "--controller", str(controller)]
+    out = tmp_path / "eval"
+    assert main(["eval", "--env", world.name, "--planner", "online,replan,df", "--tasks", "2", "--seeds", "0",
+                 "--budget", "2", "--samples", "6", "--max-steps", "30", "--out", str(out), *files]) == 0
+    text = capsys.readouterr().out
+    assert "cube-single" in text and "online" in text and "df" in text
+    results = json.loads((out / "results.json").read_text())
+    assert [s["planner"] for s in results["summaries"]] == ["online", "replan", "df"]
+    assert all(0 <= s["success_pct"] <= 100 for s in results["summaries"])
+    assert [r["query"] for r in results["runs"]] == ["task2"] * 3
+    assert all(0 < r["steps"] <= 30 and isinstance(r["success"], bool) for r in results["runs"])
+    assert "cache_hits" in results["runs"][0]["stats"]
+    assert results["command"].startswith("cmctd-cluster eval --env cube-single") and results["knowledge_detail"]["hold"]
+    assert results["planner_checkpoint"] == load_checkpoint(planner).content_hash
+    assert sorted(p.name for p in out.glob("*.png")) == [f"cube-single-{n}-task2-s0.png" for n in ("df", "online", "replan")]
+    plan_out = tmp_path / "plan"
+    assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--out", str(plan_out), *files]) in (0, 1)
+    record = json.loads((plan_out / "cube-single-df-task2-s0.json").read_text())
+    assert len(record["executed"]) == record["steps"] + 1 and (plan_out / "cube-single-df-task2-s0.png").is_file()
+    assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--no-hold", "--out", str(plan_out),
+                 *files]) in (0, 1)
+    assert json.loads((plan_out / "cube-single-df-task2-s0.json").read_text())["knowledge_detail"]["hold"] is False
+    capsys.readouterr()
+    assert main(["eval", "--env", world.name, "--tasks", "7", *files]) == 2
+    assert main(["eval", "--env", world.name, "--planner", "distributed", *files]) == 2
+    assert main(["eval", "--env", world.name, "--controller", str(planner), "--checkpoint", str(planner)]) == 2
+    assert main(["plan", "--env", "cube-nine"]) == 2
+    assert main(["eval", "--maze", "medium", "--env", world.name]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 5 and all(line.startswith("error: ") for line in err)
+    assert "1-5" in err[0] and "distributed" in err[1] and "not a cube controller" in err[2]

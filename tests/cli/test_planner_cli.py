@@ -1,0 +1,54 @@
+"""The PointMaze diffusion planner through the command line: `train`, `eval` and `plan` with a checkpoint
+(a tiny model), and a bad checkpoint as one error line."""
+
+import pytest
+
+from cmctd.cluster.cli import main
+from cmctd.diffusion.model import load_checkpoint, save_checkpoint
+
+
+def test_cli_checkpoint_errors(tmp_path, capsys, tiny_model):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    code = main(["eval", "--maze", "medium", "--planner", "replan", "--checkpoint", str(bad),
+                 "--tasks", "1", "--seeds", "0", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: cannot read checkpoint") and len(err.strip().splitlines()) == 1
+    good = tmp_path / "m.pt"
+    save_checkpoint(tiny_model, good)
+    code = main(["eval", "--maze", "large", "--planner", "replan", "--checkpoint", str(good),
+                 "--tasks", "1", "--seeds", "0", "--out", str(tmp_path / "o")])
+    assert code == 2 and "trained on maze 'medium'" in capsys.readouterr().err
+
+
+def test_train_cli_tiny(tmp_path, capsys):
+    data = tmp_path / "d.npz"
+    assert main(["dataset", "--maze", "medium", "--out", str(data), "--episodes", "6", "--val-episodes", "2"]) == 0
+    out = tmp_path / "c.pt"
+    assert main(["train", "--maze", "medium", "--dataset", str(data), "--steps", "3", "--batch", "8",
+                 "--d-model", "32", "--layers", "1", "--threads", "1", "--out", str(out)]) == 0
+    model = load_checkpoint(out, "medium")
+    assert model.info["train_steps"] == 3 and "cmctd-cluster train --env pointmaze-medium" in model.info["command"]
+    assert main(["train", "--maze", "medium", "--dataset", str(tmp_path / "missing.npz"), "--steps", "3",
+                 "--out", str(out)]) == 2
+
+
+def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path, capsys):
+    ck = tmp_path / "m.pt"
+    save_checkpoint(tiny_model, ck)
+    code = main(["eval", "--maze", "medium", "--planner", "replan,online", "--checkpoint", str(ck),
+                 "--tasks", "3", "--seeds", "0", "--budget", "2", "--samples", "4", "--ddim-steps", "3",
+                 "--max-steps", "120", "--out", str(tmp_path / "ev")])
+    assert code == 0
+    import json
+    runs = json.loads((tmp_path / "ev" / "results.json").read_text())["runs"]
+    assert [r["planner"] for r in runs] == ["replan", "online"]
+    assert runs[0]["stats"]["rounds"] >= 1 and runs[0]["steps"] <= 120
+    assert runs[1]["stats"]["expansions"] == 2 or runs[1]["stats"]["search_success"]
+    code = main(["plan", "--maze", "medium", "--composer", "online", "--checkpoint", str(ck), "--task", "3",
+                 "--budget", "2", "--samples", "4", "--ddim-steps", "3", "--out", str(tmp_path / "pl")])
+    out = capsys.readouterr().out
+    assert code in (0, 1) and "pointmaze-medium task3 online" in out
+    assert (tmp_path / "pl" / "pointmaze-medium-online-task3-s0.png").read_bytes()[:4] == b"\x89PNG"
+    record = json.loads((tmp_path / "pl" / "pointmaze-medium-online-task3-s0.json").read_text())
+    assert record["plan"] and record["executed"][0] == pytest.approx([8.0, 16.0])  # task 3 starts in cell (5, 3)

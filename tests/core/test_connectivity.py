@@ -1,0 +1,35 @@
+"""The Distributed Composer's connectivity graph: plans that pass an origin become edges, stitched into
+the shortest plan."""
+
+import numpy as np
+
+from cmctd.search.connectivity import ConnectivityGraph
+
+
+def test_graph_connects_plans_that_pass_an_origin_and_synthesises_the_shortest_stitch():
+    origins = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0]])
+    g = ConnectivityGraph(np.vstack([origins, [[12.0, 0.0]]]), epsilon=1.0, reversible=False, sinks={3})
+    line = lambda a, b, n: np.linspace(a, b, n)  # noqa: E731
+    assert g.add_plan(0, line([0, 0], [4.5, 0], 46)) == [1]          # passes origin 1 within 1.0
+    assert g.graph.edges[0, 1]["cost"] == 31                           # cut at its first frame within ε
+    assert g.synthesize(0, 3) is None
+    g.add_plan(1, line([4, 0], [12, 0], 81))                           # origin 1 -> 2 and -> goal
+    s = g.synthesize(0, 3)
+    assert s.path == [0, 1, 3] and s.steps == 31 + 71
+    assert np.allclose(s.plan[0], origins[0]) and np.linalg.norm(s.plan[-1] - [12, 0]) < 1.0
+    g.add_plan(0, line([0, 0], [12, 0], 61))                           # a direct, shorter plan wins
+    assert g.synthesize(0, 3).path == [0, 3]
+
+
+def test_reversible_edges_let_a_plan_through_the_start_connect_it():
+    origins = np.array([[0.0, 0.0], [-4.0, 0.0]])
+    plan = np.linspace([-4.0, 0.0], [8.0, 0.0], 61)                   # tree 1 passes the start on its way
+    points = np.vstack([origins, [[8.0, 0.0]]])
+    one_way = ConnectivityGraph(points, reversible=False, sinks={2})
+    one_way.add_plan(1, plan)
+    assert one_way.synthesize(0, 2) is None
+    both = ConnectivityGraph(points, reversible=True, sinks={2})
+    both.add_plan(1, plan)
+    s = both.synthesize(0, 2)
+    assert s.path == [0, 1, 2]
+    assert np.abs(np.diff(s.plan, axis=0)).max() <= 1.0                # the stitch hops less than ε

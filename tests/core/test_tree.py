@@ -1,0 +1,163 @@
+"""The Online Composer's tree: UCT and backup on a hand-built tree, stitching, stopping, a search."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.line_sampler import LineSampler
+
+from cmctd.pointmaze.knowledge import from_geometry
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.search.tree import Node, SearchSpec, SearchTree
+
+# a corridor of four free cells and a U-shaped maze, world xy = (4j - 4, 4i - 4)
+CORRIDOR = np.array([[1, 1, 1, 1, 1, 1],
+                     [1, 0, 0, 0, 0, 1],
+                     [1, 1, 1, 1, 1, 1]])
+U_MAZE = np.array([[1, 1, 1, 1, 1],
+                   [1, 0, 0, 0, 1],
+                   [1, 1, 1, 0, 1],
+                   [1, 0, 0, 0, 1],
+                   [1, 1, 1, 1, 1]])
+
+
+def spec(target, **kw):
+    return SearchSpec(target=target, guidance=(0.0, 1.0, 4.0), samples=12, **kw)
+
+
+def test_uct_selection_and_max_backup_on_hand_built_tree():
+    g = MazeGeometry("corridor", CORRIDOR)
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), children=2))
+    seg = np.zeros((2, 2))
+    tree.nodes += [Node(0, seg, 1, visits=10, value=0.5), Node(0, seg, 1, visits=2, value=0.3)]
+    tree.nodes[0].children = [1, 2]
+    tree.nodes[0].visits = 12
+    # UCT: 0.5 + sqrt(2) sqrt(ln 12 / 10) = 1.20 vs 0.3 + sqrt(2) sqrt(ln 12 / 2) = 1.87
+    assert tree.uct(1, 12) == pytest.approx(0.5 + math.sqrt(2) * math.sqrt(math.log(12) / 10))
+    assert tree.select() == 2
+    tree.nodes[2].visits = 200
+    assert tree.select() == 1
+    tree.nodes.append(Node(1, seg, 2))
+    tree.nodes[1].children = [3]
+    tree.backpropagate(3, 0.9)
+    assert [tree.nodes[i].visits for i in (3, 1, 0)] == [1, 11, 13]
+    assert [tree.nodes[i].value for i in (3, 1, 0)] == [0.9, 0.9, 0.9]
+    tree.backpropagate(3, 0.2)  # max backup: a worse rollout lowers nothing
+    assert tree.nodes[1].value == 0.9 and tree.nodes[2].value == 0.3
+
+
+def test_unvisited_child_first_and_full_nodes_skipped():
+    g = MazeGeometry("corridor", CORRIDOR)
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), children=1))
+    seg = np.zeros((2, 2))
+    tree.nodes.append(Node(0, seg, 1, visits=5, value=0.9))
+    tree.nodes[0].children = [1]
+    tree.nodes[0].visits = 5
+    assert tree.select() == 1  # root is full (one child allowed), descend to the child
+
+
+def test_stitching_conditions_children_on_parent_end():
+    g = MazeGeometry("corridor", CORRIDOR)
+    sampler = LineSampler()
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), fast_replanning=False, budget=3))
+    tree.grow(sampler, np.random.default_rng(0))
+    assert tree.expansions == 3
+    for index, node in enumerate(tree.nodes[1:], start=1):
+        parent_end = tree.nodes[node.parent].segment[-1]
+        assert np.allclose(node.segment[0], parent_end)                    # continuity
+        plan = tree.plan(index)
+        assert np.abs(np.diff(plan, axis=0)).max() <= 0.2 + 1e-9            # within the speed limit
+    # the second-level expansion saw the parent's tail as its history
+    deep = [h for h in sampler.histories if h is not None and not np.allclose(h[0, 0], h[0, -1])]
+    assert deep, "a child's request must carry its parent's frames"
+
+
+def test_two_hop_task_needs_two_plans_and_stops_at_goal():
+    g = MazeGeometry("corridor", CORRIDOR)
+    sampler = LineSampler()
+    goal = (7.0, 0.0)   # 7 away: one 20-step plan covers 4
+    one = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, max_concat=1, budget=20))
+    one.grow(sampler, np.random.default_rng(1))
+    assert not one.result().success
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, budget=50))
+    tree.grow(sampler, np.random.default_rng(1))
+    r = tree.result()
+    assert r.success and r.reason == "reached"
+    assert np.linalg.norm(r.plan[-1] - np.array(goal)) <= 1.0
+    assert tree.nodes[tree.goal_node].depth >= 2
+    assert r.expansions < 50           # stopped at the goal, not at the budget
+    assert not g.segment_hits_wall(r.plan[:-1], r.plan[1:]).any()
+
+
+def test_search_finds_way_around_a_wall():
+    g = MazeGeometry("u", U_MAZE)
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))    # straight line crosses the wall row 2
+    tree = SearchTree(from_geometry(g), start, spec(tuple(goal), budget=200, max_concat=10))
+    tree.grow(LineSampler(), np.random.default_rng(0))
+    r = tree.result()
+    assert r.success
+    assert not g.segment_hits_wall(r.plan[:-1], r.plan[1:]).any()
+    assert g.is_free(r.plan, radius=1e-9).all()
+
+
+def test_budget_and_determinism():
+    g = MazeGeometry("u", U_MAZE)
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
+    runs = []
+    for _ in range(2):
+        tree = SearchTree(from_geometry(g), start, spec(tuple(goal), budget=3))
+        tree.grow(LineSampler(), np.random.default_rng(4))
+        runs.append(tree)
+    assert runs[0].expansions == 3 and runs[0].result().reason == "budget"
+    assert all(np.array_equal(a.segment, b.segment) for a, b in zip(runs[0].nodes, runs[1].nodes))
+
+
+class RecordingSampler(LineSampler):
+    """Keeps every batch of candidates it returned."""
+
+    def __init__(self):
+        super().__init__()
+        self.outputs = []
+
+    def sample_many(self, calls):
+        out = super().sample_many(calls)
+        self.outputs.extend(out)
+        return out
+
+
+@pytest.mark.parametrize("greedy", [0, 1, 2])
+def test_greedy_children_take_the_candidate_that_ends_nearest(greedy):
+    from cmctd.search.reward import score_plans
+
+    g = MazeGeometry("corridor", CORRIDOR)
+    goal = (12.0, 0.0)                  # 12 away, a plan covers 4: no candidate arrives
+    picked_nearest = []
+    for seed in range(6):
+        sampler = RecordingSampler()
+        tree = SearchTree(from_geometry(g), (0.0, 0.0), spec(goal, greedy_children=greedy, fast_replanning=False))
+        kids = tree.expand(0, sampler, np.random.default_rng(seed))
+        assert len(kids) == 2
+        for slot, kid in enumerate(kids):
+            plans = sampler.outputs[slot]
+            scores = score_plans(from_geometry(g), plans, np.array(goal), distance=tree.distance)
+            nearest = int(np.argmin(np.where(scores.valid, scores.final_distance, np.inf)))
+            is_nearest = np.array_equal(tree.nodes[kid].segment, plans[nearest])
+            if slot < greedy:
+                assert is_nearest
+            else:
+                picked_nearest.append(is_nearest)
+    if picked_nearest:
+        assert not all(picked_nearest)          # the other children are drawn at random among valid plans
+
+
+def test_maze_progress_rewards_going_round_the_wall():
+    g = MazeGeometry("u", U_MAZE)
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))
+    bend = g.ij_to_xy((1, 3))           # further from the goal in a straight line, nearer along the maze
+    maze = SearchTree(from_geometry(g), start, spec(tuple(goal)))
+    straight = SearchTree(from_geometry(g), start, spec(tuple(goal), progress="straight"))
+    assert maze._progress_reward(bend) > 0.25
+    assert straight._progress_reward(bend) == 0.0
+    with pytest.raises(ValueError, match="progress"):
+        SearchTree(from_geometry(g), start, spec(tuple(goal), progress="sideways"))

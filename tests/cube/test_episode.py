@@ -1,0 +1,31 @@
+"""One cube task in MuJoCo: its goal read from the goal observation, plans followed by the controller."""
+
+import numpy as np
+import pytest
+
+from tests.cube.test_controller import _episodes
+
+from cmctd.cube.controller import ControllerTraining, train_controller
+from cmctd.errors import UserError
+
+
+def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_plans(single):
+    from cmctd.cube.episode import STEP_LIMITS, CubeEpisode
+
+    world, data = single
+    eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
+    c = train_controller(world, eps[:1], acts[:1], eps[1:], acts[1:],
+                         training=ControllerTraining(steps=5, batch=32, threads=1))
+    ep = CubeEpisode(world, 1, c, seed=0)
+    try:
+        task_goal = ep.env.unwrapped.task_infos[0]["goal_xyzs"]            # the evaluator's view
+        assert np.allclose(ep.goal_cubes, task_goal, atol=0.02)
+        assert ep.max_steps == STEP_LIMITS[1] and ep.start_state.shape == (world.state_dim,)
+        plan = np.repeat(ep.start_state[None], 31, axis=0)
+        result = ep.follow(plan)
+        assert result.steps == 30 + 20 and ep.steps == 50 and len(ep.states) == 51
+        assert not ep.success
+    finally:
+        ep.close()
+    with pytest.raises(UserError, match="cube tasks are 1-5, got 6"):
+        CubeEpisode(world, 6, c)

@@ -1,0 +1,94 @@
+"""The Distributed Composer's pieces without Ray: tree worker, search and the canonical reading order of
+the trees' reports, on an S-shaped maze with the line sampler (`s_job`, shared by the Ray and cluster tests)."""
+
+import numpy as np
+
+from tests.line_sampler import LineSampler
+
+from cmctd.pointmaze.knowledge import from_geometry
+from cmctd.pointmaze.maze import MazeGeometry
+from cmctd.search.tree import SearchSpec
+from cmctd.runtime.backend import LocalBackend
+from cmctd.runtime.distributed import distributed_job
+from cmctd.runtime.graph_search import SearchSettings, run_search
+from cmctd.runtime.trees import LocalTrees
+from cmctd.runtime.tree_worker import TreeWorker
+
+# an S-shaped maze: the start (1,1) and goal (5,1) are 16 apart in a straight line but ~48 along the maze
+S_MAZE = np.array([[1, 1, 1, 1, 1, 1, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 1, 1, 1, 1, 0, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 0, 1, 1, 1, 1, 1],
+                   [1, 0, 0, 0, 0, 0, 1],
+                   [1, 1, 1, 1, 1, 1, 1]])
+GEOMETRY = MazeGeometry("s", S_MAZE)
+KNOWLEDGE = from_geometry(GEOMETRY)
+
+
+def s_job(seed=0, iterations=60, **kw):
+    g = GEOMETRY
+    start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((5, 1))
+    origins = np.stack([start] + [g.ij_to_xy(c) for c in [(1, 5), (3, 5), (3, 1), (5, 5)]])
+    spec = SearchSpec(target=tuple(goal), guidance=(0.0, 1.0, 4.0), samples=12, budget=2 * iterations, max_concat=6)
+    settings = SearchSettings(iterations=iterations, per_call=2, **kw)
+    return distributed_job(f"s-{seed}", KNOWLEDGE, origins, goal, spec, seed, settings)
+
+
+def test_worker_stop_before_start_and_deterministic_replay():
+    job = s_job().trees[0]
+    worker = TreeWorker(LineSampler())
+    worker.stop(5)
+    assert worker.grow(0, job, 0, 2, run_id=5).stopped              # a stop that came first still stops
+    assert worker.tree is None
+    reports = [worker.grow(0, job, r, 2, run_id=6).plans for r in range(3)]
+    fresh = TreeWorker(LineSampler())                                 # e.g. a restarted actor
+    replayed = fresh.grow(0, job, 2, 2, run_id=6).plans               # asked for round 2 straight away
+    assert len(replayed) == len(reports[2]) and all(np.array_equal(a, b) for a, b in zip(replayed, reports[2]))
+
+
+def test_distributed_search_in_process_reaches_goal_and_is_deterministic():
+    a = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
+    b = LocalBackend(LineSampler()).search(s_job(seed=1))
+    assert a.success and a.reason == "fits" and a.plan_steps <= 1000
+    assert a.path[0] == 0 and a.path[-1] == 5
+    assert np.linalg.norm(a.plan[-1] - GEOMETRY.ij_to_xy((5, 1))) < 1.0
+    assert np.array_equal(a.plan, b.plan) and a.edges == b.edges
+    assert not GEOMETRY.segment_hits_wall(a.plan[:-1], a.plan[1:]).any()
+
+
+def test_search_stops_at_the_first_plan_that_fits():
+    full = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
+    # the same search with a length limit nothing can meet runs every tree to its cap
+    capped = run_search(s_job(seed=1, full_horizon=10), LocalTrees(LineSampler()), run_id=1)
+    assert full.success and not capped.success and capped.reason in ("too long", "no path")
+    assert full.expansions < capped.expansions
+
+
+def test_canonical_reports_keep_only_the_next_rounds_started():
+    from cmctd.runtime.tree_worker import TreeReport
+    from cmctd.runtime.trees import canonical_reports
+
+    class Pool:
+        """Records what is started and what is outstanding; tree 1 is done after its first round."""
+
+        lookahead = 2
+
+        def __init__(self):
+            self.started, self.outstanding, self.most = [], set(), 0
+
+        def submit(self, index, job, round_, iterations, run_id):
+            self.started.append((round_, index))
+            self.outstanding.add((round_, index))
+            self.most = max(self.most, len(self.outstanding))
+            return round_, index
+
+        def result(self, handle, index, round_):
+            self.outstanding.discard(handle)
+            return TreeReport(index, round_, [], done=index == 1)
+
+    pool = Pool()
+    read = [(rep.round, rep.tree) for rep in canonical_reports(pool, [None] * 4, 3, 1, run_id=1)]
+    assert read == [(0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 2), (2, 3)]
+    assert pool.most <= 1 + pool.lookahead                        # never more than the next rounds started
+    assert (1, 1) not in pool.started and (2, 1) not in pool.started     # none for a tree that is done
