@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import ray
 
-from cmctd.diffusion.guidance import guidance_set
+from cmctd.pointmaze.family import guidance_set
 from cmctd.pointmaze.knowledge_file import load_knowledge
 from cmctd.diffusion.request import DEFAULT_STEPS, candidates_request
 from cmctd.diffusion.sampler import SampleCall

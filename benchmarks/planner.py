@@ -21,8 +21,8 @@ import time
 import numpy as np
 import torch
 
-from cmctd.diffusion.guidance import guidance_set
-from cmctd.pointmaze.knowledge import mode_label
+from cmctd.pointmaze.family import guidance_set
+from cmctd.search.knowledge import mode_label
 from cmctd.pointmaze.knowledge_file import load_knowledge
 from cmctd.pointmaze.maze import STEP
 from cmctd.diffusion.model import load_checkpoint, shipped_checkpoint

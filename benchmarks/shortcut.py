@@ -25,7 +25,7 @@ from cmctd.families import resolve_world
 from cmctd.planning.evaluation import run_item
 from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.pointmaze.paths import shortcut, straight_shortcut
-from cmctd.pointmaze.knowledge import mode_label
+from cmctd.search.knowledge import mode_label
 from cmctd.planning.registry import PlannerSettings
 from cmctd.pointmaze.world import load_world, task_query
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 from cmctd.errors import UserError
@@ -32,3 +33,20 @@ def cache_dir() -> Path:
 def val_path(path: Path) -> Path:
     """OGBench's convention: the validation file sits beside the training file."""
     return Path(str(path).replace(".npz", "-val.npz"))
+
+
+def output_folder(folder: Path) -> Path:
+    """Create `folder` and prove a file can be written there, before any work starts."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as e:
+        raise UserError(f"cannot write to {folder}: {e.strerror or e}; choose another --out") from None
+    return folder
+
+
+def output_file(path: Path) -> Path:
+    """`output_folder` for the folder a file is written into."""
+    output_folder(Path(path).parent)
+    return Path(path)

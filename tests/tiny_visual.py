@@ -9,7 +9,7 @@ import torch
 
 from cmctd.artifacts import val_path
 
-from cmctd.pointmaze import dataset as ds
+from cmctd.planning import dataset_file
 from cmctd.pointmaze import occupancy
 from cmctd.visual import data as visual_data
 from cmctd.visual import knowledge as visual_knowledge
@@ -36,8 +36,8 @@ def make_files(root):
     torch.set_num_threads(1)
     world = load_visual_world(NAME)
     data = root / f"{world.dataset_name}.npz"
-    ds.save_dataset(data, visual_data.navigate_episodes(world, 0, "train", 0, 2), world.name)
-    ds.save_dataset(val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
+    dataset_file.save_dataset(data, visual_data.navigate_episodes(world, 0, "train", 0, 2), world.name)
+    dataset_file.save_dataset(val_path(data), visual_data.navigate_episodes(world, 0, "val", 0, 1), world.name)
     vision, planner = root / "vision.pt", root / "planner.pt"
     assert main(["train-vision", "--env", NAME, "--dataset", str(data), "--vae-steps", "3", "--head-steps", "3",
                  "--reach", "4", "--threads", "1", "--out", str(vision)]) == 0

@@ -12,9 +12,9 @@ from tqdm import tqdm
 
 from cmctd.artifacts import cache_dir, val_path
 
-from cmctd.pointmaze import dataset as ds
 from cmctd.cube import data as play_data
-from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.cluster.commands.options import at_most
+from cmctd.artifacts import output_file
 from cmctd.errors import UserError
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
 from cmctd.cube.controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,

@@ -12,14 +12,15 @@ from typing import Callable
 from tqdm import tqdm
 
 from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list,
-                                            output_folder, runtime_from_args, settings_from_args)
+                                            runtime_from_args, settings_from_args)
+from cmctd.artifacts import output_folder
 from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
 from cmctd.cluster.composers import make_composer
 from cmctd.families import FAMILIES
 from cmctd.planning.episode import MAX_EPISODE_STEPS
 from cmctd.planning.evaluation import Run, RunResult, Summary, evaluate
 from cmctd.planning.family import ItemSpec
-from cmctd.pointmaze.knowledge import mode_label
+from cmctd.search.knowledge import mode_label
 
 
 def add_parser(sub) -> None:

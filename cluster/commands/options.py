@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-import tempfile
 from pathlib import Path
 
 from cmctd.cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
-from cmctd.pointmaze.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
+from cmctd.search.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
 from cmctd.planning.registry import PlannerSettings
 from cmctd.diffusion.schedule import NUM_LEVELS
 from cmctd.runtime.graph_search import SearchSettings
-from cmctd.pointmaze.world import MAZES
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -77,29 +75,6 @@ def at_most(limit: int, why: str):
         return value
 
     return parse
-
-
-def output_folder(folder: Path) -> Path:
-    """Create `folder` and prove a file can be written there, before any work starts."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
-            pass
-    except OSError as e:
-        raise UserError(f"cannot write to {folder}: {e.strerror or e}; choose another --out") from None
-    return folder
-
-
-def output_file(path: Path) -> Path:
-    """`output_folder` for the folder a file is written into."""
-    output_folder(Path(path).parent)
-    return Path(path)
-
-
-def add_maze(parser: argparse.ArgumentParser, required: bool = True) -> None:
-    # Not `choices=`: an unknown maze must be one `error:` line with exit 2 from our own check.
-    parser.add_argument("--maze", required=required, metavar="{" + ",".join(MAZES) + "}",
-                        help="PointMaze world")
 
 
 def add_query(parser: argparse.ArgumentParser, many: bool) -> None:
@@ -208,3 +183,24 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            progress="straight" if args.straight_progress else "free",
                            fast_replanning=not args.no_fast_replanning,
                            shortcut=not args.no_shortcut)
+
+
+class Bars:
+    """Progress bars for a family's long jobs (`cmctd.planning.family.Progress`): `bars(description,
+    total)` opens one and returns the callback that takes the count done so far; `close()` ends them."""
+
+    def __init__(self, unit: str = "ep"):
+        self.unit, self.open = unit, []
+
+    def __call__(self, description: str, total: int):
+        from tqdm import tqdm
+
+        if self.open:                              # one at a time: the last one is done
+            self.open.pop().close()
+        bar = tqdm(total=total, desc=description, unit=self.unit)
+        self.open.append(bar)
+        return lambda k: bar.update(k - bar.n)
+
+    def close(self) -> None:
+        while self.open:
+            self.open.pop().close()

@@ -12,9 +12,9 @@ from tqdm import tqdm
 
 from cmctd.artifacts import cache_dir, val_path
 
-from cmctd.pointmaze import dataset as ds
 from cmctd.visual import data as visual_data
-from cmctd.cluster.commands.options import at_most, output_file
+from cmctd.cluster.commands.options import at_most
+from cmctd.artifacts import output_file
 from cmctd.errors import UserError
 from cmctd.diffusion.model import shipped_checkpoint
 from cmctd.visual.vae import ENCODERS, VAEConfig

@@ -5,12 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cmctd.cluster.commands.options import at_most, output_file
-from cmctd.cluster.commands.worlds import add_world, dispatch
-from cmctd.pointmaze.family import maze_of
-from cmctd.pointmaze import dataset as ds
-from cmctd.search.waypoints import WAYPOINT_COUNTS, compute_waypoints, save_waypoints, waypoints_path
-from cmctd.pointmaze.world import load_world
+from cmctd.cluster.commands.options import at_most
+from cmctd.cluster.commands.worlds import add_world, worlds_from_args
 
 
 def add_parser(sub) -> None:
@@ -20,7 +16,7 @@ def add_parser(sub) -> None:
                                    "origins. Writes the file the composers read (the shipped one by default). "
                                    "A visual env's waypoints are written with its knowledge file "
                                    "(`cmctd-cluster knowledge --env ENV`, or `train --env ENV`).")
-    add_world(p, families=("pointmaze",))
+    add_world(p)
     p.add_argument("--count", type=at_most(10000, "a tree actor per waypoint"), default=None,
                    help="number of waypoints (default: 10 / 30 / 70 for medium / large / giant)")
     p.add_argument("--dataset", type=Path, default=None, help="training dataset (default: the generated one)")
@@ -30,18 +26,6 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return dispatch(args, {"pointmaze": run_maze})
-
-
-def run_maze(args: argparse.Namespace, name: str) -> int:
-    world = load_world(maze_of(name))
-    out = output_file(args.out or waypoints_path(world.name))
-    path = args.dataset or ds.default_dataset_path(world.name)
-    data = ds.load_dataset(path, world.name)
-    ds.check_positions(world, data, path)
-    k = args.count or WAYPOINT_COUNTS[world.name]
-    points = compute_waypoints(data["observations"], k, args.seed)
-    save_waypoints(out, world.name, points, f"k-means (k={k}, seed {args.seed}) of {path.name}")
-    free = world.geometry.wall_clearance(points)
-    print(f"{world.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}")
+    (family, world), = worlds_from_args(args)
+    print(family.make_waypoints(world, args.dataset, args.out, args.count, args.seed))
     return 0

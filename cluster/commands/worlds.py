@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from cmctd.errors import UserError
 from cmctd.families import FAMILIES, resolve_world, world_names
@@ -62,13 +62,3 @@ def world_options(args: argparse.Namespace, family: Family, named: list[Family] 
             if getattr(args, o.dest, None) not in (None, False):
                 raise UserError(f"{o.flag} is for {other.name} worlds ({', '.join(other.worlds())})")
     return {o.dest: getattr(args, o.dest, None) for o in family.options}
-
-
-def dispatch(args: argparse.Namespace, runners: dict[str, Callable[[argparse.Namespace, str], int]]) -> int:
-    """Run the one world --env names with its family's runner of this command (`runners` by family name:
-    the families the command serves)."""
-    (family, world), = worlds_from_args(args)
-    if family.name not in runners:
-        raise UserError(f"{world} is a {family.name} world; this command is for "
-                        f"{', '.join(runners)} worlds")
-    return runners[family.name](args, world)

@@ -28,6 +28,9 @@ from cmctd.errors import UserError
 from cmctd.cube.reward import implausible
 
 EPISODE_STEPS = 1001
+#: Play data by default: OGBench's play sets hold 1000 (single, double), 3000 (triple) and 5000 (quadruple)
+#: episodes; here fewer, sized by what 2 cores make in reasonable time (docs/cube.md).
+PLAY_EPISODES = {"cube-single": 300, "cube-double": 500, "cube-triple": 1000, "cube-quadruple": 1000}
 ORACLE_NOISE = 0.1
 ORACLE_SMOOTHING = 0.5
 #: Episodes per part file (one unit of work for a process; ~30 s of stepping here).
@@ -39,7 +42,7 @@ def default_path(world: CubeWorld) -> Path:
 
 
 def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:
-    """One split of `world`'s play data, checked (`cmctd.pointmaze.dataset.load_dataset`, and observations of the
+    """One split of `world`'s play data, checked (`cmctd.planning.dataset_file.load_dataset`, and observations of the
     world's size)."""
     data = load_dataset(path, world.name, extra=())
     if data["observations"].shape[1:] != (world.obs_dim,):

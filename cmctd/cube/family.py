@@ -4,20 +4,33 @@ the hooks shared code calls (`cmctd.planning.family.Family`)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from cmctd.artifacts import val_path
+from cmctd.cube import data as play_data
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
 from cmctd.cube.files import CUBE_TOLERANCE, REPLAN_SAMPLES, load_cube_setup
-from cmctd.cube.knowledge import CUBE_GUIDANCE
+from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
 from cmctd.cube.plotting import save_cube_episode
-from cmctd.cube.world import CUBE_ENVS
+from cmctd.cube.world import CUBE_ENVS, load_cube_world
+from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
+from cmctd.planning.data_parts import default_workers
 from cmctd.planning.evaluation import Run
-from cmctd.planning.family import ItemSpec, PlannerDefaults, Setup, WorldOption
+from cmctd.planning.family import DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption
 from cmctd.planning.planner import Planner
 from cmctd.planning.registry import PlannerSettings
+
+
+#: Env steps per cube plan (the paper: 200 single, 500 multi-cube; here 200 for all, composed by the search).
+CUBE_HORIZON = 200
+#: Training windows starting at an episode's reset (every OGBench task starts at a reset; otherwise 1 window
+#: in ~800).
+CUBE_FIRST_FRAMES = 0.2
+#: Longest Fourier period of the cube planner's position features: the arm's workspace, in metres.
+CUBE_PERIOD = 1.0
 
 
 class CubeFamily:
@@ -32,7 +45,11 @@ class CubeFamily:
                     "reusing moves the search solved before"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
+        WorldOption("--no-offsets", "no_offsets", "cube worlds: train without the effector-cube and cube-cube "
+                    "offset features (the ablation; an --init checkpoint without them is extended by default)",
+                    commands=("train",)),
     )
+    dataset_on_demand = False           # a play dataset takes tens of minutes: made on request only
 
     def worlds(self) -> tuple[str, ...]:
         return CUBE_ENVS
@@ -83,6 +100,55 @@ class CubeFamily:
 
     def draw(self, path: Path, setup: Setup, run: Run, planner: Planner, title: str) -> None:
         save_cube_episode(path, run.episode, title)
+
+
+    # ---- offline files --------------------------------------------------------------------------------
+    def files_name(self, world: str) -> str:
+        return world
+
+    def dataset_path(self, world: str) -> Path:
+        return play_data.default_path(load_cube_world(world))
+
+    def make_dataset(self, world: str, train: Path, request: DatasetRequest, progress: Progress) -> str:
+        w = load_cube_world(world)
+        episodes = request.episodes or play_data.PLAY_EPISODES[w.name]
+        val_episodes = request.val_episodes or max(1, episodes // 10)
+        workers = request.workers or default_workers()
+        play_data.generate_play(w, train, episodes, val_episodes, request.seed, workers,
+                                progress=progress(f"{w.name} play", episodes + val_episodes))
+        return f"{episodes} + {val_episodes} episodes of {play_data.EPISODE_STEPS} steps, {workers} processes"
+
+    def dataset_stats(self, world: str, path: Path) -> dict:
+        w = load_cube_world(world)
+        return play_data.play_stats(w, play_data.load_play(path, w))
+
+    def training_set(self, world: str, dataset: Path | None, out: Path | None, d_model: int, layers: int,
+                     options: Mapping[str, Any], note: Callable[[str], None]) -> TrainingSet:
+        """Plans of `CubeWorld.plan_states` (effector, gripper opening, each cube), `--horizon` env steps
+        each; the data's top speed is recorded beside the network (what `CubeKnowledge` reads)."""
+        w = load_cube_world(world)
+        horizon = options.get("horizon") or CUBE_HORIZON
+        if horizon % 10:
+            raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+        path = dataset or play_data.default_path(w)
+        data = {}
+        for split, p in (("train", path), ("val", val_path(path))):
+            obs = play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
+            data[split] = w.plan_states(obs)
+        no_offsets = bool(options.get("no_offsets"))
+        net_config = NetConfig(d_model=d_model, layers=layers, state_dim=w.state_dim, grid_dim=0,
+                               plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD,
+                               offsets=() if no_offsets else w.offset_pairs)
+        return TrainingSet(w.name, data, net_config, f"--env {w.name} --horizon {horizon}"
+                           + (" --no-offsets" if no_offsets else ""), None,
+                           {"speed": data_speed(data["train"], w)}, first_frames=CUBE_FIRST_FRAMES)
+
+    def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
+        raise UserError(f"{world} has no knowledge file: what a cube planner knows (the data's top speed) is "
+                        f"recorded in its checkpoint by `cmctd-cluster train --env {world}`")
+
+    def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
+        raise UserError(f"{world} has no waypoints (its planners: {', '.join(self.planners)})")
 
 
 FAMILY = CubeFamily()

@@ -12,7 +12,7 @@ from pathlib import Path
 from cmctd.artifacts import cache_dir, find_artifact
 from cmctd.cube.world import CubeWorld, load_cube_world
 from cmctd.cube.controller import CubeController, load_controller
-from cmctd.cube.knowledge import CUBE_GUIDANCE, CubeKnowledge
+from cmctd.cube.knowledge import CubeKnowledge
 from cmctd.errors import UserError
 from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpoint
 

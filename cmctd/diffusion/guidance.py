@@ -66,20 +66,3 @@ def hold_projection(frames: torch.Tensor, starts: torch.Tensor, hold: Hold) -> t
     out = frames.clone()
     out[..., hold.holder:hold.holder + 3] = holder[:, 1:] + shift[:, 1:]                 # the start stays
     return out
-
-
-#: Guidance sets per maze. Medium and large: the paper's (appendix C.4.1, adopted from MCTD). Giant: the
-#: same set, not the paper's {0.5, 1, 2, 3, 4}: with our model and guidance units, best-of-50 from the
-#: giant task starts over the paper's set gave 18-26 % plans clear of walls (3 starts), unguided plans
-#: 80-86 % with as much progress along the maze, and Online Composer trees on the 5 giant tasks, seed 0,
-#: reached 1 of 5 goals with the paper's set and 4 of 5 with this one.
-GUIDANCE_SETS = {
-    "medium": (0.0, 0.1, 0.5, 1.0, 2.0),
-    "large": (0.0, 0.1, 0.5, 1.0, 2.0),
-    "giant": (0.0, 0.1, 0.5, 1.0, 2.0),
-}
-
-
-def guidance_set(maze: str) -> tuple[float, ...]:
-    """The guidance levels a node expansion spreads its best-of-N candidates over."""
-    return GUIDANCE_SETS.get(maze, GUIDANCE_SETS["medium"])

@@ -73,6 +73,37 @@ class ItemSpec:
     noisy: bool = False
 
 
+#: `progress(description, total)` -> a callback a long job calls with the count done so far (the CLI's bars).
+Progress = Callable[[str, int], Callable[[int], None]]
+
+
+@dataclass(frozen=True)
+class DatasetRequest:
+    """How much data `Family.make_dataset` makes: episodes (None: the family's default), validation
+    episodes (None: the family's default), the generator's seed and processes (None: the CPUs)."""
+
+    episodes: int | None = None
+    val_episodes: int | None = None
+    seed: int = 0
+    workers: int | None = None
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """What a family's planner is trained on: planned-state episodes per split ('train', 'val': [E, L, D]),
+    the network's configuration, the world's flags in the recorded command, where a checkpoint of it
+    ships (None: nowhere), what the planner learns of its world beside the network (`info`), and the
+    default share of training windows that start at an episode's reset."""
+
+    name: str
+    data: Mapping[str, np.ndarray]
+    net_config: Any
+    flags: str
+    shipped: Path | None = None
+    info: dict = field(default_factory=dict)
+    first_frames: float = 0.0
+
+
 @dataclass(frozen=True, eq=False)
 class Setup:
     """One world's learned files, loaded: what every planner is built from. name: the world as results
@@ -150,4 +181,40 @@ class Family(Protocol):
 
     def draw(self, path: Path, setup: Setup, run: "Run", planner: "Planner", title: str) -> None:
         """A run's PNG."""
+        ...
+
+    # ---- the offline files: datasets, training sets, knowledge, waypoints ------------------------------
+    #: whether `train` makes a missing dataset first (cheap ones only)
+    dataset_on_demand: bool
+
+    def files_name(self, world: str) -> str:
+        """The name `world`'s files record and are named by ('giant' for pointmaze-giant)."""
+        ...
+
+    def dataset_path(self, world: str) -> Path:
+        """Where `world`'s training dataset is made by default (the validation split beside it)."""
+        ...
+
+    def make_dataset(self, world: str, train: Path, request: DatasetRequest, progress: Progress) -> str:
+        """Make the training and validation splits of `world`'s dataset (`train` and the file beside it);
+        returns what was made, as the CLI reports it ('5000 + 500 episodes')."""
+        ...
+
+    def dataset_stats(self, world: str, path: Path) -> dict:
+        """One split's statistics against its protocol (JSON)."""
+        ...
+
+    def training_set(self, world: str, dataset: Path | None, out: Path | None, d_model: int, layers: int,
+                     options: Mapping[str, Any], note: Callable[[str], None]) -> TrainingSet:
+        """What `world`'s planner is trained on, from `dataset` (None: the default one); `out`: where the
+        checkpoint goes when named (files made beside it go there too); `note`: progress lines."""
+        ...
+
+    def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
+        """Estimate what `world`'s planners know from its dataset alone and write it (`out`, else the
+        default file); returns the summary `knowledge` prints."""
+        ...
+
+    def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
+        """Compute and write `world`'s graph-composer waypoints; returns what `waypoints` prints."""
         ...

@@ -21,10 +21,9 @@ from cmctd.planning.family import Setup
 from cmctd.planning.online import OnlineComposer
 from cmctd.planning.planner import Planner
 from cmctd.planning.replan import EXECUTE_STEPS, DiffusionForcingPlanner, ReplanPlanner
+from cmctd.search.knowledge import DEFAULT_MODE
 from cmctd.search.tree import SearchSpec
 
-#: Modes of what a planner knows (`--knowledge`); `data` is every family's default.
-DEFAULT_KNOWLEDGE = "data"
 #: Guidance of the Diffusion Forcing baseline (the paper's).
 DF_GUIDANCE = 2.0
 #: The graph composers: built over a back end (`cmctd.cluster.composers`).
@@ -46,7 +45,7 @@ class PlannerSettings:
     progress: str = "free"
     fast_replanning: bool = True
     shortcut: bool = True
-    knowledge: str = DEFAULT_KNOWLEDGE
+    knowledge: str = DEFAULT_MODE
     knowledge_file: Path | None = None
 
 

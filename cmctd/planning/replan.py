@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.planning.episode import Episode
-from cmctd.diffusion.guidance import guidance_set
 from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.diffusion.model import PlannerModel
@@ -29,8 +28,8 @@ class ReplanPlanner(Planner):
 
     name = "replan"
 
-    def __init__(self, model: PlannerModel, knowledge: WorldKnowledge, *, samples: int = 1, steps: int = DEFAULT_STEPS,
-                 execute: int = EXECUTE_STEPS, scales: tuple[float, ...] | None = None, shortcut: bool = True,
+    def __init__(self, model: PlannerModel, knowledge: WorldKnowledge, *, scales: tuple[float, ...], samples: int = 1,
+                 steps: int = DEFAULT_STEPS, execute: int = EXECUTE_STEPS, shortcut: bool = True,
                  tolerance: float = GOAL_TOLERANCE):
         self.knowledge = knowledge
         self.shortcut = shortcut
@@ -39,7 +38,7 @@ class ReplanPlanner(Planner):
         self.steps = steps
         self.execute = execute
         self.tolerance = tolerance
-        self.scales = scales if scales is not None else guidance_set(model.maze)
+        self.scales = tuple(scales)
 
     def _scales(self) -> tuple[float, ...]:
         """One sample: the set's middle level; several: spread over the set."""

@@ -12,8 +12,6 @@ every world's datasets (`cmctd.cube.data` makes the cube ones).
 
 from __future__ import annotations
 
-import os
-import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -22,7 +20,8 @@ import numpy as np
 from cmctd.errors import UserError
 from cmctd.pointmaze.world import World
 from cmctd.artifacts import cache_dir, val_path
-from cmctd.planning.dataset_file import FIELDS, load_dataset, save_dataset
+from cmctd.planning.dataset_file import save_dataset
+from cmctd.planning.family import DatasetRequest, Progress
 
 EPISODE_STEPS = 201
 TRAIN_EPISODES = 5000
@@ -120,6 +119,17 @@ def episodes_of(data: dict[str, np.ndarray]) -> np.ndarray:
     if len(data["terminals"]) % length or not np.array_equal(ends + 1, np.arange(1, len(ends) + 1) * length):
         raise UserError("dataset episodes do not all have the same length")
     return data["observations"].reshape(-1, length, 2)
+
+
+def make_stitch(world: World, train: Path, request: DatasetRequest, progress: Progress) -> str:
+    """The training split into `train` and the validation split beside it, each from its own seed of the
+    generator (`2 seed`, `2 seed + 1`); returns what was made."""
+    episodes = request.episodes or TRAIN_EPISODES
+    val_episodes = request.val_episodes or VAL_EPISODES
+    for path, n, seed in ((train, episodes, 2 * request.seed), (val_path(train), val_episodes, 2 * request.seed + 1)):
+        data = generate_stitch(world, n, seed, progress=progress(f"{world.name} {path.name}", n))
+        save_dataset(path, data, world.name)
+    return f"{episodes} + {val_episodes} episodes"
 
 
 def dataset_stats(world: World, data: dict[str, np.ndarray]) -> dict[str, float]:

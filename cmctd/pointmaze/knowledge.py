@@ -22,38 +22,19 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from cmctd.errors import UserError
 from cmctd.pointmaze.free_space import FreeSpace
 from cmctd.pointmaze.paths import shortcut
+from cmctd.search.knowledge import LABELS, PRIVILEGED
 from cmctd.search.objective import TargetObjective
 
 if TYPE_CHECKING:
     from cmctd.pointmaze.maze import MazeGeometry
 
-MODES = ("data", "paper", "map")
-DEFAULT_MODE = "data"
 #: MCTD's warp threshold (per axis, per step), the paper mode's only plausibility test.
 PAPER_WARP = 1.0
 #: The data and map modes' warp threshold, as a multiple of the speed limit: sampling projects plans
 #: onto the speed limit, so only a plan that was not projected can exceed it.
 WARP_SLACK = 1.25
-PRIVILEGED = "privileged: uses the env map"
-LABELS = {
-    "data": "data: free space and speed learned from the dataset",
-    "paper": "paper: warp-only reward, straight-line progress, raw plans",
-    "map": f"map ({PRIVILEGED})",
-}
-
-
-def mode_label(mode: str) -> str:
-    """How results print a knowledge mode ('oracle': the scripted oracle, which reads the env map)."""
-    return LABELS.get(mode, f"{mode} ({PRIVILEGED})")
-
-
-def check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise UserError(f"unknown knowledge mode {mode!r}; choose one of: {', '.join(MODES)}")
-    return mode
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,7 +20,8 @@ from cmctd.artifacts import SHIPPED_CHECKPOINTS, cache_dir, find_artifact
 from cmctd.errors import UserError
 from cmctd.pointmaze.free_space import FreeSpace
 from cmctd.pointmaze.dataset import dataset_name
-from cmctd.pointmaze.knowledge import DEFAULT_MODE, Knowledge, check_mode, content_key, from_map, paper
+from cmctd.pointmaze.knowledge import Knowledge, content_key, from_map, paper
+from cmctd.search.knowledge import DEFAULT_MODE, check_mode
 from cmctd.pointmaze.occupancy import PLAN_TOLERANCE, OccupancyEstimate, free_space
 
 FORMAT = "cmctd-knowledge"

@@ -111,3 +111,19 @@ def estimate(episodes: np.ndarray, speed: float | None = None, min_connected: fl
     mask = labels == (1 + int(np.argmax(sizes)))
     free = free_space(origin, speed, mask)
     return OccupancyEstimate(free, speed, e, e * (t - 1), int(visited.sum()), int(mask.sum()))
+
+
+def compare_with_map(world, free: FreeSpace) -> dict:
+    """The evaluator's check of an estimate: its free points against the env map's free lattice (reads
+    the map: never a planner's input)."""
+    truth = world.geometry
+    pts = free.points.reshape(-1, 2)
+    est = free.mask.reshape(-1)
+    clearance = truth.wall_clearance(pts)
+    real = clearance >= truth.radius
+    return {"map_free_points": int(truth.free_space.mask.sum()),
+            "estimated_free_in_map_free": int((est & real).sum()),
+            "estimated_free_off_map_free": int((est & ~real).sum()),
+            "estimated_free_in_walls": int((est & (clearance <= 0)).sum()),
+            "min_wall_clearance_of_estimate": round(float(clearance[est].min()), 3),
+            "map_free_missed": int((~est & real).sum())}

@@ -6,7 +6,6 @@ geometry the planners use is the one MuJoCo simulates.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 

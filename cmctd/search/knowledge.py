@@ -12,8 +12,33 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from cmctd.errors import UserError
+
 if TYPE_CHECKING:
     from cmctd.search.objective import Objective
+
+#: What a planner may know (`--knowledge`): `data` (default; learned from the dataset alone), `paper` (the
+#: paper's agent), `map` (the env's map: privileged, an ablation only, labelled wherever it is printed).
+MODES = ("data", "paper", "map")
+DEFAULT_MODE = "data"
+PRIVILEGED = "privileged: uses the env map"
+LABELS = {
+    "data": "data: free space and speed learned from the dataset",
+    "paper": "paper: warp-only reward, straight-line progress, raw plans",
+    "map": f"map ({PRIVILEGED})",
+}
+
+
+def mode_label(mode: str) -> str:
+    """How results print a knowledge mode ('oracle': the scripted oracle, which reads the env map)."""
+    return LABELS.get(mode, f"{mode} ({PRIVILEGED})")
+
+
+def check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise UserError(f"unknown knowledge mode {mode!r}; choose one of: {', '.join(MODES)}")
+    return mode
+
 
 #: The search's default arrival radius, in the units of a plan's first two numbers (PointMaze's world
 #: units; OGBench's PointMaze success radius is the same 1.0).

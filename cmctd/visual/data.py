@@ -39,7 +39,7 @@ def default_path(world: VisualWorld) -> Path:
 
 
 def load_visual(path: Path, world: VisualWorld) -> dict[str, np.ndarray]:
-    """One split of `world`'s frames, checked (`cmctd.pointmaze.dataset.load_dataset`, and frames of the right size)."""
+    """One split of `world`'s frames, checked (`cmctd.planning.dataset_file.load_dataset`, and frames of the right size)."""
     data = load_dataset(path, world.name, extra=())
     obs = data["observations"]
     if obs.shape[1:] != FRAME or obs.dtype != np.uint8:

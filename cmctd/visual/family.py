@@ -6,27 +6,36 @@ from __future__ import annotations
 
 from functools import partial
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from cmctd.artifacts import output_file, val_path
+from cmctd.diffusion.model import shipped_checkpoint
+from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
+from cmctd.planning.data_parts import default_workers
 from cmctd.planning.episode import MAX_EPISODE_STEPS
 from cmctd.planning.evaluation import Run
-from cmctd.planning.family import ItemSpec, PlannerDefaults, Setup, WorldOption
+from cmctd.planning.family import DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption
+from cmctd.pointmaze import knowledge_file
+from cmctd.visual import data as visual_data
 from cmctd.planning.planner import Planner
 from cmctd.planning.registry import PlannerSettings
 from cmctd.pointmaze.family import EDGE_LIMITS
 from cmctd.pointmaze.world import Query, queries_of
 from cmctd.visual.episode import VisualEpisode
-from cmctd.visual.files import load_visual_server, load_visual_setup, load_visual_waypoints
+from cmctd.visual.files import (frames_fingerprint, load_visual_server, load_visual_setup, load_visual_waypoints,
+                                load_world_vision, plan_states, write_visual_knowledge)
 from cmctd.visual.plotting import save_visual_episode
-from cmctd.visual.world import VISUAL_ENVS
+from cmctd.visual.world import VISUAL_ENVS, load_visual_world
 
 #: The paper's guidance set for the visual maze (appendix C), for every planner.
 VISUAL_GUIDANCE = (0.0, 0.1, 0.5, 1.0, 2.0)
 #: Candidates per round of the `replan` baseline (two per level of the guidance set).
 REPLAN_SAMPLES = 10
+#: Env steps per plan (the paper's).
+HORIZON = 100
 
 
 class VisualFamily:
@@ -36,11 +45,12 @@ class VisualFamily:
     eval_default = "online"
     options = (
         WorldOption("--vision", "vision", "visual worlds: vision checkpoint (default: the one train-vision wrote, "
-                    "else the shipped one)", path=True, commands=("plan", "eval", "build-graph")),
+                    "else the shipped one)", path=True, commands=("plan", "eval", "build-graph", "train", "knowledge")),
         WorldOption("--learned-speed", "learned_speed", "visual worlds, ablation: execute the inverse dynamics' "
                     "actions as they come (default: their direction at top speed while the plan's target is a "
                     "full reach ahead)"),
     )
+    dataset_on_demand = False           # rendering 220 000 frames takes about 9 min on 2 cores
 
     def worlds(self) -> tuple[str, ...]:
         return VISUAL_ENVS
@@ -95,6 +105,70 @@ class VisualFamily:
 
     def draw(self, path: Path, setup: Setup, run: Run, planner: Planner, title: str) -> None:
         save_visual_episode(path, run.episode, title, free=setup.knowledge.positions.free, trace=run.trace)
+
+
+    # ---- offline files --------------------------------------------------------------------------------
+    def files_name(self, world: str) -> str:
+        return world
+
+    def dataset_path(self, world: str) -> Path:
+        return visual_data.default_path(load_visual_world(world))
+
+    def make_dataset(self, world: str, train: Path, request: DatasetRequest, progress: Progress) -> str:
+        w = load_visual_world(world)
+        episodes = request.episodes or visual_data.TRAIN_EPISODES
+        val_episodes = request.val_episodes or max(1, episodes // 10)
+        workers = request.workers or default_workers()
+        w.make_env().close()                       # no renderer: one error line before any process starts
+        visual_data.generate_visual(w, train, episodes, val_episodes, request.seed, workers,
+                                    progress=progress(f"{w.name} frames", episodes + val_episodes))
+        return f"{episodes} + {val_episodes} episodes of {visual_data.EPISODE_STEPS} frames, {workers} processes"
+
+    def dataset_stats(self, world: str, path: Path) -> dict:
+        w = load_visual_world(world)
+        return visual_data.visual_stats(w, visual_data.load_visual(path, w))
+
+    def training_set(self, world: str, dataset: Path | None, out: Path | None, d_model: int, layers: int,
+                     options: Mapping[str, Any], note: Callable[[str], None]) -> TrainingSet:
+        """Plans of the vision checkpoint's states of the frames (estimated position, latent); the knowledge
+        file estimated from those positions is written first (beside `out` when it is named), and the
+        planner records the vision checkpoint it plans for."""
+        w = load_visual_world(world)
+        horizon = options.get("horizon") or HORIZON
+        if horizon % 10:
+            raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+        vision = load_world_vision(w, options.get("vision"))
+        path = dataset or visual_data.default_path(w)
+        data, fingerprint = {}, ""
+        for split, p in (("train", path), ("val", val_path(path))):
+            note(f"encoding the {split} frames of {p.name}")
+            d = visual_data.load_visual(p, w)
+            if split == "train":
+                fingerprint = frames_fingerprint(d["observations"])
+            data[split] = plan_states(vision, d["observations"], visual_data.EPISODE_STEPS)
+        kpath = knowledge_file.default_path(w.name) if out is None else Path(out).with_name(f"{w.name}-knowledge.npz")
+        write_visual_knowledge(w, vision, data["train"], kpath, fingerprint)
+        positions = data["train"][..., :2].reshape(-1, 2)
+        lo, hi = positions.min(axis=0), positions.max(axis=0)
+        lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
+        net_config = NetConfig(d_model=d_model, layers=layers, state_dim=vision.state_dim, plan_tokens=horizon // 10,
+                               extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+        return TrainingSet(w.name, data, net_config, f"--env {w.name} --horizon {horizon}", shipped_checkpoint(w.name),
+                           {"vision": vision.states_key})
+
+    def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
+        """The estimate from the vision checkpoint's positions of the frames, and the graph composers'
+        waypoints beside the knowledge file."""
+        w = load_visual_world(world)
+        vision = load_world_vision(w, options.get("vision"))
+        out = output_file(out or knowledge_file.default_path(w.name))
+        data = visual_data.load_visual(dataset or visual_data.default_path(w), w)
+        states = plan_states(vision, data["observations"], visual_data.EPISODE_STEPS)
+        return {"env": w.name, **write_visual_knowledge(w, vision, states, out, frames_fingerprint(data["observations"]))}
+
+    def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
+        raise UserError(f"{world}'s waypoints are states of its vision checkpoint, written with its knowledge file: "
+                        f"`cmctd-cluster knowledge --env {world}` (or `train --env {world}`)")
 
 
 FAMILY = VisualFamily()

@@ -5,7 +5,7 @@ import numpy as np
 
 from cmctd.artifacts import val_path
 
-from cmctd.pointmaze import dataset as ds
+from cmctd.planning import dataset_file
 
 
 def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
@@ -25,8 +25,8 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
 
     world, data = single
     path = tmp_path / f"{world.dataset_name}.npz"
-    ds.save_dataset(path, data, world.name)
-    ds.save_dataset(val_path(path), data, world.name)
+    dataset_file.save_dataset(path, data, world.name)
+    dataset_file.save_dataset(val_path(path), data, world.name)
     out = tmp_path / "planner.pt"
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
                  "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(out)]) == 0
@@ -37,7 +37,7 @@ def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys)
     assert main(["train", "--env", world.name, "--dataset", str(path), "--first-frames", "2"]) == 2
     assert "--first-frames" in capsys.readouterr().err
     assert main(["train", "--maze", "medium", "--no-offsets"]) == 2
-    assert "for cube envs" in capsys.readouterr().err
+    assert "--no-offsets is for cube worlds" in capsys.readouterr().err
     assert main(["train", "--env", world.name, "--dataset", str(path), "--horizon", "15"]) == 2
     assert "multiple of 10" in capsys.readouterr().err
     # longer training in several runs: --init goes on from a checkpoint's weights
@@ -73,8 +73,8 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
 
     world, data = single
     path = tmp_path / f"{world.dataset_name}.npz"
-    ds.save_dataset(path, data, world.name)
-    ds.save_dataset(val_path(path), data, world.name)
+    dataset_file.save_dataset(path, data, world.name)
+    dataset_file.save_dataset(val_path(path), data, world.name)
     planner, controller = tmp_path / "planner.pt", tmp_path / "controller.pt"
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", "--val-every", "2",
                  "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(planner)]) == 0

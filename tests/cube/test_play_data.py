@@ -4,6 +4,7 @@ import numpy as np
 import ogbench
 import pytest
 
+from cmctd.planning import dataset_file
 from cmctd.pointmaze import dataset as ds
 from cmctd.cube import data as play_data
 from cmctd.cube.world import load_cube_world
@@ -35,7 +36,7 @@ def test_parallel_parts_make_the_same_episodes_and_load_through_ogbench(tmp_path
     seen = []
     play_data.generate_play(world, path, episodes=2, val_episodes=1, seed=0, workers=2, progress=seen.append)
     assert seen[-1] == 3
-    train = ds.load_dataset(path, world.name, extra=())
+    train = dataset_file.load_dataset(path, world.name, extra=())
     assert np.array_equal(train["observations"][: play_data.EPISODE_STEPS], double_episode["observations"])
     second = play_data.play_episodes(world, 0, "train", 1, 1)
     assert np.array_equal(train["actions"][play_data.EPISODE_STEPS:], second["actions"])
@@ -53,11 +54,11 @@ def test_an_interrupted_generation_reuses_its_finished_parts(tmp_path, monkeypat
     parts.mkdir()
     # a finished part of the earlier run (here: marked, so its reuse shows in the output)
     marked = dict(double_episode, actions=np.full_like(double_episode["actions"], 0.5))
-    ds.save_dataset(parts / "train-0000000-1.npz", marked, world.name)
+    dataset_file.save_dataset(parts / "train-0000000-1.npz", marked, world.name)
     seen = []
     play_data.generate_play(world, path, episodes=1, val_episodes=1, seed=0, workers=1, progress=seen.append)
     assert seen[0] == 1                                               # counted as done from the start
-    assert (ds.load_dataset(path, world.name, extra=())["actions"] == 0.5).all()
+    assert (dataset_file.load_dataset(path, world.name, extra=())["actions"] == 0.5).all()
 
 
 def test_an_interrupt_stops_the_generation_at_once_and_keeps_finished_parts(tmp_path, monkeypatch):
@@ -84,6 +85,6 @@ def test_an_interrupt_stops_the_generation_at_once_and_keeps_finished_parts(tmp_
 
 def test_foreign_dataset_files_are_refused(tmp_path, double_episode):
     path = tmp_path / "d.npz"
-    ds.save_dataset(path, double_episode, "cube-double")
+    dataset_file.save_dataset(path, double_episode, "cube-double")
     with pytest.raises(ds.UserError, match="is for 'cube-double', not 'cube-triple'"):
-        ds.load_dataset(path, "cube-triple", extra=())
+        dataset_file.load_dataset(path, "cube-triple", extra=())

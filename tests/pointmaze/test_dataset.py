@@ -4,6 +4,7 @@ import pytest
 
 from cmctd.artifacts import val_path
 
+from cmctd.planning import dataset_file
 from cmctd.pointmaze import dataset as ds
 from cmctd.pointmaze.world import MAZES, load_world
 
@@ -55,12 +56,12 @@ def test_action_noise_is_gaussian_half(medium_data):
 def test_files_load_through_ogbench(maze, tmp_path):
     w = load_world(maze)
     path = tmp_path / f"{ds.dataset_name(maze)}.npz"
-    ds.save_dataset(path, ds.generate_stitch(w, episodes=4, seed=0), maze)
-    ds.save_dataset(val_path(path), ds.generate_stitch(w, episodes=2, seed=1), maze)
+    dataset_file.save_dataset(path, ds.generate_stitch(w, episodes=4, seed=0), maze)
+    dataset_file.save_dataset(val_path(path), ds.generate_stitch(w, episodes=2, seed=1), maze)
     env, train, val = ogbench.make_env_and_datasets(ds.dataset_name(maze), dataset_path=str(path))
     assert train["observations"].shape == (4 * (ds.EPISODE_STEPS - 1), 2)
     assert val["observations"].shape == (2 * (ds.EPISODE_STEPS - 1), 2)
     assert np.allclose(train["next_observations"][0], train["observations"][1])
     assert env.unwrapped._maze_type == maze
-    loaded = ds.load_dataset(path, maze)
+    loaded = dataset_file.load_dataset(path, maze)
     ds.check_positions(w, loaded, path)

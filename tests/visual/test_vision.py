@@ -7,7 +7,7 @@ import torch
 
 from tests.tiny_visual import NAME
 
-from cmctd.pointmaze import dataset as ds
+from cmctd.planning import dataset_file
 from cmctd.cluster.cli import main
 from cmctd.errors import UserError
 from cmctd.visual.vision import load_vision
@@ -16,7 +16,7 @@ from cmctd.visual.vision import load_vision
 def test_vision_checkpoint_round_trips_and_reports_validation_errors(tiny):
     world, files = tiny
     v = load_vision(files["vision"], NAME)
-    frames = ds.load_dataset(files["data"], NAME, extra=())["observations"][:5]
+    frames = dataset_file.load_dataset(files["data"], NAME, extra=())["observations"][:5]
     states = v.states(frames)
     assert states.shape == (5, 10) and np.isfinite(states).all()
     assert np.allclose(states[:, :2], v.position(states[:, 2:]))

@@ -1,0 +1,35 @@
+"""Fixed-seed runs through the CLI, every family, against plans and executed paths recorded before the
+world-family refactor (commit 58efb9f, `tests/data/fixed_seed_runs.*`): the same seed must still give
+the same plans, bit for bit, and the same executed path, steps and search statistics."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmctd.cluster.cli import main
+
+DATA = Path(__file__).parent.parent / "data"
+RECORDED = json.loads((DATA / "fixed_seed_runs.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def arrays():
+    with np.load(DATA / "fixed_seed_runs.npz", allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+@pytest.mark.parametrize("name", sorted(RECORDED))
+def test_a_fixed_seed_plans_and_executes_as_recorded(name, arrays, tmp_path, capsys):
+    want = RECORDED[name]
+    code = main([*want["argv"], "--out", str(tmp_path)])
+    capsys.readouterr()
+    assert code == (0 if want["success"] else 1)
+    got = json.loads(next(tmp_path.glob("*.json")).read_text())
+    assert len(got["plan"]) == want["plans"]
+    for i, plan in enumerate(got["plan"]):
+        assert np.array_equal(np.asarray(plan), arrays[f"{name}/plan{i}"]), f"plan {i} differs"
+    assert np.array_equal(np.asarray(got["executed"]), arrays[f"{name}/executed"])
+    assert got["steps"] == want["steps"]
+    assert {k: v for k, v in got["stats"].items() if k != "search_seconds"} == want["stats"]
