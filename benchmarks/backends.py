@@ -26,7 +26,7 @@ from cmctd.cluster.commands.options import int_list
 from cmctd.cluster.composers import RuntimeOptions, make_composer
 from cmctd.families import resolve_world
 from cmctd.planning.evaluation import run_item
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 from cmctd.runtime.trees import LOOKAHEAD
 from cmctd.pointmaze.world import task_query
 

@@ -23,7 +23,8 @@ import numpy as np
 
 from cmctd.cube.family import FAMILY as CUBE
 from cmctd.cube.reward import CubeRules, fast, implausible
-from cmctd.planning.registry import PlannerSettings, search_spec
+from cmctd.planning.registry import search_spec
+from cmctd.planning.settings import PlannerSettings
 from cmctd.diffusion.sampling import denoise, draw_noise
 
 LEVELS = (0.0, 1.0, 2.0, 4.0)

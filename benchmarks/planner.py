@@ -26,7 +26,7 @@ from cmctd.search.knowledge import mode_label
 from cmctd.pointmaze.knowledge_file import load_knowledge
 from cmctd.pointmaze.maze import STEP
 from cmctd.diffusion.model import load_checkpoint, shipped_checkpoint
-from cmctd.search.reward import score_plans
+from cmctd.pointmaze.reward import score_plans
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS, candidates_request
 from cmctd.diffusion.sampling import denoise, draw_noise, sample
 from cmctd.pointmaze.world import load_world

@@ -26,7 +26,7 @@ from cmctd.planning.evaluation import run_item
 from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.pointmaze.paths import shortcut, straight_shortcut
 from cmctd.search.knowledge import mode_label
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 from cmctd.pointmaze.world import load_world, task_query
 
 

@@ -21,7 +21,8 @@ from cmctd.diffusion.model_server import ModelServer
 from cmctd.errors import UserError
 from cmctd.planning.family import Setup
 from cmctd.planning.planner import Planner
-from cmctd.planning.registry import GRAPH_COMPOSERS, PlannerSettings, check_planner, make_planner, search_spec, shortcut
+from cmctd.planning.registry import GRAPH_COMPOSERS, check_planner, make_planner, search_spec, shortcut
+from cmctd.planning.settings import PlannerSettings
 from cmctd.runtime.backend import Backend, LocalBackend
 from cmctd.runtime.distributed import DistributedComposer
 from cmctd.runtime.graph_search import SearchSettings

@@ -55,8 +55,6 @@ def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
         return "Ray (already connected)"
     _started_here = True
     quiet = dict(log_to_driver=False, logging_level="ERROR")
-    from cmctd.cluster.ray_log import route_driver_prints
-
     route_driver_prints()
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
@@ -80,3 +78,15 @@ def disconnect() -> None:
 
         ray.shutdown()
     _started_here = False
+
+
+def route_driver_prints() -> None:
+    """Ray's driver-side prints (raylet warnings, worker output) to descriptor 2, not `sys.stdout`."""
+    from ray._private import worker
+
+    def to_fd2(data: dict, ignore_prefix: bool) -> None:
+        prefix = f"({data.get('pid', 'ray')}) "
+        text = "".join(f"{prefix}{line}\n" for line in data.get("lines", []))
+        os.write(2, text.encode(errors="replace"))
+
+    worker.print_to_stdstream = to_fd2

@@ -3,7 +3,7 @@
 Ray writes to the process's file descriptor 2 from places Python cannot silence (the C++ core worker's
 error lines, the logging handlers Ray installed on the original `sys.stderr`), and its driver prints
 the raylet's "N PYTHON worker processes have been started" warnings to `sys.stdout` from a thread of
-its own (`ray._private.worker.print_to_stdstream`; `route_driver_prints` sends those to descriptor 2
+its own (`ray._private.worker.print_to_stdstream`; `cmctd.cluster.connection.route_driver_prints` sends those to descriptor 2
 instead). `ray_messages` points descriptor 2 at a log file for the duration of a command, and moves
 Python's own `sys.stderr` (our `error:` lines, progress bars) to a copy of the real terminal, so the
 user sees the summary, the progress bars and errors, and Ray's chatter lands in the file (named at the
@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Iterator
 
 from cmctd.artifacts import cache_dir
+from cmctd.cluster.connection import disconnect
 
 
 def log_path(command: str) -> Path:
@@ -51,8 +52,6 @@ def ray_messages(path: Path, verbose: bool = False) -> Iterator[Path | None]:
     try:
         yield path
     finally:
-        from cmctd.cluster.connection import disconnect
-
         disconnect()                       # the embedded Ray's exit messages land in the log too
         sys.stderr.flush()
         os.dup2(terminal, 2)
@@ -63,18 +62,6 @@ def ray_messages(path: Path, verbose: bool = False) -> Iterator[Path | None]:
         log.close()
         if path.stat().st_size == 0:
             path.unlink()
-
-
-def route_driver_prints() -> None:
-    """Ray's driver-side prints (raylet warnings, worker output) to descriptor 2, not `sys.stdout`."""
-    from ray._private import worker
-
-    def to_fd2(data: dict, ignore_prefix: bool) -> None:
-        prefix = f"({data.get('pid', 'ray')}) "
-        text = "".join(f"{prefix}{line}\n" for line in data.get("lines", []))
-        os.write(2, text.encode(errors="replace"))
-
-    worker.print_to_stdstream = to_fd2
 
 
 def _fileno(stream) -> int | None:

@@ -59,7 +59,7 @@ def _flags(files):
 
 def family_setup(files: dict, settings=None):
     """The tiny files loaded as `eval` and `plan` load a visual world's (`cmctd.visual.family`)."""
-    from cmctd.planning.registry import PlannerSettings
+    from cmctd.planning.settings import PlannerSettings
     from cmctd.visual.family import FAMILY
 
     settings = settings or PlannerSettings()

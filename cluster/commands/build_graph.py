@@ -14,7 +14,8 @@ from cmctd.artifacts import output_file
 from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
 from cmctd.cluster.composers import RuntimeOptions, check_backend, make_backend
 from cmctd.families import FAMILIES
-from cmctd.planning.registry import PlannerSettings, search_spec
+from cmctd.planning.registry import search_spec
+from cmctd.planning.settings import PlannerSettings
 from cmctd.search.knowledge import check_mode
 from cmctd.runtime.preplan import BuildSettings, grow_pairs, open_graph, pending_pairs
 from cmctd.search import graph_file

@@ -18,7 +18,8 @@ from cmctd.cluster.commands.worlds import add_world, add_world_options, world_op
 from cmctd.cluster.composers import make_composer
 from cmctd.families import FAMILIES
 from cmctd.planning.episode import MAX_EPISODE_STEPS
-from cmctd.planning.evaluation import Run, RunResult, Summary, evaluate
+from cmctd.planning.evaluation import Summary, evaluate
+from cmctd.planning.run import Run, RunResult
 from cmctd.planning.family import ItemSpec
 from cmctd.search.knowledge import mode_label
 

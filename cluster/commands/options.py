@@ -10,7 +10,7 @@ from pathlib import Path
 from cmctd.cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
 from cmctd.search.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 from cmctd.diffusion.schedule import NUM_LEVELS
 from cmctd.runtime.graph_search import SearchSettings
 

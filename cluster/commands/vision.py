@@ -21,7 +21,7 @@ from cmctd.visual.vae import ENCODERS, VAEConfig
 from cmctd.visual.world import VISUAL_ENVS, load_visual_world
 from cmctd.visual.vision import VisionTraining, load_vision, save_vision, train_vision, validation_errors
 
-#: Default reach of the inverse dynamics and weight of the VAE's auxiliary position loss (README: chosen
+#: Default reach of the inverse dynamics and weight of the VAE's auxiliary position loss (docs/visual.md: chosen
 #: on the validation frames).
 DEFAULT_REACH = 8
 DEFAULT_POSITION_WEIGHT = 1000.0

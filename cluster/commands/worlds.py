@@ -27,12 +27,13 @@ def add_world(p: argparse.ArgumentParser, many: bool = False, families: tuple[st
 def add_world_options(p: argparse.ArgumentParser, command: str) -> None:
     """Every family's own flags that `command` offers."""
     for family in FAMILIES:
-        for o in family.options:
-            if command in o.commands:
-                if o.path:
-                    p.add_argument(o.flag, dest=o.dest, type=Path, default=None, help=o.help)
-                else:
-                    p.add_argument(o.flag, dest=o.dest, action="store_true", help=o.help)
+        offered = [o for o in family.options if command in o.commands]
+        group = p.add_argument_group(f"{family.name} worlds only") if offered else None
+        for o in offered:
+            if o.path:
+                group.add_argument(o.flag, dest=o.dest, type=Path, default=None, help=o.help)
+            else:
+                group.add_argument(o.flag, dest=o.dest, action="store_true", help=o.help)
 
 
 def worlds_from_args(args: argparse.Namespace, many: bool = False) -> list[tuple[Family, str]]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from cmctd.cube.world import STACK_PROBABILITY, CubeWorld, load_cube_world, quiet_reset
 from cmctd.planning.data_parts import episode_seed, generate_parts
-from cmctd.artifacts import cache_dir
+from cmctd.planning import dataset_file
 from cmctd.planning.dataset_file import FIELDS, load_dataset
 from cmctd.errors import UserError
 from cmctd.cube.reward import implausible
@@ -38,7 +38,7 @@ CHUNK = 10
 
 
 def default_path(world: CubeWorld) -> Path:
-    return cache_dir() / "datasets" / f"{world.dataset_name}.npz"
+    return dataset_file.default_path(world.dataset_name)
 
 
 def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:

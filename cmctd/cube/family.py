@@ -18,10 +18,11 @@ from cmctd.cube.world import CUBE_ENVS, load_cube_world
 from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
 from cmctd.planning.data_parts import default_workers
-from cmctd.planning.evaluation import Run
-from cmctd.planning.family import DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption
+from cmctd.planning.run import Run
+from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption,
+                                   world_named)
 from cmctd.planning.planner import Planner
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 
 
 #: Env steps per cube plan (the paper: 200 single, 500 multi-cube; here 200 for all, composed by the search).
@@ -55,10 +56,7 @@ class CubeFamily:
         return CUBE_ENVS
 
     def resolve(self, name: str) -> str | None:
-        for env in CUBE_ENVS:
-            if name in (env, f"{env}-play-v0", f"{env}-v0"):
-                return env
-        return None
+        return world_named(name, CUBE_ENVS, ("-play-v0", "-v0"))
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),

@@ -114,10 +114,6 @@ def world_xyz(scaled: np.ndarray) -> np.ndarray:
     return np.asarray(scaled, dtype=np.float64) / XYZ_SCALE + XYZ_CENTER
 
 
-def is_cube_env(name: str) -> bool:
-    return name in _COUNTS
-
-
 def load_cube_world(name: str) -> CubeWorld:
     """The cube world `name` (cube-single, cube-double, cube-triple or cube-quadruple)."""
     if name not in _COUNTS:

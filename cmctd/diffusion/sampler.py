@@ -47,7 +47,7 @@ def sample_one(sampler: Sampler, request: SampleRequest, seed: int, steps: int, 
     return sampler.sample_many([SampleCall(request, seed, steps, jump)])[0]
 
 
-#: Rows per forward pass: measured fastest on the development CPU (see the README's batching table).
+#: Rows per forward pass: measured fastest on the development CPU (docs/results.md, model-server batching).
 MAX_BATCH = 512
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmctd.artifacts import cache_dir
 from cmctd.errors import UserError
 
 FIELDS = ("observations", "actions", "terminals", "qpos", "qvel")
@@ -54,3 +55,8 @@ def load_dataset(path: Path, world: str, extra: tuple[str, ...] = ("cmctd_goal_i
     if records and records[0] != world:
         raise UserError(f"dataset file {path} is for {records[0]!r}, not {world!r}")
     return data
+
+
+def default_path(dataset_name: str) -> Path:
+    """Where a generated dataset of OGBench's name `dataset_name` lives: `$CMCTD_HOME/datasets/NAME.npz`."""
+    return cache_dir() / "datasets" / f"{dataset_name}.npz"

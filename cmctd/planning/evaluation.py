@@ -10,42 +10,14 @@ reads the env map). The evaluator alone reads the env (the reference, the start 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterable
 
 import numpy as np
 
-from cmctd.planning.episode import Episode
 from cmctd.planning.family import Setup
-from cmctd.planning.planner import Planner, SearchTrace
-
-
-@dataclass
-class RunResult:
-    """One executed item. physical_min: the evaluator's reference for executed steps (0: none)."""
-
-    world: str
-    planner: str
-    query: str
-    seed: int
-    success: bool
-    steps: int
-    physical_min: int
-    planning_time: float
-    exec_time: float
-    start_xy: list[float]
-    goal_xy: list[float]
-    stats: dict = field(default_factory=dict)
-    knowledge: str = "data"
-
-    @property
-    def steps_ratio(self) -> float | None:
-        return self.steps / self.physical_min if self.success and self.physical_min > 0 else None
-
-    def to_json(self) -> dict:
-        d = asdict(self)
-        d["steps_ratio"] = self.steps_ratio
-        return d
+from cmctd.planning.planner import Planner
+from cmctd.planning.run import Run, RunResult
 
 
 @dataclass(frozen=True)
@@ -72,16 +44,6 @@ class Summary:
                    float(np.mean([r.steps for r in results])),
                    float(np.mean(ratios)) if ratios else None,
                    float(np.median(times)), float(np.mean(times)), results[0].knowledge)
-
-
-@dataclass(frozen=True)
-class Run:
-    """One executed item: its result, the finished episode (executed plans and path) and the trace of
-    the planner's search."""
-
-    result: RunResult
-    episode: Episode
-    trace: SearchTrace
 
 
 def knowledge_mode(planner: Planner) -> str:

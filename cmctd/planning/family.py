@@ -17,15 +17,15 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
+from cmctd.planning.episode import Episode
+from cmctd.planning.planner import Planner
+from cmctd.planning.run import Run
+from cmctd.planning.settings import PlannerSettings
 from cmctd.search.knowledge import GOAL_TOLERANCE, WorldKnowledge
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:                           # torch: only for type checkers (trees unpickle worlds without it)
     from cmctd.diffusion.model import PlannerModel
     from cmctd.diffusion.model_server import ModelServer
-    from cmctd.planning.episode import Episode
-    from cmctd.planning.evaluation import Run
-    from cmctd.planning.planner import Planner
-    from cmctd.planning.registry import PlannerSettings
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,15 @@ class TrainingSet:
     first_frames: float = 0.0
 
 
+def world_named(name: str, worlds: tuple[str, ...], suffixes: tuple[str, ...]) -> str | None:
+    """The one of `worlds` (short names) that `name` is, by itself or with one of OGBench's suffixes
+    (`-stitch-v0`, `-play-v0`, ...); None when it is none of them."""
+    for world in worlds:
+        if name == world or name in (world + s for s in suffixes):
+            return world
+    return None
+
+
 @dataclass(frozen=True, eq=False)
 class Setup:
     """One world's learned files, loaded: what every planner is built from. name: the world as results
@@ -143,7 +152,7 @@ class Family(Protocol):
         family has no such world."""
         ...
 
-    def load(self, world: str, settings: "PlannerSettings", options: Mapping[str, Any]) -> Setup:
+    def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         """The learned files of `world` (checked; bad ones are one `UserError`)."""
         ...
 
@@ -155,15 +164,15 @@ class Family(Protocol):
         """An item as results name it ('task3', 'cells(1,1)->(5,5)')."""
         ...
 
-    def episode(self, setup: Setup, item, seed: int, *, max_steps: int | None, noisy: bool) -> "Episode":
+    def episode(self, setup: Setup, item, seed: int, *, max_steps: int | None, noisy: bool) -> Episode:
         """A fresh episode in the real env (max_steps None: the family's limit)."""
         ...
 
-    def physical_min(self, setup: Setup, episode: "Episode") -> int:
+    def physical_min(self, setup: Setup, episode: Episode) -> int:
         """The evaluator's reference for executed steps (0: none)."""
         ...
 
-    def endpoints(self, episode: "Episode") -> tuple[Sequence[float], Sequence[float]]:
+    def endpoints(self, episode: Episode) -> tuple[Sequence[float], Sequence[float]]:
         """The start and the goal as results record them."""
         ...
 
@@ -171,15 +180,15 @@ class Family(Protocol):
         """The Distributed Composer's tree origins besides the start (states [K, D])."""
         ...
 
-    def planner(self, name: str, setup: Setup, settings: "PlannerSettings") -> "Planner | None":
+    def planner(self, name: str, setup: Setup, settings: PlannerSettings) -> Planner | None:
         """A planner of the family's own (PointMaze's scripted oracle), None for the shared ones."""
         ...
 
-    def record(self, setup: Setup, episode: "Episode") -> dict:
+    def record(self, setup: Setup, episode: Episode) -> dict:
         """What `plan` writes of an executed episode beside its result: plans, executed states."""
         ...
 
-    def draw(self, path: Path, setup: Setup, run: "Run", planner: "Planner", title: str) -> None:
+    def draw(self, path: Path, setup: Setup, run: Run, planner: Planner, title: str) -> None:
         """A run's PNG."""
         ...
 

@@ -11,42 +11,19 @@ tolerance, shortcut, retry, replan samples, horizon, progress rule) are its `Pla
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
-
 from cmctd.diffusion.model_server import ModelServer
-from cmctd.diffusion.request import DEFAULT_STEPS
 from cmctd.errors import UserError
 from cmctd.planning.family import Setup
 from cmctd.planning.online import OnlineComposer
 from cmctd.planning.planner import Planner
-from cmctd.planning.replan import EXECUTE_STEPS, DiffusionForcingPlanner, ReplanPlanner
-from cmctd.search.knowledge import DEFAULT_MODE
+from cmctd.planning.replan import DiffusionForcingPlanner, ReplanPlanner
+from cmctd.planning.settings import PlannerSettings
 from cmctd.search.tree import SearchSpec
 
 #: Guidance of the Diffusion Forcing baseline (the paper's).
 DF_GUIDANCE = 2.0
 #: The graph composers: built over a back end (`cmctd.cluster.composers`).
 GRAPH_COMPOSERS = ("distributed", "preplan")
-
-
-@dataclass(frozen=True)
-class PlannerSettings:
-    """Settings shared by the learned planners of every family (each takes what it needs)."""
-
-    checkpoint: Path | None = None
-    samples: int | None = None
-    ddim_steps: int = DEFAULT_STEPS
-    execute: int = EXECUTE_STEPS
-    budget: int = 500
-    max_concat: int = 10
-    fixed_guidance: float | None = None
-    guidance_set: tuple[float, ...] | None = None
-    progress: str = "free"
-    fast_replanning: bool = True
-    shortcut: bool = True
-    knowledge: str = DEFAULT_MODE
-    knowledge_file: Path | None = None
 
 
 def check_planner(name: str, setup: Setup) -> str:

@@ -11,6 +11,8 @@ what a planner learns of the maze from its dataset alone.
 - `knowledge_file` — the `data` knowledge on disk: npz + JSON header, dataset fingerprint, content hash.
 - `free_space` — free space on a lattice one top-speed step apart: step counts, fastest paths, travel distance.
 - `paths` — paths at the speed limit: densified polylines, the corridor shortcut of a plan.
+- `reward` — the planar plan reward: warp or leaving known free space ⇒ 0, else (H - t) / H at first arrival.
+- `objective` — `TargetObjective`: a target point for the shared search tree (Visual PointMaze's too).
 - `controller` — the waypoint tracker: a planned xy trajectory to actions (gain 5, clipped to [-1, 1]).
 - `episode` — one PointMaze episode: reset to a query, plans of positions tracked by the waypoint tracker.
 - `oracle` — the scripted oracle: the BFS cell path at the speed limit (reads the map: a check, not a planner).

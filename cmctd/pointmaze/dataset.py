@@ -19,7 +19,8 @@ import numpy as np
 
 from cmctd.errors import UserError
 from cmctd.pointmaze.world import World
-from cmctd.artifacts import cache_dir, val_path
+from cmctd.artifacts import val_path
+from cmctd.planning import dataset_file
 from cmctd.planning.dataset_file import save_dataset
 from cmctd.planning.family import DatasetRequest, Progress
 
@@ -36,7 +37,7 @@ def dataset_name(maze: str) -> str:
 
 
 def default_dataset_path(maze: str) -> Path:
-    return cache_dir() / "datasets" / f"{dataset_name(maze)}.npz"
+    return dataset_file.default_path(dataset_name(maze))
 
 
 def next_cell_tables(world: World) -> dict[tuple[int, int], np.ndarray]:

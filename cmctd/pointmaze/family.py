@@ -15,14 +15,14 @@ from cmctd.diffusion.model_server import load_server
 from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
 from cmctd.planning.episode import MAX_EPISODE_STEPS
-from cmctd.planning.evaluation import Run
+from cmctd.planning.run import Run
 from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet,
-                                   WorldOption)
+                                   WorldOption, world_named)
 from cmctd.planning import dataset_file
 from cmctd.pointmaze import dataset as ds
 from cmctd.pointmaze import knowledge_file, occupancy
 from cmctd.planning.planner import Planner
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.search.knowledge import mode_label
 from cmctd.pointmaze.knowledge_file import load_knowledge
@@ -66,10 +66,7 @@ class PointMazeFamily:
         return tuple(PREFIX + m for m in MAZES)
 
     def resolve(self, name: str) -> str | None:
-        for maze in MAZES:
-            if name in (PREFIX + maze, f"{PREFIX}{maze}-stitch-v0", f"{PREFIX}{maze}-v0"):
-                return PREFIX + maze
-        return None
+        return world_named(name, self.worlds(), ("-stitch-v0", "-v0"))
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         maze = world.removeprefix(PREFIX)

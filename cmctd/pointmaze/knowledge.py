@@ -25,7 +25,7 @@ import numpy as np
 from cmctd.pointmaze.free_space import FreeSpace
 from cmctd.pointmaze.paths import shortcut
 from cmctd.search.knowledge import LABELS, PRIVILEGED
-from cmctd.search.objective import TargetObjective
+from cmctd.pointmaze.objective import TargetObjective
 
 if TYPE_CHECKING:
     from cmctd.pointmaze.maze import MazeGeometry

@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from cmctd.planning.data_parts import episode_seed, generate_parts
-from cmctd.artifacts import cache_dir
+from cmctd.planning import dataset_file
 from cmctd.planning.dataset_file import load_dataset
 from cmctd.pointmaze.dataset import START_NOISE, expert_action, next_cell_tables
 from cmctd.errors import UserError
@@ -29,13 +29,13 @@ EPISODE_STEPS = 1000
 #: Episodes per part file (~25 s of rendering here).
 CHUNK = 5
 #: Default sizes: OGBench's visual navigate sets hold 1000 episodes of 1000 steps; rendering runs ~215
-#: frames/s per core here, so 200 + 20 episodes (220 000 frames) take ~9 min on 2 cores (README).
+#: frames/s per core here, so 200 + 20 episodes (220 000 frames) take ~9 min on 2 cores (docs/visual.md).
 TRAIN_EPISODES = 200
 VAL_EPISODES = 20
 
 
 def default_path(world: VisualWorld) -> Path:
-    return cache_dir() / "datasets" / f"{world.dataset_name}.npz"
+    return dataset_file.default_path(world.dataset_name)
 
 
 def load_visual(path: Path, world: VisualWorld) -> dict[str, np.ndarray]:

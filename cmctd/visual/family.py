@@ -16,12 +16,13 @@ from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
 from cmctd.planning.data_parts import default_workers
 from cmctd.planning.episode import MAX_EPISODE_STEPS
-from cmctd.planning.evaluation import Run
-from cmctd.planning.family import DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption
+from cmctd.planning.run import Run
+from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption,
+                                   world_named)
 from cmctd.pointmaze import knowledge_file
 from cmctd.visual import data as visual_data
 from cmctd.planning.planner import Planner
-from cmctd.planning.registry import PlannerSettings
+from cmctd.planning.settings import PlannerSettings
 from cmctd.pointmaze.family import EDGE_LIMITS
 from cmctd.pointmaze.world import Query, queries_of
 from cmctd.visual.episode import VisualEpisode
@@ -56,10 +57,7 @@ class VisualFamily:
         return VISUAL_ENVS
 
     def resolve(self, name: str) -> str | None:
-        for env in VISUAL_ENVS:
-            if name in (env, f"{env}-navigate-v0", f"{env}-v0"):
-                return env
-        return None
+        return world_named(name, VISUAL_ENVS, ("-navigate-v0", "-v0"))
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         if settings.knowledge != "data":

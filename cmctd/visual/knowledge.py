@@ -21,7 +21,7 @@ from scipy import ndimage
 
 from cmctd.pointmaze import occupancy
 from cmctd.pointmaze.knowledge import Knowledge
-from cmctd.search.objective import TargetObjective
+from cmctd.pointmaze.objective import TargetObjective
 from cmctd.visual.world import VisualWorld
 
 

@@ -73,10 +73,6 @@ def fast_renderer(env) -> None:
     u.custom_renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
 
-def is_visual_env(name: str) -> bool:
-    return name in VISUAL_ENVS
-
-
 def load_visual_world(name: str) -> VisualWorld:
     """The visual world `name` (visual-pointmaze-medium or visual-pointmaze-large)."""
     if name not in VISUAL_ENVS:

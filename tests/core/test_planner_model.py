@@ -6,7 +6,8 @@ import torch
 
 from cmctd.errors import UserError
 from cmctd.diffusion.model import load_checkpoint, save_checkpoint, shipped_checkpoint
-from cmctd.search.reward import best_of, score_plans
+from cmctd.pointmaze.reward import score_plans
+from cmctd.search.reward import best_of
 from cmctd.diffusion.sampling import sample
 from cmctd.diffusion.schedule import DDIMSchedule
 from cmctd.pointmaze.world import MAZES, load_world

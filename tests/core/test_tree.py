@@ -128,7 +128,7 @@ class RecordingSampler(LineSampler):
 
 @pytest.mark.parametrize("greedy", [0, 1, 2])
 def test_greedy_children_take_the_candidate_that_ends_nearest(greedy):
-    from cmctd.search.reward import score_plans
+    from cmctd.pointmaze.reward import score_plans
 
     g = MazeGeometry("corridor", CORRIDOR)
     goal = (12.0, 0.0)                  # 12 away, a plan covers 4: no candidate arrives

@@ -17,7 +17,7 @@ from cmctd.errors import UserError
 from cmctd.pointmaze.knowledge import Knowledge, from_geometry
 from cmctd.pointmaze.knowledge_file import load_knowledge
 from cmctd.pointmaze.maze import MazeGeometry
-from cmctd.search.reward import score_plans
+from cmctd.pointmaze.reward import score_plans
 from cmctd.search.tree import SearchSpec, SearchTree
 
 # world xy = (4j - 4, 4i - 4); the straight line from (1, 1) to (3, 1) crosses the wall row 2
@@ -237,7 +237,8 @@ def medium_query(medium):
 
 @pytest.mark.parametrize("name", ["online", "replan"])
 def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
-    from cmctd.planning.registry import PlannerSettings, make_planner
+    from cmctd.planning.registry import make_planner
+    from cmctd.planning.settings import PlannerSettings
 
     settings = PlannerSettings(budget=6, max_concat=4, samples=10)
     planner = make_planner(name, medium_setup(settings), settings)
@@ -249,7 +250,8 @@ def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
 
 def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_query, tmp_path):
     from cmctd.cluster.composers import RuntimeOptions, make_composer
-    from cmctd.planning.registry import PlannerSettings, search_spec
+    from cmctd.planning.registry import search_spec
+    from cmctd.planning.settings import PlannerSettings
     from cmctd.search.waypoints import load_waypoints
     from cmctd.runtime.backend import LocalBackend
     from cmctd.runtime.graph_search import SearchSettings
@@ -284,7 +286,8 @@ def test_ray_tree_actors_receive_knowledge_not_the_map(medium, medium_query):
     from ray import cloudpickle
 
     from cmctd.cluster.composers import ray_backend
-    from cmctd.planning.registry import PlannerSettings, search_spec
+    from cmctd.planning.registry import search_spec
+    from cmctd.planning.settings import PlannerSettings
     from cmctd.search.waypoints import load_waypoints
     from cmctd.runtime.distributed import DistributedComposer
     from cmctd.runtime.backend import LocalBackend

@@ -13,7 +13,7 @@ def test_a_visual_planner_never_reads_the_map(tiny, monkeypatch, name):
     from tests.pointmaze.test_knowledge import poisoned
 
     from cmctd.cluster.composers import RuntimeOptions, make_composer
-    from cmctd.planning.registry import PlannerSettings
+    from cmctd.planning.settings import PlannerSettings
     from cmctd.runtime.graph_search import SearchSettings
     from cmctd.visual.world import VisualWorld
     from cmctd.visual.episode import VisualEpisode

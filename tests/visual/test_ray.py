@@ -11,7 +11,7 @@ def test_visual_distributed_composer_plans_the_same_on_both_back_ends(tiny):
     embedded single-node Ray) find the in-process plan for the same seed."""
     pytest.importorskip("ray")
     from cmctd.cluster.composers import RuntimeOptions, make_composer
-    from cmctd.planning.registry import PlannerSettings
+    from cmctd.planning.settings import PlannerSettings
     from cmctd.runtime.graph_search import SearchSettings
     from cmctd.visual.episode import VisualEpisode
     from cmctd.pointmaze.world import task_query
