@@ -35,7 +35,8 @@ def add_parser(sub) -> None:
     add_query(p, many=True)
     p.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="seeds, e.g. 0-9 (default 0-2)")
     p.add_argument("--max-steps", type=at_most(100_000, "every step is executed in MuJoCo"), default=None,
-                   help=f"episode step limit (default {MAX_EPISODE_STEPS}; cube worlds: OGBench's 200 / 500 / 1000 / 1000)")
+                   help=f"episode step limit (default {MAX_EPISODE_STEPS}; cube worlds: OGBench's 200 / 500 / 1000 / "
+                        "1000)")
     p.add_argument("--noisy", action="store_true",
                    help="OGBench's noisy start/goal instead of the paper's noise-free protocol")
     add_planner_options(p)

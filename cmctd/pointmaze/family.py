@@ -74,8 +74,8 @@ class PointMazeFamily:
         # what the planner knows first: a bad knowledge file fails before a model is read
         knowledge = load_knowledge(w, settings.knowledge, settings.knowledge_file)
         model = load_model(maze, settings.checkpoint)
-        return Setup(self, world, w, model, knowledge, PlannerDefaults(guidance=guidance_set(maze), edge_limits=EDGE_LIMITS[maze]),
-                     server=partial(load_server, maze, settings.checkpoint))
+        defaults = PlannerDefaults(guidance=guidance_set(maze), edge_limits=EDGE_LIMITS[maze])
+        return Setup(self, world, w, model, knowledge, defaults, server=partial(load_server, maze, settings.checkpoint))
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[Query]:
         return queries_of(setup.world, spec)

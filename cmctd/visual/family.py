@@ -162,7 +162,8 @@ class VisualFamily:
         out = output_file(out or knowledge_file.default_path(w.name))
         data = visual_data.load_visual(dataset or visual_data.default_path(w), w)
         states = plan_states(vision, data["observations"], visual_data.EPISODE_STEPS)
-        return {"env": w.name, **write_visual_knowledge(w, vision, states, out, frames_fingerprint(data["observations"]))}
+        summary = write_visual_knowledge(w, vision, states, out, frames_fingerprint(data["observations"]))
+        return {"env": w.name, **summary}
 
     def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
         raise UserError(f"{world}'s waypoints are states of its vision checkpoint, written with its knowledge file: "
