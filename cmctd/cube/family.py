@@ -17,7 +17,7 @@ from cmctd.cube.plotting import save_cube_episode
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
 from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
-from cmctd.planning.data_parts import default_workers
+from cmctd.planning.data_parts import part_sizes
 from cmctd.planning.run import Run
 from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption,
                                    world_named)
@@ -109,9 +109,7 @@ class CubeFamily:
 
     def make_dataset(self, world: str, train: Path, request: DatasetRequest, progress: Progress) -> str:
         w = load_cube_world(world)
-        episodes = request.episodes or play_data.PLAY_EPISODES[w.name]
-        val_episodes = request.val_episodes or max(1, episodes // 10)
-        workers = request.workers or default_workers()
+        episodes, val_episodes, workers = part_sizes(request, play_data.PLAY_EPISODES[w.name])
         play_data.generate_play(w, train, episodes, val_episodes, request.seed, workers,
                                 progress=progress(f"{w.name} play", episodes + val_episodes))
         return f"{episodes} + {val_episodes} episodes of {play_data.EPISODE_STEPS} steps, {workers} processes"

@@ -19,6 +19,7 @@ import numpy as np
 
 from cmctd.artifacts import val_path
 from cmctd.planning.dataset_file import FIELDS, load_dataset, save_dataset
+from cmctd.planning.family import DatasetRequest
 
 SPLITS = {"train": 0, "val": 1}
 
@@ -87,3 +88,10 @@ def _spawn():
 
 def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)))
+
+
+def part_sizes(request: DatasetRequest, episodes: int) -> tuple[int, int, int]:
+    """(training episodes, validation episodes, processes) of a dataset made in parts: the request's,
+    else `episodes`, a tenth of them (at least one) and every CPU this process may use."""
+    train = request.episodes or episodes
+    return train, request.val_episodes or max(1, train // 10), request.workers or default_workers()

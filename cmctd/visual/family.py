@@ -14,7 +14,7 @@ from cmctd.artifacts import output_file, val_path
 from cmctd.diffusion.model import shipped_checkpoint
 from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
-from cmctd.planning.data_parts import default_workers
+from cmctd.planning.data_parts import part_sizes
 from cmctd.planning.episode import MAX_EPISODE_STEPS
 from cmctd.planning.run import Run
 from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption,
@@ -114,9 +114,7 @@ class VisualFamily:
 
     def make_dataset(self, world: str, train: Path, request: DatasetRequest, progress: Progress) -> str:
         w = load_visual_world(world)
-        episodes = request.episodes or visual_data.TRAIN_EPISODES
-        val_episodes = request.val_episodes or max(1, episodes // 10)
-        workers = request.workers or default_workers()
+        episodes, val_episodes, workers = part_sizes(request, visual_data.TRAIN_EPISODES)
         w.make_env().close()                       # no renderer: one error line before any process starts
         visual_data.generate_visual(w, train, episodes, val_episodes, request.seed, workers,
                                     progress=progress(f"{w.name} frames", episodes + val_episodes))
