@@ -107,10 +107,25 @@ def data_speed(states: np.ndarray, world: CubeWorld) -> float:
     return float(np.percentile(np.abs(np.diff(pos, axis=1)), 99.9))
 
 
+#: A cube that comes to its goal during a plan must have been lifted on the way, at least this far (metres)
+#: above where the plan found it: a slide is no move (no controller pushes a cube into place; sliding
+#: arrivals were 7 of the 11 false "reached" searches on cube-double).
+LIFT = 0.02
+
+
+def placed(cubes: np.ndarray, goal: np.ndarray, tolerance: float) -> np.ndarray:
+    """[B, T, n]: whether each cube of plans [B, T, n, 3] is at its goal [n, 3] at each step, counting a cube
+    only if it was there at the plan's start or has been lifted by `LIFT` since (`CubeObjective`)."""
+    at_goal = np.linalg.norm(cubes - goal, axis=-1) <= tolerance
+    lifted = np.maximum.accumulate(cubes[..., 2] - cubes[:, :1, :, 2], axis=1) >= LIFT
+    return at_goal & (at_goal[:, :1] | lifted)
+
+
 class CubeObjective:
     """The goal: every cube at its position in `spec.target` (3 numbers per cube). Candidates move one
     unsolved cube each; a plan is valid when it passes the five cube tests and never warps; it arrives
-    when all cubes are within `spec.tolerance` of their goals; progress is the cubes' summed distance to
+    when all cubes are within `spec.tolerance` of their goals, each one either there from the plan's
+    start or lifted on its way (`placed`: no slide counts as a move); progress is the cubes' summed distance to
     their goals plus the effector's distance to the nearest cube still away from its goal. With a `cache`, successful one-cube moves are stored and reused (`cmctd.cube.plan_cache`)."""
 
     bounded = True
@@ -154,7 +169,7 @@ class CubeObjective:
         b, t, _ = plans.shape
         cubes = self.cubes_of(plans)                                                    # [B, T, n, 3]
         dist = np.linalg.norm(cubes - self.goal, axis=-1)                               # [B, T, n]
-        reached = (dist <= self.tolerance).all(axis=-1)
+        reached = placed(cubes, self.goal, self.tolerance).all(axis=-1)
         arrival = np.where(reached.any(axis=1), reached.argmax(axis=1), -1)
         upto = np.where(arrival >= 0, arrival, t - 1)
         bad = np.zeros((b, t), dtype=bool)
@@ -203,12 +218,13 @@ class CubeObjective:
         return None
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
-        """Store every valid candidate whose guided cube ends at its goal."""
+        """Store every valid candidate whose guided cube ends placed at its goal (lifted on its way)."""
         if self.cache is None or request.mask is None:
             return
+        done = placed(self.cubes_of(np.asarray(plans, dtype=np.float64)), self.goal, self.tolerance)[:, -1]
         for row in np.flatnonzero(scores.valid):
             i = (int(np.flatnonzero(request.mask[row])[0]) - 4) // 3
-            if np.linalg.norm(plans[row, -1, self.world.cube_dims(i)] - self.goal[i]) <= self.tolerance:
+            if done[row, i]:
                 self.cache.add(i, plans[row], self.goal[i])
 
     def stats(self) -> dict:

@@ -42,3 +42,30 @@ def test_a_cube_search_tree_runs_object_wise(single, tmp_path):
     assert not tree.objective.score(teleport[None], request).valid[0]
     tree.grow(ModelServer(model), np.random.default_rng(0))
     assert tree.expansions == 3 and all(seg.shape[1] == world.state_dim for seg in tree.plans())
+
+
+def test_no_slide_counts_as_a_move():
+    """A cube that reaches its goal sliding along the table, the effector beside it, is no arrival; the
+    same move with the cube lifted on the way is one, and a cube at its goal from the start counts."""
+    from cmctd.cube.knowledge import LIFT, CubeKnowledge
+    from cmctd.cube.world import load_cube_world
+    from cmctd.search.tree import SearchSpec
+
+    world = load_cube_world("cube-single")
+    knowledge = CubeKnowledge(world, speed=0.03)
+    start, goal = np.array([0.40, 0.0, 0.02]), np.array([0.48, 0.0, 0.02])
+    objective = knowledge.objective(SearchSpec(target=tuple(goal), guidance=(1.0,), tolerance=0.04))
+    t = np.linspace(0.0, 1.0, 41)[:, None]
+    cube = start + t * (goal - start)                              # 8 cm along the table, 2 mm per step
+    lifted = cube + np.hstack([np.zeros((41, 2)), LIFT * 2 * np.sin(np.pi * t)])
+    rows = []
+    for path in (cube, lifted, np.repeat(goal[None], 41, axis=0)):
+        plan = np.zeros((41, world.state_dim))
+        plan[:, :3] = path + [0.0, 0.0, 0.01]                      # the effector at the cube all along
+        plan[:, world.cube_dims(0)] = path
+        rows.append(plan)
+    scores = objective.score(np.stack(rows), objective.request(rows[0][:1], 3))
+    slid, carried, there = scores.arrival
+    assert slid == -1 and scores.reward[0] == 0
+    assert carried >= 0 and scores.reward[1] > 0
+    assert there == 0

@@ -75,7 +75,8 @@ def test_the_other_cubes_are_held_where_they_are():
     knowledge = CubeKnowledge(world, 0.03)
     start = np.r_[0.4, 0.0, 0.2, 0.5, 0.40, 0.10, 0.02, 0.40, -0.10, 0.02]
     plan = np.repeat(start[None], 21, axis=0)
-    plan[:, 4:7] += np.linspace(0, 1, 21)[:, None] * np.r_[0.10, 0.0, 0.0]      # cube 0 slides 10 cm
+    plan[:, 4:7] += np.linspace(0, 1, 21)[:, None] * np.r_[0.10, 0.0, 0.0]      # cube 0 carried 10 cm,
+    plan[:, 6] += 0.05 * np.sin(np.pi * np.linspace(0, 1, 21))                    # lifted on its way
     plan[:, 7:10] += np.linspace(0, 1, 21)[:, None] * np.r_[0.0, 0.002, 0.0]    # cube 1 nudged 2 mm
     plan[:, :3] = plan[:, 4:7] + np.r_[0.0, 0.0, 0.01]                           # in the gripper
     start = plan[0]
