@@ -72,7 +72,7 @@ class CubeFamily:
         for flag, given in (("--start-cell/--goal-cell", spec.start_cell or spec.goal_cell),
                             ("--random-pairs", spec.random_pairs), ("--noisy", spec.noisy)):
             if given:
-                raise UserError(f"{flag} is for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--tasks)")
+                raise UserError(f"{flag} is for PointMaze; cube envs run OGBench's tasks 1-{TASKS} (--task, --tasks)")
         return check_tasks(list(spec.tasks or range(1, TASKS + 1)))
 
     def label(self, item: int) -> str:
