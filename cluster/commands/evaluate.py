@@ -47,7 +47,8 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def format_table(summaries: list[Summary]) -> str:
+def format_table(summaries: list[Summary], labels: list[str]) -> str:
+    """The eval table, then one line per knowledge the planners ran with (`labels`: how each says it)."""
     w = max([14] + [len(s.world) for s in summaries])
     head = (f"{'world':<{w}} {'planner':<12} {'knowledge':<10} {'runs':>4} {'success%':>8} {'steps':>7} "
             f"{'steps/min':>9} {'plan s (median)':>15}")
@@ -56,8 +57,7 @@ def format_table(summaries: list[Summary]) -> str:
         ratio = f"{s.mean_steps_ratio:.3f}" if s.mean_steps_ratio is not None else "-"
         rows.append(f"{s.world:<{w}} {s.planner:<12} {s.knowledge:<10} {s.runs:>4} {s.success_pct:>8.1f} "
                     f"{s.mean_steps:>7.1f} {ratio:>9} {s.median_planning_time:>15.3f}")
-    notes = sorted({mode_label(s.knowledge) for s in summaries})
-    return "\n".join(rows + ["knowledge " + n for n in notes])
+    return "\n".join(rows + ["knowledge " + n for n in sorted(set(labels))])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -98,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
                 planner.close()
             log.summaries.append(Summary.of(results))
     log.write()
-    print(format_table(log.summaries))
+    print(format_table(log.summaries, [p.knowledge.label if p.knowledge is not None else mode_label("oracle")
+                                       for _, p in planners]))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
     return 0
 

@@ -213,6 +213,8 @@ def test_one_eval_runs_worlds_of_different_families(tmp_path, capsys):
     assert [s["world"] for s in data["summaries"]] == ["pointmaze-medium", "cube-single"]
     assert data["worlds"]["cube-single"]["planner_checkpoint"]
     assert "pointmaze-medium" in stdout and "cube-single" in stdout
+    # each planner's knowledge under the table, as the planner says it (the cube's is not PointMaze's)
+    assert "knowledge data: learned from the play dataset" in stdout and "knowledge oracle (privileged" in stdout
 
 
 def test_maze_is_a_deprecated_short_form_of_env(capsys):
