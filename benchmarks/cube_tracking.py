@@ -26,12 +26,11 @@ import numpy as np
 from cmctd.cluster.commands.options import int_list
 from cmctd.cube.episode import CubeEpisode
 from cmctd.cube.family import FAMILY
+from cmctd.cube.reward import CUBE_SIZE as SIZE
+from cmctd.cube.reward import GOAL_TOLERANCE as SUCCESS
 from cmctd.cube.world import CubeWorld, quiet_reset
 from cmctd.planning.settings import PlannerSettings
 
-#: OGBench's success radius and a cube's size (metres).
-SUCCESS = 0.04
-SIZE = 0.04
 #: Env steps an oracle move may take before it is cut off, and the most moves a task may need.
 MOVE_STEPS = 400
 #: A temporary spot keeps this far (xy, metres) from every goal and every cube.

@@ -18,10 +18,9 @@ from cmctd.cluster.commands.worlds import add_world, add_world_options, world_op
 from cmctd.cluster.composers import make_composer
 from cmctd.families import FAMILIES
 from cmctd.planning.episode import MAX_EPISODE_STEPS
-from cmctd.planning.evaluation import Summary, evaluate
+from cmctd.planning.evaluation import Summary, evaluate, knowledge_detail
 from cmctd.planning.run import Run, RunResult
 from cmctd.planning.family import ItemSpec
-from cmctd.search.knowledge import mode_label
 
 
 def add_parser(sub) -> None:
@@ -98,8 +97,7 @@ def run(args: argparse.Namespace) -> int:
                 planner.close()
             log.summaries.append(Summary.of(results))
     log.write()
-    print(format_table(log.summaries, [p.knowledge.label if p.knowledge is not None else mode_label("oracle")
-                                       for _, p in planners]))
+    print(format_table(log.summaries, [knowledge_detail(p)["label"] for _, p in planners]))
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; results in {out / 'results.json'}")
     return 0
 

@@ -13,9 +13,8 @@ from cmctd.artifacts import output_folder
 from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
 from cmctd.cluster.composers import make_composer
 from cmctd.families import FAMILIES
-from cmctd.planning.evaluation import run_item
+from cmctd.planning.evaluation import knowledge_detail, run_item
 from cmctd.planning.family import ItemSpec
-from cmctd.search.knowledge import mode_label
 
 
 def add_parser(sub) -> None:
@@ -54,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
         planner.close()
     result, episode = run.result, run.episode
     name = f"{result.world}-{result.planner}-{result.query}-s{args.seed}"
-    knowledge = planner.knowledge.describe() if planner.knowledge is not None else {"mode": "oracle",
-                                                                                    "label": mode_label("oracle")}
+    knowledge = knowledge_detail(planner)
     record = {**result.to_json(), **extra, "knowledge_detail": knowledge, **setup.about,
               **family.record(setup, episode)}
     (out / f"{name}.json").write_text(json.dumps(record))

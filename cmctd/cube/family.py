@@ -11,7 +11,8 @@ import numpy as np
 from cmctd.artifacts import val_path
 from cmctd.cube import data as play_data
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
-from cmctd.cube.files import CUBE_TOLERANCE, REPLAN_SAMPLES, load_cube_setup
+from cmctd.cube.files import REPLAN_SAMPLES, load_cube_setup
+from cmctd.cube.reward import GOAL_TOLERANCE
 from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
 from cmctd.cube.plotting import save_cube_episode
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
@@ -61,7 +62,7 @@ class CubeFamily:
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),
                                 hold=not options.get("no_hold"), plan_cache=not options.get("no_plan_cache"))
-        defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=CUBE_TOLERANCE, shortcut=False, retry=True,
+        defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=GOAL_TOLERANCE, shortcut=False, retry=True,
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],
                                    progress="straight")
         about = {"planner_checkpoint": files.model.content_hash, "knowledge_detail": files.knowledge.describe()}

@@ -16,8 +16,6 @@ from cmctd.cube.knowledge import CubeKnowledge
 from cmctd.errors import UserError
 from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpoint
 
-#: OGBench's success radius: every cube within this many metres of its goal.
-CUBE_TOLERANCE = 0.04
 #: Candidates per replanning round of the `replan` baseline (two per level of the guidance set).
 REPLAN_SAMPLES = 6
 

@@ -21,8 +21,18 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+import numpy as np
 import torch
 from torch import nn
+
+
+def grid_extent(positions: np.ndarray, margin: float = 0.1) -> tuple[float, float, float, float]:
+    """The rectangle (x_lo, y_lo, x_hi, y_hi) a planner's map grid covers: the dataset's positions [..., 2]
+    with `margin` of their span on every side (learned from the data, never from the env map)."""
+    positions = np.asarray(positions).reshape(-1, 2)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    lo, hi = lo - margin * (hi - lo), hi + margin * (hi - lo)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 @dataclass(frozen=True)

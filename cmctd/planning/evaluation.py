@@ -18,6 +18,7 @@ import numpy as np
 from cmctd.planning.family import Setup
 from cmctd.planning.planner import Planner
 from cmctd.planning.run import Run, RunResult
+from cmctd.search.knowledge import mode_label
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,14 @@ class Summary:
 def knowledge_mode(planner: Planner) -> str:
     """The knowledge mode a planner runs with, as results record it."""
     return "oracle" if planner.knowledge is None else planner.knowledge.mode
+
+
+def knowledge_detail(planner: Planner) -> dict:
+    """What results files record of the knowledge a planner runs with (its `describe()`; the scripted
+    oracle, which knows none, reads the env map)."""
+    if planner.knowledge is None:
+        return {"mode": "oracle", "label": mode_label("oracle")}
+    return planner.knowledge.describe()
 
 
 def run_item(setup: Setup, item, planner: Planner, seed: int, *, max_steps: int | None = None,

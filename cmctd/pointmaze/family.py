@@ -12,7 +12,7 @@ import numpy as np
 from cmctd.artifacts import output_file, val_path
 from cmctd.diffusion.model import load_model, shipped_checkpoint
 from cmctd.diffusion.model_server import load_server
-from cmctd.diffusion.network import NetConfig
+from cmctd.diffusion.network import NetConfig, grid_extent
 from cmctd.errors import UserError
 from cmctd.planning.episode import MAX_EPISODE_STEPS
 from cmctd.planning.run import Run
@@ -135,12 +135,7 @@ class PointMazeFamily:
             d = dataset_file.load_dataset(p, w.name)
             ds.check_positions(w, d, p)
             data[split] = ds.episodes_of(d)
-        # the extent of the network's learned grid: the dataset's positions with a margin (not the env map)
-        positions = data["train"].reshape(-1, 2)
-        lo, hi = positions.min(axis=0), positions.max(axis=0)
-        lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
-        net_config = NetConfig(d_model=d_model, layers=layers, extent=(float(lo[0]), float(lo[1]), float(hi[0]),
-                                                                        float(hi[1])))
+        net_config = NetConfig(d_model=d_model, layers=layers, extent=grid_extent(data["train"]))
         return TrainingSet(w.name, data, net_config, f"--env {world}", shipped_checkpoint(w.name))
 
     def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
@@ -173,7 +168,7 @@ class PointMazeFamily:
         k = count or WAYPOINT_COUNTS[w.name]
         points = compute_waypoints(data["observations"], k, seed)
         save_waypoints(out, w.name, points, f"k-means (k={k}, seed {seed}) of {path.name}")
-        free = w.geometry.wall_clearance(points)
+        free = w.geometry.wall_clearance(points)          # the evaluator's check of the data's points (the map)
         return f"{w.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}"
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from cmctd.artifacts import output_file, val_path
 from cmctd.diffusion.model import shipped_checkpoint
-from cmctd.diffusion.network import NetConfig
+from cmctd.diffusion.network import NetConfig, grid_extent
 from cmctd.errors import UserError
 from cmctd.planning.data_parts import part_sizes
 from cmctd.planning.episode import MAX_EPISODE_STEPS
@@ -144,11 +144,8 @@ class VisualFamily:
             data[split] = plan_states(vision, d["observations"], visual_data.EPISODE_STEPS)
         kpath = knowledge_file.default_path(w.name) if out is None else Path(out).with_name(f"{w.name}-knowledge.npz")
         write_visual_knowledge(w, vision, data["train"], kpath, fingerprint)
-        positions = data["train"][..., :2].reshape(-1, 2)
-        lo, hi = positions.min(axis=0), positions.max(axis=0)
-        lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
         net_config = NetConfig(d_model=d_model, layers=layers, state_dim=vision.state_dim, plan_tokens=horizon // 10,
-                               extent=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+                               extent=grid_extent(data["train"][..., :2]))
         return TrainingSet(w.name, data, net_config, f"--env {w.name} --horizon {horizon}", shipped_checkpoint(w.name),
                            {"vision": vision.states_key})
 
