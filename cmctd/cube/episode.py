@@ -23,6 +23,13 @@ TASKS = 5
 SUBGOAL_STEPS = 10
 #: After a plan's last state, steps spent holding it (the cube may still be settling into place).
 SETTLE_STEPS = 20
+#: A cube is lost (a failed grasp, a drop) when for `LOST_STEPS` steps in a row the plan carries it (it moves
+#: faster than `CARRIED` per step there) while the real cube is over `HELD` metres from the real gripper:
+#: the plan is abandoned, so that the planner plans again from the real state. (A cube's distance to
+#: where the plan has it at the same step is no test: the controller trails a fast carry by up to 7 cm.)
+LOST_STEPS = 10
+CARRIED = 0.003
+HELD = 0.04
 
 
 def check_tasks(tasks: list[int]) -> list[int]:
@@ -51,6 +58,7 @@ class CubeEpisode(Episode):
         self.target = self.goal_cubes.reshape(-1)
         self.states: list[np.ndarray] = [self.start_state.copy()]
         self.plans: list[np.ndarray] = []
+        self.off_plan = 0                   # plans abandoned because a carried cube was lost
 
     def track(self, plan: np.ndarray) -> "SubgoalTracking":
         return SubgoalTracking(self, plan)
@@ -59,12 +67,18 @@ class CubeEpisode(Episode):
 class SubgoalTracking:
     """At env step k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
     to be there in that many steps (the last one once the plan runs out, in the steps the plan has left;
-    then for `SETTLE_STEPS` more steps, in one). Done after the plan, or when the env terminates."""
+    then for `SETTLE_STEPS` more steps, in one). Done after the plan, when the env terminates, or when a
+    cube the plan carries is lost (`LOST_STEPS`: what is left of the plan no longer fits)."""
 
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, plan
         self.limit = len(plan) - 1 + SETTLE_STEPS
         self.taken = 0
+        world = episode.world
+        cubes = np.stack([plan[:, world.cube_dims(i)] for i in range(world.cubes)], axis=1)   # [T, n, 3]
+        step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
+        self.carried = np.concatenate([step, np.zeros((1, world.cubes))], axis=0) > CARRIED   # [T, n]
+        self.missing = np.zeros(world.cubes, dtype=int)
 
     def action(self) -> np.ndarray:
         ep = self.episode
@@ -74,6 +88,14 @@ class SubgoalTracking:
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode
         ep.ob = ob
-        ep.states.append(ep.world.plan_states(ob))
+        state = ep.world.plan_states(ob)
+        ep.states.append(state)
         self.taken += 1
-        return bool(terminated)
+        carried = self.carried[min(self.taken, len(self.plan) - 1)]
+        away = np.array([np.linalg.norm(state[ep.world.cube_dims(i)] - state[:3]) > HELD
+                         for i in range(ep.world.cubes)])
+        self.missing = np.where(carried & away, self.missing + 1, 0)
+        lost = bool((self.missing >= LOST_STEPS).any())
+        if lost:
+            ep.off_plan += 1
+        return bool(terminated) or lost

@@ -22,6 +22,7 @@ from cmctd.cube.world import CubeWorld
 from cmctd.cube.reward import CubeRules, implausible
 from cmctd.pointmaze.knowledge import content_key
 from cmctd.cube.plan_cache import PlanCache
+from cmctd.cube.moves import MoveObjective, Workspace
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
 from cmctd.search.reward import PlanScores
 
@@ -50,13 +51,18 @@ class CubeKnowledge:
     mode: str = "data"
     key: str = ""
     source: str = ""
+    workspace: "Workspace | None" = None
 
     @classmethod
     def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = True) -> "CubeKnowledge":
+        """What the planner checkpoint `model` learned (the data's top speed; a move planner's workspace)."""
         speed = float(model.info["speed"])
         key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
+        space = model.info.get("workspace")
+        workspace = None if space is None else Workspace(tuple(space["low"]), tuple(space["high"]),
+                                                         float(space["table_z"]))
         return cls(world, speed, hold=hold, plan_cache=plan_cache, key=key,
-                   source=f"planner checkpoint {model.content_hash[:12]}")
+                   source=f"planner checkpoint {model.content_hash[:12]}", workspace=workspace)
 
     @property
     def world_name(self) -> str:
@@ -90,14 +96,25 @@ class CubeKnowledge:
 
     def describe(self) -> dict:
         return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
-                "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold}
+                "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold,
+                "search": "moves" if self.moves else "plans",
+                **({"workspace": self.workspace.to_dict()} if self.workspace is not None else {})}
 
     def shortcut(self, plan: np.ndarray) -> np.ndarray:
         """The plan to execute: as planned (a cube plan's timing is the controller's schedule)."""
         return np.asarray(plan, dtype=np.float64)
 
-    def objective(self, spec) -> "CubeObjective":
-        return CubeObjective(self, spec, PlanCache() if self.plan_cache else None)
+    @property
+    def moves(self) -> bool:
+        """Whether the planner is the move planner (one cube with the arm) searched move by move
+        (`cmctd.cube.moves`), rather than a network over the whole configuration."""
+        return self.workspace is not None
+
+    def objective(self, spec) -> "CubeObjective | MoveObjective":
+        cache = PlanCache() if self.plan_cache else None
+        if self.workspace is not None:
+            return MoveObjective(self, spec, self.workspace, cache)
+        return CubeObjective(self, spec, cache)
 
 
 def data_speed(states: np.ndarray, world: CubeWorld) -> float:
@@ -163,6 +180,9 @@ class CubeObjective:
         return make_request(np.repeat(state[None], n, 0), targets, scales, "goal",
                             history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
                             limit=None, dim=self.dim, mask=mask, hold=self.knowledge.hold_rule)
+
+    def world_plans(self, plans: np.ndarray, request: SampleRequest) -> np.ndarray:
+        return plans
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         plans = np.asarray(plans, dtype=np.float64)

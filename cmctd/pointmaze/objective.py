@@ -42,6 +42,9 @@ class TargetObjective:
         return candidates_request(history, self.state_target, self.spec.guidance, n, self.spec.kind,
                                   self.knowledge.step_limit, mask=mask)
 
+    def world_plans(self, plans: np.ndarray, request: SampleRequest) -> np.ndarray:
+        return plans
+
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,
                            distance=self._distance, leave_start=self.leave_start)

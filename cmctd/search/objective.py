@@ -30,6 +30,11 @@ class Objective(Protocol):
         """`n` candidate plans from the last of `history` [m, D] (the frames that led there)."""
         ...
 
+    def world_plans(self, plans: np.ndarray, request: SampleRequest) -> np.ndarray:
+        """Sampled plans [B, T, d] in the world's states [B, T, D] (the identity where the model plans the
+        world's whole state; the cube move search's model plans one cube with the arm)."""
+        ...
+
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
         """Scores of candidate plans [B, T, D] (start first), sampled for `request` (row by row: what
         each row was guided toward)."""

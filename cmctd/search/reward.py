@@ -15,13 +15,20 @@ import numpy as np
 
 @dataclass(frozen=True)
 class PlanScores:
-    """Per-plan results, each [B]: reward, validity, first arrival step (-1: never), final distance."""
+    """Per-plan results, each [B]: reward, validity, first arrival step (-1: never), final distance;
+    `end`: where each plan's useful part ends (its last frame a node or rollout keeps; None: the whole
+    plan; the cube move search cuts a move where its cube is placed and the gripper has let go)."""
 
     reward: np.ndarray
     valid: np.ndarray
     arrival: np.ndarray
     final_distance: np.ndarray
     closest_distance: np.ndarray
+    end: np.ndarray | None = None
+
+    def kept(self, plans: np.ndarray, index: int) -> np.ndarray:
+        """Plan `index` of `plans` [B, T, D] up to its `end` (all of it without one)."""
+        return plans[index] if self.end is None else plans[index][: int(self.end[index]) + 1]
 
     def ranking_key(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Higher is better: reward first; ties (valid plans that do not arrive) are broken by nearness of

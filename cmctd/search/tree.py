@@ -221,7 +221,7 @@ class SearchTree:
             self.expansions += 1
             if not scores.valid[best]:
                 continue
-            segment = plans[best]
+            segment = scores.kept(plans, best)
             reached = bool(scores.arrival[best] >= 0)
             if reached and self.objective.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
                 reached = False            # arrives after the episode's last step: a plan like any other
@@ -267,12 +267,13 @@ class SearchTree:
                         self._adopt(r.index, r.plans + [plans[best][: scores.arrival[best] + 1]])
                     rewards[r.slot] = max(0.0, (spec.full_horizon - used) / spec.full_horizon)
                     continue
-                r.plans.append(plans[best])
-                r.used += sampler.horizon
+                kept = scores.kept(plans, best)
+                r.plans.append(kept)
+                r.used += sampler.horizon if scores.end is None else len(kept) - 1
                 new_dist = float(scores.final_distance[best])
                 progressed = r.dist - new_dist >= spec.min_progress
                 r.dist = new_dist
-                r.frames = plans[best][-(sampler.frame_stack + 1):]
+                r.frames = kept[-(sampler.frame_stack + 1):]
                 if progressed and r.used < spec.full_horizon:
                     still.append(r)
                 else:
@@ -312,7 +313,8 @@ class SearchTree:
         todo = [c for c, p in zip(calls, recalled) if p is None]
         self.sampler_calls += len(todo)
         self.samples += sum(len(c.request) for c in todo)
-        sampled = iter(sampler.sample_many(todo) if todo else [])
+        sampled = iter([self.objective.world_plans(p, c.request)
+                        for c, p in zip(todo, sampler.sample_many(todo) if todo else [])])
         return [next(sampled) if p is None else p[None] for p in recalled]
 
     # ---- driving ---------------------------------------------------------------------------

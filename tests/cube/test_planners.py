@@ -40,4 +40,4 @@ def test_online_composer_and_replan_run_a_cube_task_end_to_end(single):
     assert 0 < run.result.steps <= 60 and run.result.physical_min == 0
     replan = ReplanPlanner(model, knowledge, samples=3, scales=CUBE_GUIDANCE, tolerance=0.04, execute=20)
     run = run_item(setup, 2, replan, seed=0, max_steps=40)
-    assert run.result.steps == 40 and run.result.stats["rounds"] == 2
+    assert run.result.steps == 40 and run.result.stats["rounds"] >= 2      # rounds of <= 20 steps (a lost cube ends one early)

@@ -1,0 +1,365 @@
+"""The cube worlds' move-level search (issue 26; the paper's object-wise composition): a search over
+one-cube moves on the shared tree (`cmctd.search.tree`), whose plans the controller can track.
+
+A node's plan ends in a cube configuration. Its candidate children are one-cube moves: each cube not
+at its goal and free to be grasped (no cube on top) to its goal, when that spot is clear and supported
+now, or to one of the temporary spots clear of every goal and every cube (a swap needs one; a stack is
+built bottom-up because a goal above an unplaced cube is unsupported). Each move is a plan of the move
+planner, a network that models one cube with the arm (the effector's xyz, the gripper's opening, that
+cube's xyz: the cube-single state), trained on every cube's share of the play data; every other cube is
+held where it stands by construction (`MoveObjective.world_plans`). Plausibility is judged on the whole
+configuration over the move (the five tests of `cmctd.cube.reward`, counting only what the plan makes
+worse than the real start) and on its ends (which moves are proposed at all). A move ends when its
+cube, lifted on the way (`LIFT`), comes to rest supported; the gripper then opens and rises clear
+(`RELEASE_OPEN`, `RELEASE_LIFT` planned frames), and the node's plan is cut there, so the next move
+starts from a released cube. Progress is the count of cubes not at their goals; a search arrives when
+none is left. Successful moves are cached by (cube, start, target) (`cmctd.cube.plan_cache`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmctd.cube.plan_cache import PlanCache
+from cmctd.cube.reward import CUBE_SIZE, CubeRules, fast, implausible, stands_on, supported
+from cmctd.cube.world import CubeWorld
+from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
+from cmctd.search.reward import PlanScores
+
+#: The move planner's state: effector xyz, gripper opening, the moved cube's xyz.
+MOVE_DIM = 7
+MOVED = slice(4, 7)
+#: A cube must be lifted this far (metres) above where a move found it for the move to count (a slide is
+#: no move).
+LIFT = 0.02
+#: A move's placement must end this near (metres) to the spot it was guided to, to count as reaching it.
+MOVE_TOLERANCE = 0.02
+#: Before a lift: the open gripper goes from the move's start up to a travel height (`GRASP_HOVER` over the
+#: highest cube), over the cube, down to `GRASP_HOVER` above it and onto it (`GRASP_DESCEND` frames), then
+#: stays there and closes (`GRASP_CLOSE` frames: the data's gripper closes in about 5 steps; OGBench's
+#: oracle holds the effector at the cube for 6-7 steps while it closes).
+GRASP_HOVER = 0.05
+GRASP_DESCEND = 5
+GRASP_CLOSE = 8
+#: A cube stands still until it is grasped: guidance pulls a plan's early frames a little too, so a
+#: sampled cube creeps (up to 5 cm) toward its target before the grasp. The creep is undone, the carried
+#: part of the plan shifted back onto the cube's real start and the shift faded out over this many steps.
+GRASP_BLEND = 20
+#: The re-timed approach and carry move the effector at this share of the data's top speed per step.
+APPROACH_SPEED = 0.6
+CARRY_SPEED = 0.6
+#: Frames a re-timed move may have beyond the sampled plan's.
+SLACK = 100
+#: After a placement: planned frames in which the gripper opens in place, then in which it rises.
+RELEASE_OPEN = 5
+RELEASE_LIFT = 5
+#: How far (metres) the gripper rises after letting go, and its opening when open (the observation's 0).
+CLEARANCE = 0.05
+GRIPPER_OPEN = 0.0
+#: Temporary spots: a lattice of this pitch over the data's workspace, each at least `SPOT_CLEARANCE`
+#: (centre to centre, horizontally) from every goal and every other cube; the `SPOTS` nearest the cube.
+SPOT_PITCH = 0.05
+SPOT_CLEARANCE = 2.0 * CUBE_SIZE
+SPOTS = 2
+#: At guidance scale 1 a plan's last frame is pushed this far (metres) toward the move's target (0.1: 7-13 %
+#: of cube-double task moves placed within 2 cm of their target, 0.3: 24-34 %, 1.0: 24-30 %).
+MOVE_PUSH = 0.3
+
+
+@dataclass(frozen=True)
+class Move:
+    """One proposed move: cube `cube` to `target` (world xyz); `to_goal`: the target is its goal."""
+
+    cube: int
+    target: tuple[float, float, float]
+    to_goal: bool
+
+
+@dataclass(frozen=True)
+class MoveRequest(SampleRequest):
+    """Rows of one-cube moves in the move planner's state, with what turning them into the world's plans
+    needs: `state` the full planned state they start from [D], `cube` [B] the cube each row moves and
+    `goal` [B, 3] where it is guided to."""
+
+    state: np.ndarray | None = None
+    cube: np.ndarray | None = None
+    goal: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Where the data's cubes rest (metres): the xy box temporary spots are drawn from, and the table's
+    height, both from the play data (`workspace_of`)."""
+
+    low: tuple[float, float]
+    high: tuple[float, float]
+    table_z: float
+
+    def lattice(self) -> np.ndarray:
+        xs = np.arange(self.low[0], self.high[0] + 1e-9, SPOT_PITCH)
+        ys = np.arange(self.low[1], self.high[1] + 1e-9, SPOT_PITCH)
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        return np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, self.table_z)], axis=-1)
+
+    def to_dict(self) -> dict:
+        return {"low": list(self.low), "high": list(self.high), "table_z": self.table_z}
+
+
+def workspace_of(cubes: np.ndarray) -> Workspace:
+    """The box of the 2nd..98th percentile of resting cubes' xy in play data (cube positions [N, 3]), and
+    the table's height (their median z where they rest low)."""
+    cubes = np.asarray(cubes, dtype=np.float64).reshape(-1, 3)
+    low_z = np.percentile(cubes[:, 2], 5)
+    resting = cubes[np.abs(cubes[:, 2] - low_z) < 0.01]
+    lo = np.percentile(resting[:, :2], 2, axis=0)
+    hi = np.percentile(resting[:, :2], 98, axis=0)
+    return Workspace((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), float(np.median(resting[:, 2])))
+
+
+def movable(cubes: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[n]: whether each cube of a configuration [n, 3] can be grasped (no cube stands on it)."""
+    return ~stands_on(cubes, rules).any(axis=0)
+
+
+def clear(cubes: np.ndarray, cube: int, spot: np.ndarray, rules: CubeRules = CubeRules()) -> bool:
+    """Whether `cube` may be put at `spot`: no other cube there, and the spot rests on the table or on
+    another cube (configuration [n, 3])."""
+    after = np.array(cubes, dtype=np.float64)
+    after[cube] = spot
+    others = np.delete(after, cube, axis=0)
+    if (np.linalg.norm(others - spot, axis=-1) < rules.overlap).any():
+        return False
+    return bool(supported(after, rules)[cube])
+
+
+def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Workspace,
+            rules: CubeRules = CubeRules()) -> list[Move]:
+    """The children of a configuration: each unsolved, graspable cube to its goal (if clear and
+    supported now), then to its `SPOTS` nearest temporary spots; goal moves first."""
+    cubes = np.asarray(cubes, dtype=np.float64)
+    open_ = np.linalg.norm(cubes - goal, axis=-1) > tolerance
+    free = movable(cubes, rules)
+    lattice = workspace.lattice()
+    to_goal, to_spot = [], []
+    for i in np.flatnonzero(open_ & free):
+        if clear(cubes, i, goal[i], rules):
+            to_goal.append(Move(int(i), tuple(map(float, goal[i])), True))
+        keep = np.ones(len(lattice), bool)
+        for p in np.concatenate([goal, np.delete(cubes, i, axis=0)]):
+            keep &= np.linalg.norm(lattice[:, :2] - p[:2], axis=-1) >= SPOT_CLEARANCE
+        spots = lattice[keep]
+        spots = spots[np.argsort(np.linalg.norm(spots[:, :2] - cubes[i, :2], axis=-1), kind="stable")]
+        to_spot += [Move(int(i), tuple(map(float, s)), False) for s in spots[:SPOTS]]
+    return to_goal + to_spot
+
+
+def move_ends(cube_path: np.ndarray, support: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[B]: the step at which each move's cube (paths [B, T, 3]) is placed: lifted `LIFT` above its start,
+    then at rest and supported (`support` [B, T]); -1 if never."""
+    lifted = np.maximum.accumulate(cube_path[..., 2] - cube_path[:, :1, 2], axis=1) >= LIFT
+    still = ~fast(cube_path[:, :, None], rules)[..., 0]
+    placed = lifted & still & support
+    return np.where(placed.any(axis=1), placed.argmax(axis=1), -1)
+
+
+class MoveObjective:
+    """The goal: every cube at its position in `spec.target`, reached one move at a time (module
+    docstring). `model_dim` is the move planner's (7); plans the tree sees are the world's."""
+
+    bounded = True
+
+    def __init__(self, knowledge, spec, workspace: Workspace, cache: PlanCache | None = None):
+        self.knowledge = knowledge
+        self.world: CubeWorld = knowledge.world
+        self.spec = spec
+        self.workspace = workspace
+        self.cache = cache
+        self.rules: CubeRules = knowledge.rules
+        self.dim = self.world.state_dim
+        self.goal = np.asarray(spec.target, dtype=np.float64).reshape(self.world.cubes, 3)
+        self.tolerance = spec.tolerance
+        self.release = RELEASE_OPEN + RELEASE_LIFT
+
+    # ---- configurations -------------------------------------------------------------------------
+    def cubes_of(self, states: np.ndarray) -> np.ndarray:
+        states = np.asarray(states, dtype=np.float64)
+        return states[..., 4:].reshape(states.shape[:-1] + (self.world.cubes, 3))
+
+    def moves(self, state: np.ndarray) -> list[Move]:
+        return propose(self.cubes_of(state), self.goal, self.tolerance, self.workspace, self.rules)
+
+    def project(self, states: np.ndarray, cube: int) -> np.ndarray:
+        """World states [..., D] as the move planner's [..., 7] for `cube`."""
+        states = np.asarray(states, dtype=np.float64)
+        return np.concatenate([states[..., :4], states[..., self.world.cube_dims(cube)]], axis=-1)
+
+    # ---- the seam the tree calls ----------------------------------------------------------------
+    def request(self, history: np.ndarray, n: int) -> MoveRequest:
+        history = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)
+        state = history[-1]
+        moves = self.moves(state) or [Move(i, tuple(map(float, self.cubes_of(state)[i])), False)
+                                      for i in range(self.world.cubes)]
+        levels = np.asarray(self.spec.guidance, dtype=np.float64)
+        picks = [(m, s) for m in moves for s in levels]
+        rows = [picks[k % len(picks)] for k in range(n)]
+        cube = np.array([m.cube for m, _ in rows])
+        goal = np.array([m.target for m, _ in rows], dtype=np.float64)
+        hist = np.stack([self.project(history, int(i)) for i in cube])
+        starts = hist[:, -1]
+        targets = starts.copy()
+        targets[:, MOVED] = goal
+        mask = np.zeros((n, MOVE_DIM))
+        mask[:, MOVED] = 1.0
+        scales = np.array([s for _, s in rows]) * MOVE_PUSH / GUIDE_TOTAL
+        base = make_request(starts, targets, scales, "goal", history=hist, has_history=np.full(n, len(history) > 1),
+                            limit=None, dim=MOVE_DIM, mask=mask,
+                            hold=Hold(holder=0, objects=(MOVED.start,), slide=self.rules.slide)
+                            if self.knowledge.hold else None)
+        return MoveRequest(**{f: getattr(base, f) for f in base.__dataclass_fields__}, state=state, cube=cube, goal=goal)
+
+    def world_plans(self, plans: np.ndarray, request: MoveRequest) -> np.ndarray:
+        """Move plans [B, T, 7] as world plans [B, T + `SLACK`, D]: every other cube held at the request's
+        state, each move re-timed for the controller (`retime`), padded with its last frame."""
+        plans = np.asarray(plans, dtype=np.float64)
+        b, t, _ = plans.shape
+        length = t + SLACK
+        out = np.repeat(np.repeat(request.state[None, None], length, axis=1), b, axis=0)
+        for row, i in enumerate(request.cube):
+            full = np.repeat(request.state[None], t, axis=0)
+            full[:, :4] = plans[row, :, :4]
+            full[:, self.world.cube_dims(int(i))] = plans[row, :, MOVED]
+            move = self.retime(full, int(i))[:length]
+            out[row, : len(move)] = move
+            out[row, len(move):] = move[-1]
+        return out
+
+    def retime(self, plan: np.ndarray, cube: int) -> np.ndarray:
+        """One move `plan` [T, D] of `cube` made so that a controller can follow it. The model plans where
+        the cube goes: the carry, from its lift to its first placement (`move_ends`), keeps its path, its
+        timing re-drawn at `CARRY_SPEED` of the data's top speed; the cube stands at its start until then
+        (a sampled cube creeps a few centimetres toward its target under guidance; the creep is taken out
+        of the carry, fading over `GRASP_BLEND` steps). Before the carry the open gripper goes up to a
+        travel height, over the cube and onto it (`APPROACH_SPEED`) and closes there (`GRASP_CLOSE`
+        frames); after it, it opens and rises clear (`RELEASE_OPEN`, `RELEASE_LIFT`). A plan whose cube is
+        never lifted, or never put down, is returned as sampled (the score finds no move in it)."""
+        dims = self.world.cube_dims(cube)
+        carried = fast(plan[None, :, None, dims], self.rules)[0, :, 0]
+        if not carried.any():
+            return plan
+        lift = int(carried.argmax())
+        plan = plan.copy()
+        start = plan[0, dims].copy()
+        drift = start - plan[lift, dims]
+        plan[:lift, dims] = start
+        fade = np.clip(1.0 - np.arange(len(plan) - lift) / GRASP_BLEND, 0.0, 1.0)[:, None]
+        plan[lift:, dims] += fade * drift
+        plan[lift:, :3] += fade * drift
+        cubes = self.cubes_of(plan)
+        placed = int(move_ends(cubes[None, :, cube], supported(cubes, self.rules)[None, :, cube], self.rules)[0])
+        if placed < 0:
+            return plan
+        frame = plan[0].copy()
+        speed = self.knowledge.speed
+        travel = max(frame[2], cubes[0, :, 2].max() + CUBE_SIZE / 2 + GRASP_HOVER)
+        hover = start + np.array([0.0, 0.0, GRASP_HOVER])
+        parts = [plan[:1]]
+        for a, b, n in ((frame[:3], np.r_[frame[:2], travel], None), (np.r_[frame[:2], travel], np.r_[start[:2], travel], None),
+                        (np.r_[start[:2], travel], hover, None), (hover, start, GRASP_DESCEND)):
+            n = n or int(np.ceil(np.linalg.norm(b - a) / (APPROACH_SPEED * speed)))
+            if n > 0:
+                seg = np.repeat(frame[None], n, axis=0)
+                seg[:, :3] = a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a)
+                seg[:, 3] = GRIPPER_OPEN
+                parts.append(seg)
+        closed = float(np.median(plan[lift: placed + 1, 3]))
+        close = np.repeat(frame[None], GRASP_CLOSE, axis=0)
+        close[:, :3] = start
+        close[:, 3] = np.linspace(GRIPPER_OPEN, closed, GRASP_CLOSE + 1)[1:]
+        parts.append(close)
+        carry = plan[lift: placed + 1]
+        arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(carry[:, dims], axis=0), axis=-1))]
+        n = max(1, int(np.ceil(arc[-1] / (CARRY_SPEED * speed))))
+        at = np.linspace(0.0, arc[-1], n + 1)[1:]
+        parts.append(np.stack([np.interp(at, arc, carry[:, k]) for k in range(carry.shape[1])], axis=-1))
+        last = parts[-1][-1].copy()
+        release = np.repeat(last[None], RELEASE_OPEN + RELEASE_LIFT, axis=0)
+        release[:RELEASE_OPEN, 3] = np.linspace(last[3], GRIPPER_OPEN, RELEASE_OPEN + 1)[1:]
+        release[RELEASE_OPEN:, 3] = GRIPPER_OPEN
+        release[RELEASE_OPEN:, 2] = last[2] + np.linspace(0.0, CLEARANCE, RELEASE_LIFT + 1)[1:]
+        parts.append(release)
+        return np.concatenate(parts)
+
+    def _placements(self, plans: np.ndarray, cube: np.ndarray) -> np.ndarray:
+        """[B]: where each world plan's moved cube is first put down (`move_ends`)."""
+        cubes = self.cubes_of(plans)                                             # [B, T, n, 3]
+        rows = np.arange(len(plans))
+        return move_ends(cubes[rows, :, cube], supported(cubes, self.rules)[rows, :, cube], self.rules)
+
+    def moved_cube(self, plans: np.ndarray) -> np.ndarray:
+        """[B]: the cube each world plan moves (the others stand still by construction)."""
+        cubes = self.cubes_of(plans)
+        return np.abs(cubes - cubes[:, :1]).max(axis=(1, 3)).argmax(axis=-1)
+
+    def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
+        plans = np.asarray(plans, dtype=np.float64)
+        b, t, _ = plans.shape
+        cube = self.moved_cube(plans)
+        placed = self._placements(plans, cube)
+        cubes = self.cubes_of(plans)
+        if isinstance(request, MoveRequest) and len(plans) == len(request):      # else a recalled move
+            there = np.linalg.norm(cubes[np.arange(b), np.maximum(placed, 0), cube] - request.goal, axis=-1)
+            placed = np.where(there <= MOVE_TOLERANCE, placed, -1)           # put down where it was guided
+        end = np.where((placed >= 0) & (placed + self.release <= t - 1), placed + self.release, -1)
+        bad = np.zeros((b, t), dtype=bool)
+        for verdict in implausible(cubes, self.rules, effector=plans[..., :3]).values():
+            bad |= verdict & ~verdict[:, :1]              # what the plan makes worse than the real start
+        positions = np.concatenate([plans[..., :3], plans[..., 4:]], axis=-1)
+        bad[:, 1:] |= np.abs(np.diff(positions, axis=1)).max(axis=-1) > self.knowledge.warp
+        upto = np.where(end >= 0, end, t - 1)
+        valid = (end >= 0) & ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
+        last = cubes[np.arange(b), upto]                                          # [B, n, 3]
+        left = (np.linalg.norm(last - self.goal, axis=-1) > self.tolerance).sum(axis=-1)
+        arrival = np.where(valid & (left == 0), end, -1)
+        reward = np.where(arrival >= 0, (t - 1 - arrival) / (t - 1), 0.0)
+        final = left + 1e-3 * upto / t                    # fewer cubes left, then the quicker move
+        return PlanScores(reward, valid, arrival, final, final, end=np.where(end >= 0, end, t - 1))
+
+    def distance(self, states: np.ndarray) -> np.ndarray:
+        cubes = self.cubes_of(states)
+        return (np.linalg.norm(cubes - self.goal, axis=-1) > self.tolerance).sum(axis=-1).astype(np.float64)
+
+    def reaches(self, frames: np.ndarray) -> bool:
+        return bool((self.distance(np.asarray(frames).reshape(-1, self.dim)) == 0).any())
+
+    # ---- the plan cache -------------------------------------------------------------------------
+    def recall(self, history: np.ndarray) -> np.ndarray | None:
+        """A stored move from the last of `history` (the first proposed move that has one), shifted onto
+        that state with every other cube held where it stands; None without a cache or a match."""
+        if self.cache is None:
+            return None
+        state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
+        for move in self.moves(state):
+            found = self.cache.find(move.cube, state, np.asarray(move.target))
+            if found is not None:
+                self.cache.hits += 1
+                plan = found.plan + (state - found.start)
+                for j in range(self.world.cubes):
+                    if j != move.cube:
+                        plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+                return plan
+        return None
+
+    def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
+        """Store every valid sampled move whose cube ends within `MOVE_TOLERANCE` of where it was guided."""
+        if self.cache is None or not isinstance(request, MoveRequest) or len(plans) != len(request):
+            return
+        for row in np.flatnonzero(scores.valid):
+            i = int(request.cube[row])
+            kept = scores.kept(plans, row)
+            if np.linalg.norm(kept[-1, self.world.cube_dims(i)] - request.goal[row]) <= MOVE_TOLERANCE:
+                self.cache.add(i, kept, request.goal[row])
+
+    def stats(self) -> dict:
+        return self.cache.stats() if self.cache is not None else {}
