@@ -140,11 +140,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int_list, default=[0, 1, 2])
     ap.add_argument("--noise", type=float, default=0.0, help="the oracle's plan noise (OGBench's data: 0.1)")
     ap.add_argument("--controller", type=Path, default=None, help="controller checkpoint (default: the shipped one)")
+    ap.add_argument("--whole-plans", action="store_true",
+                    help="each world's own controller of whole configurations (default: the move controller, "
+                         "applied cube-wise)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench/cube_tracking.json"))
     args = ap.parse_args()
     rows, summary = [], []
     for env_name in args.env.split(","):
-        setup = FAMILY.load(env_name, PlannerSettings(), {"controller": args.controller})
+        setup = FAMILY.load(env_name, PlannerSettings(), {"controller": args.controller,
+                                                          "whole_plans": args.whole_plans})
         world, controller = setup.world, setup.extras["controller"]
         t0 = time.perf_counter()
         for task in args.tasks:

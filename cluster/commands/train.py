@@ -68,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"no dataset in {path.parent}; generating it first")
             make_dataset(family, world, path, DatasetRequest())
     training = family.training_set(world, args.dataset, args.out and out, args.d_model, args.layers, options, print)
+    if args.out is None and training.name != family.files_name(world):        # e.g. the cube move planner
+        out = output_file(cache_dir() / "checkpoints" / f"{training.name}.pt")
     return _train_and_save(args, training, out)
 
 
@@ -80,7 +82,10 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
                                threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
     init = None
     if args.init is not None:
-        init = load_checkpoint(args.init, name)
+        init = load_checkpoint(args.init)
+        if init.maze not in (name,) + training.init_from:
+            raise UserError(f"checkpoint {args.init} is a {init.maze!r} planner; --init takes one of "
+                            f"{', '.join((name,) + training.init_from)}")
         reason = init_mismatch(init.config, net_config)
         if reason:
             raise UserError(f"checkpoint {args.init}: {reason}; give the same --layers / --d-model / --horizon")

@@ -79,11 +79,18 @@ class SubgoalTracking:
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
         self.carried = np.concatenate([step, np.zeros((1, world.cubes))], axis=0) > CARRIED   # [T, n]
         self.missing = np.zeros(world.cubes, dtype=int)
+        # a one-cube controller (the move planner's, cube-wise) sees the arm and the cube it works on
+        self.cubewise = episode.controller.world.cubes == 1 and world.cubes > 1
+        self.active = world.active_cubes(plan) if self.cubewise else None
 
     def action(self) -> np.ndarray:
         ep = self.episode
         ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
-        return np.clip(ep.controller.act(ep.ob[None], self.plan[ahead][None], togo)[0], -1.0, 1.0)
+        ob, goal = ep.ob, self.plan[ahead]
+        if self.cubewise:
+            i = int(self.active[min(self.taken, len(self.plan) - 1)])
+            ob, goal = ep.world.one_cube_obs(ob, i), ep.world.one_cube_state(goal, i)
+        return np.clip(ep.controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode

@@ -11,7 +11,9 @@ import numpy as np
 from cmctd.artifacts import val_path
 from cmctd.cube import data as play_data
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
-from cmctd.cube.files import REPLAN_SAMPLES, load_cube_setup
+from cmctd.cube.files import MOVES, REPLAN_SAMPLES, load_cube_setup
+from cmctd.cube.moves import MOVE_DIM, workspace_of
+from cmctd.diffusion.model import shipped_checkpoint
 from cmctd.cube.reward import GOAL_TOLERANCE
 from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
 from cmctd.cube.plotting import save_cube_episode
@@ -47,6 +49,11 @@ class CubeFamily:
                     "reusing moves the search solved before"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
+        WorldOption("--whole-plans", "whole_plans", "cube worlds, ablation: search plans of the whole "
+                    "configuration with the world's own planner instead of one-cube moves (the design before "
+                    "the move search)"),
+        WorldOption("--moves", "moves", "cube worlds: train the move planner (one cube with the arm, the "
+                    "cube-single state) on every cube's share of this world's play data", commands=("train",)),
         WorldOption("--no-offsets", "no_offsets", "cube worlds: train without the effector-cube and cube-cube "
                     "offset features (the ablation; an --init checkpoint without them is extended by default)",
                     commands=("train",)),
@@ -61,7 +68,8 @@ class CubeFamily:
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),
-                                hold=not options.get("no_hold"), plan_cache=not options.get("no_plan_cache"))
+                                hold=not options.get("no_hold"), plan_cache=not options.get("no_plan_cache"),
+                                moves=not options.get("whole_plans"))
         defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=GOAL_TOLERANCE, shortcut=False, retry=True,
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],
                                    progress="straight")
@@ -124,6 +132,8 @@ class CubeFamily:
         """Plans of `CubeWorld.plan_states` (effector, gripper opening, each cube), `--horizon` env steps
         each; the data's top speed is recorded beside the network (what `CubeKnowledge` reads)."""
         w = load_cube_world(world)
+        if options.get("moves"):
+            return self._moves_training_set(w, dataset, d_model, layers, options)
         horizon = options.get("horizon") or CUBE_HORIZON
         if horizon % 10:
             raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
@@ -139,6 +149,30 @@ class CubeFamily:
         return TrainingSet(w.name, data, net_config, f"--env {w.name} --horizon {horizon}"
                            + (" --no-offsets" if no_offsets else ""), None,
                            {"speed": data_speed(data["train"], w)}, first_frames=CUBE_FIRST_FRAMES)
+
+    def _moves_training_set(self, w, dataset: Path | None, d_model: int, layers: int,
+                            options: Mapping[str, Any]) -> TrainingSet:
+        """The move planner's training set (`cmctd.cube.moves`): every cube's share of the play data (the
+        effector, the gripper and that cube, `CubeWorld.one_cube_state`; stacks, unstacking and the arm's
+        work on other cubes included), the data's top speed and its workspace beside the network."""
+        horizon = options.get("horizon") or CUBE_HORIZON
+        if horizon % 10:
+            raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+        one = load_cube_world("cube-single")
+        path = dataset or play_data.default_path(w)
+        data, cubes = {}, None
+        for split, p in (("train", path), ("val", val_path(path))):
+            obs = play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
+            states = w.plan_states(obs)
+            data[split] = np.concatenate([w.one_cube_state(states, i) for i in range(w.cubes)])
+            cubes = w.cube_positions(obs) if cubes is None else cubes
+        net_config = NetConfig(d_model=d_model, layers=layers, state_dim=MOVE_DIM, grid_dim=0,
+                               plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD, offsets=one.offset_pairs)
+        info = {"speed": data_speed(data["train"], one), "workspace": workspace_of(cubes).to_dict(),
+                "moves_from": w.name}
+        return TrainingSet(MOVES, data, net_config, f"--env {w.name} --moves --horizon {horizon}",
+                           shipped_checkpoint(MOVES), info, first_frames=CUBE_FIRST_FRAMES,
+                           init_from=("cube-single",))
 
     def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
         raise UserError(f"{world} has no knowledge file: what a cube planner knows (the data's top speed) is "

@@ -18,6 +18,10 @@ from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpo
 
 #: Candidates per replanning round of the `replan` baseline (two per level of the guidance set).
 REPLAN_SAMPLES = 6
+#: The move planner's name (its checkpoint `cube-moves.pt`), and the one-cube world whose controller
+#: executes its moves cube-wise.
+MOVES = "cube-moves"
+ONE_CUBE = "cube-single"
 
 
 @dataclass(frozen=True)
@@ -31,11 +35,16 @@ class CubeSetup:
 
 
 def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
-                    hold: bool = True, plan_cache: bool = True) -> CubeSetup:
+                    hold: bool = True, plan_cache: bool = True, moves: bool = True) -> CubeSetup:
     """The env's planner, knowledge (`hold`: sample under the hold rule; `plan_cache`: searches reuse
-    solved moves) and controller."""
+    solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by
+    every cube world, searched move by move (`cmctd.cube.moves`), and the controller a one-cube
+    controller applied cube-wise; else the world's own planner of whole configurations and its
+    controller."""
     world = load_cube_world(env)
     built = cache_dir() / "checkpoints"
+    if moves:
+        return _move_setup(world, built, checkpoint, controller, hold, plan_cache)
     model_path = find_artifact(checkpoint, built / f"{world.name}.pt", shipped_checkpoint(world.name),
                                f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
     model = load_checkpoint(model_path, world.name)
@@ -48,3 +57,19 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
                                  f"`cmctd-cluster train-controller --env {world.name}`")
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
                      load_controller(control_path, world))
+
+
+def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controller: Path | None, hold: bool,
+                plan_cache: bool) -> CubeSetup:
+    model_path = find_artifact(checkpoint, built / f"{MOVES}.pt", shipped_checkpoint(MOVES),
+                               f"no move planner: train one with `cmctd-cluster train --env cube-triple --moves`")
+    model = load_checkpoint(model_path)
+    if model.maze != MOVES or "workspace" not in model.info:
+        raise UserError(f"checkpoint {model_path} is a {model.maze!r} planner, not the move planner "
+                        f"({MOVES}); train one with `cmctd-cluster train --env cube-triple --moves`, or "
+                        f"give --whole-plans to use a world's own planner")
+    one = load_cube_world(ONE_CUBE)
+    control_path = find_artifact(controller, built / f"{MOVES}-controller.pt", shipped_checkpoint(f"{MOVES}-controller"),
+                                 f"no move controller: train one with `cmctd-cluster train-controller --env cube-triple --moves`")
+    return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
+                     load_controller(control_path, one))

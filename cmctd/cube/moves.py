@@ -47,6 +47,11 @@ GRASP_CLOSE = 8
 #: sampled cube creeps (up to 5 cm) toward its target before the grasp. The creep is undone, the carried
 #: part of the plan shifted back onto the cube's real start and the shift faded out over this many steps.
 GRASP_BLEND = 20
+#: A move whose cube is off its support, within this distance (metres) of the effector with the gripper
+#: at least this closed, begins with the cube in the gripper: no approach (a replanning baseline's next
+#: plan after a cut, or a search from a state mid-carry).
+IN_HAND = 0.02
+GRIPPING = 0.3
 #: The re-timed approach and carry move the effector at this share of the data's top speed per step.
 APPROACH_SPEED = 0.6
 CARRY_SPEED = 0.6
@@ -134,18 +139,34 @@ def clear(cubes: np.ndarray, cube: int, spot: np.ndarray, rules: CubeRules = Cub
     return bool(supported(after, rules)[cube])
 
 
+def goal_spot(cubes: np.ndarray, cube: int, goal: np.ndarray, tolerance: float,
+              rules: CubeRules = CubeRules()) -> np.ndarray | None:
+    """Where to put `cube` for its goal: the goal, if clear and supported now; else, for a goal up in a
+    stack, the top of the cube standing under it (within `tolerance` of the goal: a lower cube placed a
+    few centimetres off its goal carries the next one there); None if neither."""
+    if clear(cubes, cube, goal, rules):
+        return goal
+    for j in range(len(cubes)):
+        spot = cubes[j] + np.array([0.0, 0.0, CUBE_SIZE])
+        if (j != cube and abs(spot[2] - goal[2]) <= rules.rest and np.linalg.norm(spot[:2] - goal[:2]) <= tolerance
+                and clear(cubes, cube, spot, rules)):
+            return spot
+    return None
+
+
 def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Workspace,
             rules: CubeRules = CubeRules()) -> list[Move]:
-    """The children of a configuration: each unsolved, graspable cube to its goal (if clear and
-    supported now), then to its `SPOTS` nearest temporary spots; goal moves first."""
+    """The children of a configuration: each unsolved, graspable cube to its goal (`goal_spot`: if clear
+    and supported now), then to its `SPOTS` nearest temporary spots; goal moves first."""
     cubes = np.asarray(cubes, dtype=np.float64)
     open_ = np.linalg.norm(cubes - goal, axis=-1) > tolerance
     free = movable(cubes, rules)
     lattice = workspace.lattice()
     to_goal, to_spot = [], []
     for i in np.flatnonzero(open_ & free):
-        if clear(cubes, i, goal[i], rules):
-            to_goal.append(Move(int(i), tuple(map(float, goal[i])), True))
+        spot = goal_spot(cubes, i, goal[i], tolerance, rules)
+        if spot is not None:
+            to_goal.append(Move(int(i), tuple(map(float, spot)), True))
         keep = np.ones(len(lattice), bool)
         for p in np.concatenate([goal, np.delete(cubes, i, axis=0)]):
             keep &= np.linalg.norm(lattice[:, :2] - p[:2], axis=-1) >= SPOT_CLEARANCE
@@ -201,6 +222,12 @@ class MoveObjective:
         state = history[-1]
         moves = self.moves(state) or [Move(i, tuple(map(float, self.cubes_of(state)[i])), False)
                                       for i in range(self.world.cubes)]
+        return self.move_request(history, moves, n)
+
+    def move_request(self, history: np.ndarray, moves: list[Move], n: int) -> MoveRequest:
+        """`n` candidates from the last of `history` [m, D], spread over `moves` x the guidance set."""
+        history = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)
+        state = history[-1]
         levels = np.asarray(self.spec.guidance, dtype=np.float64)
         picks = [(m, s) for m in moves for s in levels]
         rows = [picks[k % len(picks)] for k in range(n)]
@@ -262,10 +289,14 @@ class MoveObjective:
             return plan
         frame = plan[0].copy()
         speed = self.knowledge.speed
+        in_hand = (np.linalg.norm(frame[:3] - start) <= IN_HAND and frame[3] >= GRIPPING
+                   and not supported(cubes[:1], self.rules)[0, cube])
+        if in_hand:                                 # a move that begins with the cube up in the gripper
+            lift = 0
         travel = max(frame[2], cubes[0, :, 2].max() + CUBE_SIZE / 2 + GRASP_HOVER)
         hover = start + np.array([0.0, 0.0, GRASP_HOVER])
         parts = [plan[:1]]
-        for a, b, n in ((frame[:3], np.r_[frame[:2], travel], None), (np.r_[frame[:2], travel], np.r_[start[:2], travel], None),
+        for a, b, n in () if in_hand else ((frame[:3], np.r_[frame[:2], travel], None), (np.r_[frame[:2], travel], np.r_[start[:2], travel], None),
                         (np.r_[start[:2], travel], hover, None), (hover, start, GRASP_DESCEND)):
             n = n or int(np.ceil(np.linalg.norm(b - a) / (APPROACH_SPEED * speed)))
             if n > 0:
@@ -277,7 +308,8 @@ class MoveObjective:
         close = np.repeat(frame[None], GRASP_CLOSE, axis=0)
         close[:, :3] = start
         close[:, 3] = np.linspace(GRIPPER_OPEN, closed, GRASP_CLOSE + 1)[1:]
-        parts.append(close)
+        if not in_hand:
+            parts.append(close)
         carry = plan[lift: placed + 1]
         arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(carry[:, dims], axis=0), axis=-1))]
         n = max(1, int(np.ceil(arc[-1] / (CARRY_SPEED * speed))))

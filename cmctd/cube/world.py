@@ -93,6 +93,40 @@ class CubeWorld:
         return np.concatenate([self.effector_position(obs), obs[..., GRIPPER_OPENING:GRIPPER_OPENING + 1]
                                / GRIPPER_SCALE, cubes], axis=-1)
 
+    def one_cube_obs(self, obs: np.ndarray, i: int) -> np.ndarray:
+        """Observations [..., obs_dim] as a one-cube world's [..., 28]: the arm's proprioception and cube
+        `i` (what the move planner and the cube-wise controller see)."""
+        obs = np.asarray(obs)
+        start = PROPRIO_DIMS + CUBE_DIMS * i
+        return np.concatenate([obs[..., :PROPRIO_DIMS], obs[..., start: start + CUBE_DIMS]], axis=-1)
+
+    def one_cube_state(self, states: np.ndarray, i: int) -> np.ndarray:
+        """Planned states [..., state_dim] as a one-cube world's [..., 7]: effector, gripper, cube `i`."""
+        states = np.asarray(states)
+        return np.concatenate([states[..., :4], states[..., self.cube_dims(i)]], axis=-1)
+
+    def active_cubes(self, plan: np.ndarray, threshold: float = 1e-3) -> np.ndarray:
+        """[T]: at each frame of a plan [T, state_dim], the cube the arm works on: the next one to move
+        (from that frame on), else the last one that moved, else the one nearest the effector."""
+        plan = np.asarray(plan, dtype=np.float64)
+        cubes = np.stack([plan[:, self.cube_dims(i)] for i in range(self.cubes)], axis=1)   # [T, n, 3]
+        moves = np.linalg.norm(np.diff(cubes, axis=0), axis=-1) > threshold               # [T - 1, n]
+        t = len(plan)
+        active = np.full(t, -1)
+        upcoming = -1
+        for k in range(t - 2, -1, -1):
+            if moves[k].any():
+                upcoming = int(moves[k].argmax())
+            active[k] = upcoming
+        last = -1
+        for k in range(t):
+            if k > 0 and moves[k - 1].any():
+                last = int(moves[k - 1].argmax())
+            if active[k] < 0:
+                active[k] = last
+        nearest = int(np.linalg.norm(cubes[0] - plan[0, :3], axis=-1).argmin())
+        return np.where(active < 0, nearest, active)
+
     def make_env(self, **kwargs):
         """A fresh real OGBench env of this world (MuJoCo, headless). Gymnasium's passive checker is off:
         OGBench's float64 bounds trip its float32 warning on every first reset."""

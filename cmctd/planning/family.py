@@ -93,7 +93,9 @@ class TrainingSet:
     """What a family's planner is trained on: planned-state episodes per split ('train', 'val': [E, L, D]),
     the network's configuration, the world's flags in the recorded command, where a checkpoint of it
     ships (None: nowhere), what the planner learns of its world beside the network (`info`), and the
-    default share of training windows that start at an episode's reset."""
+    default share of training windows that start at an episode's reset; `init_from`: other planners
+    whose checkpoints may start this training (`--init`; the cube move planner from cube-single's, which
+    plans the same state)."""
 
     name: str
     data: Mapping[str, np.ndarray]
@@ -102,6 +104,7 @@ class TrainingSet:
     shipped: Path | None = None
     info: dict = field(default_factory=dict)
     first_frames: float = 0.0
+    init_from: tuple[str, ...] = ()
 
 
 def world_named(name: str, worlds: tuple[str, ...], suffixes: tuple[str, ...]) -> str | None:

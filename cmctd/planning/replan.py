@@ -54,8 +54,10 @@ class ReplanPlanner(Planner):
         while not episode.done:
             history = np.array(episode.states[-(self.model.config.frame_stack + 1):])
             request = objective.request(history, self.samples)
-            plans = denoise(self.model, request, draw_noise(self.model, self.samples, rng), self.steps)
-            best = plans[best_of(objective.score(plans, request))]
+            plans = objective.world_plans(denoise(self.model, request, draw_noise(self.model, self.samples, rng),
+                                                  self.steps), request)
+            scores = objective.score(plans, request)
+            best = scores.kept(plans, best_of(scores))
             if self.shortcut:
                 best = knowledge.shortcut(best)
             rounds += 1

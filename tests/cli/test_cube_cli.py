@@ -80,7 +80,7 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
                  "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1", "--out", str(planner)]) == 0
     assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5", "--batch", "32",
                  "--threads", "1", "--eval-starts", "2", "--out", str(controller)]) == 0
-    files = ["--checkpoint", str(planner), "--controller", str(controller)]
+    files = ["--checkpoint", str(planner), "--controller", str(controller), "--whole-plans"]
     out = tmp_path / "eval"
     assert main(["eval", "--env", world.name, "--planner", "online,replan,df", "--tasks", "2", "--seeds", "0",
                  "--budget", "2", "--samples", "6", "--max-steps", "30", "--out", str(out), *files]) == 0
@@ -105,9 +105,54 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     capsys.readouterr()
     assert main(["eval", "--env", world.name, "--tasks", "7", *files]) == 2
     assert main(["eval", "--env", world.name, "--planner", "distributed", *files]) == 2
-    assert main(["eval", "--env", world.name, "--controller", str(planner), "--checkpoint", str(planner)]) == 2
+    assert main(["eval", "--env", world.name, "--controller", str(planner), "--checkpoint", str(planner),
+                 "--whole-plans"]) == 2
     assert main(["plan", "--env", "cube-nine"]) == 2
     assert main(["eval", "--maze", "medium", "--env", world.name]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 5 and all(line.startswith("error: ") for line in err)
     assert "1-5" in err[0] and "distributed" in err[1] and "not a cube controller" in err[2]
+
+
+def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, tmp_path, capsys):
+    """`train --moves` and `train-controller --moves` make the one-cube move planner and controller from a
+    play dataset; `eval` runs them in a two-cube world (the move search is the default); a world's own
+    planner without --whole-plans is one line."""
+    import json
+
+    from cmctd.cluster.cli import main
+    from cmctd.cube.controller import load_controller
+    from cmctd.cube.world import load_cube_world
+    from cmctd.diffusion.model import load_checkpoint
+
+    world, data = single
+    path = tmp_path / f"{world.dataset_name}.npz"
+    dataset_file.save_dataset(path, data, world.name)
+    dataset_file.save_dataset(val_path(path), data, world.name)
+    tiny = ["--val-every", "2", "--batch", "8", "--layers", "1", "--d-model", "32", "--threads", "1"]
+    moves, controller, whole = tmp_path / "moves.pt", tmp_path / "moves-controller.pt", tmp_path / "whole.pt"
+    assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
+                 "--out", str(moves)]) == 0
+    model = load_checkpoint(moves, "cube-moves")
+    assert model.config.state_dim == 7 and model.info["moves_from"] == "cube-single"
+    assert set(model.info["workspace"]) == {"low", "high", "table_z"} and model.info["speed"] > 0
+    assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
+                 "--init", str(moves), "--out", str(tmp_path / "again.pt")]) == 0
+    assert main(["train-controller", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "5",
+                 "--batch", "32", "--threads", "1", "--out", str(controller)]) == 0
+    assert load_controller(controller, load_cube_world("cube-single")).info["moves_from"] == "cube-single"
+    out = tmp_path / "eval"
+    assert main(["eval", "--env", "cube-double", "--tasks", "1", "--seeds", "0", "--budget", "2", "--samples", "6",
+                 "--max-steps", "30", "--checkpoint", str(moves), "--controller", str(controller),
+                 "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["knowledge_detail"]["search"] == "moves"
+    run, = results["runs"]
+    assert run["world"] == "cube-double" and 0 < run["steps"] <= 30
+    assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--out", str(whole)]) == 0
+    capsys.readouterr()
+    assert main(["eval", "--env", "cube-double", "--tasks", "1", "--checkpoint", str(whole)]) == 2
+    assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
+                 "--init", str(whole) + "x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "not the move planner" in err[0] and "--whole-plans" in err[0]

@@ -29,3 +29,33 @@ def test_a_cube_episode_reads_its_goal_from_the_goal_observation_and_follows_pla
         ep.close()
     with pytest.raises(UserError, match="cube tasks are 1-5, got 6"):
         CubeEpisode(world, 6, c)
+
+
+class _StillController:
+    """Zero actions: the arm stays where the reset put it (a grasp that never happens)."""
+
+    def __init__(self, world):
+        self.world = world
+
+    def act(self, obs, goal_states, steps=None):
+        return np.zeros((len(obs), 5))
+
+
+@pytest.mark.parametrize("cubes", ["cube-single", "cube-double"])
+def test_a_plan_that_carries_a_cube_the_gripper_never_took_is_abandoned(cubes):
+    """A plan lifting cube 0 while the real cube stays on the table, away from the gripper, is given up
+    after `LOST_STEPS`, so that the planner plans again from the real state; a plan that carries nothing
+    is followed to its end (a one-cube controller is applied cube-wise in the two-cube world)."""
+    from cmctd.cube.episode import LOST_STEPS, SETTLE_STEPS, CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world(cubes)
+    ep = CubeEpisode(world, 1, _StillController(load_cube_world("cube-single")), seed=0)
+    try:
+        plan = np.repeat(ep.start_state[None], 61, axis=0)
+        lifted = plan.copy()
+        lifted[:, world.cube_dims(0)] += np.linspace(0, 1, 61)[:, None] * [0.0, 0.0, 0.3]
+        assert ep.follow(lifted).steps == LOST_STEPS and ep.off_plan == 1
+        assert ep.follow(plan).steps == 60 + SETTLE_STEPS and ep.off_plan == 1
+    finally:
+        ep.close()
