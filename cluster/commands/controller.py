@@ -16,9 +16,6 @@ from cmctd.cube import data as play_data
 from cmctd.cluster.commands.options import at_most
 from cmctd.artifacts import output_file
 from cmctd.errors import UserError
-import numpy as np
-
-from cmctd.cube.files import MOVES, ONE_CUBE
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
 from cmctd.cube.controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
                                    train_controller)
@@ -50,13 +47,8 @@ def add_parser(sub) -> None:
                    help="success radius of the judge in metres (default 0.02; OGBench's task success: 0.04)")
     p.add_argument("--evaluate", type=Path, default=None, metavar="CHECKPOINT",
                    help="only judge this controller checkpoint")
-    p.add_argument("--moves", action="store_true",
-                   help="train the move controller: a one-cube controller (the arm and one cube) on every cube's "
-                        "share of ENV's play data, which executes the move planner's plans cube-wise in every "
-                        "cube world (judged by benchmarks/cube_tracking.py, not here)")
     p.add_argument("--out", type=Path, default=None,
-                   help="checkpoint file (default: CMCTD_HOME/checkpoints/ENV-controller.pt, with --moves "
-                        "cube-moves-controller.pt)")
+                   help="checkpoint file (default: CMCTD_HOME/checkpoints/ENV-controller.pt)")
     p.set_defaults(run=run)
 
 
@@ -66,19 +58,12 @@ def run(args: argparse.Namespace) -> int:
     world = load_cube_world(args.env)
     path = args.dataset or play_data.default_path(world)
     val = play_data.load_play(val_path(path), world)
-    one = load_cube_world(ONE_CUBE)
     if args.evaluate is not None:
-        controller = load_controller(args.evaluate, one if args.moves else world)
+        controller = load_controller(args.evaluate, world)
     else:
-        name = f"{MOVES}-controller" if args.moves else f"{world.name}-controller"
-        out = output_file(args.out or cache_dir() / "checkpoints" / f"{name}.pt")
+        out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
         train = play_data.load_play(path, world)
         episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
-        if args.moves:                       # every cube's share: the arm's proprioception and that cube
-            def episodes(d, k, whole=episodes):  # noqa: F811
-                e = whole(d, k)
-                return (np.concatenate([world.one_cube_obs(e, i) for i in range(world.cubes)])
-                        if k == "observations" else np.concatenate([e] * world.cubes))
         training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
         t0 = time.perf_counter()
         with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
@@ -87,20 +72,14 @@ def run(args: argparse.Namespace) -> int:
                     bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
                 bar.update(1)
 
-            controller = train_controller(one if args.moves else world, episodes(train, "observations"),
-                                          episodes(train, "actions"),
+            controller = train_controller(world, episodes(train, "observations"), episodes(train, "actions"),
                                           episodes(val, "observations"), episodes(val, "actions"),
                                           training=training, on_step=on_step)
         controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
-                                      f"--batch {args.batch} --seed {args.seed}" + (" --moves" if args.moves else ""))
-        if args.moves:
-            controller.info["moves_from"] = world.name
+                                      f"--batch {args.batch} --seed {args.seed}")
         digest = save_controller(controller, out)
         print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
               f"loss {controller.info['final_val_loss']:.4f}")
-    if args.moves or controller.world.name != world.name:
-        print("the move controller is judged by tracking: python benchmarks/cube_tracking.py --env ENV")
-        return 0
     for policy in ("learned", "replay", "still"):
         row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy,
                                   window=args.eval_window, tolerance=args.eval_tolerance)

@@ -12,7 +12,7 @@ from cmctd.artifacts import val_path
 from cmctd.cube import data as play_data
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
 from cmctd.cube.files import MOVES, REPLAN_SAMPLES, load_cube_setup
-from cmctd.cube.moves import MOVE_DIM, workspace_of
+from cmctd.cube.moves import MOVE_DIM, move_windows, workspace_of
 from cmctd.diffusion.model import shipped_checkpoint
 from cmctd.cube.reward import GOAL_TOLERANCE
 from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
@@ -152,9 +152,11 @@ class CubeFamily:
 
     def _moves_training_set(self, w, dataset: Path | None, d_model: int, layers: int,
                             options: Mapping[str, Any]) -> TrainingSet:
-        """The move planner's training set (`cmctd.cube.moves`): every cube's share of the play data (the
-        effector, the gripper and that cube, `CubeWorld.one_cube_state`; stacks, unstacking and the arm's
-        work on other cubes included), the data's top speed and its workspace beside the network."""
+        """The move planner's training set (`cmctd.cube.moves`): one-move windows of every cube's share of
+        the play data (the effector, the gripper and that cube, `CubeWorld.one_cube_state`; each window
+        holds one lift of that cube, `move_windows`: stacks and unstacking included), the data's top speed
+        and its workspace beside the network. (Whole episodes, where the arm works on another cube two
+        thirds of the time on cube-triple, made a model that put its cube down in 12 of 60 candidates.)"""
         horizon = options.get("horizon") or CUBE_HORIZON
         if horizon % 10:
             raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
@@ -164,15 +166,16 @@ class CubeFamily:
         for split, p in (("train", path), ("val", val_path(path))):
             obs = play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
             states = w.plan_states(obs)
-            data[split] = np.concatenate([w.one_cube_state(states, i) for i in range(w.cubes)])
+            data[split] = np.concatenate([move_windows(w.one_cube_state(states, i), horizon) for i in range(w.cubes)])
+            if not len(data[split]):
+                raise UserError(f"{p} holds no cube lift to learn a move from; it is too small to train on")
             cubes = w.cube_positions(obs) if cubes is None else cubes
         net_config = NetConfig(d_model=d_model, layers=layers, state_dim=MOVE_DIM, grid_dim=0,
                                plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD, offsets=one.offset_pairs)
         info = {"speed": data_speed(data["train"], one), "workspace": workspace_of(cubes).to_dict(),
                 "moves_from": w.name}
         return TrainingSet(MOVES, data, net_config, f"--env {w.name} --moves --horizon {horizon}",
-                           shipped_checkpoint(MOVES), info, first_frames=CUBE_FIRST_FRAMES,
-                           init_from=("cube-single",))
+                           shipped_checkpoint(MOVES), info, first_frames=0.0, init_from=("cube-single",))
 
     def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
         raise UserError(f"{world} has no knowledge file: what a cube planner knows (the data's top speed) is "

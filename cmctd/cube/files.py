@@ -19,7 +19,9 @@ from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpo
 #: Candidates per replanning round of the `replan` baseline (two per level of the guidance set).
 REPLAN_SAMPLES = 6
 #: The move planner's name (its checkpoint `cube-moves.pt`), and the one-cube world whose controller
-#: executes its moves cube-wise.
+#: executes its moves cube-wise (cube-single's, trained on single play data: on cube-triple tasks 1-5 x
+#: seeds 0-1 it tracked the move planner's plans to 8 of 10 successes, a one-cube controller trained on
+#: every cube's share of the triple play data to 5 of 10).
 MOVES = "cube-moves"
 ONE_CUBE = "cube-single"
 
@@ -38,9 +40,8 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
                     hold: bool = True, plan_cache: bool = True, moves: bool = True) -> CubeSetup:
     """The env's planner, knowledge (`hold`: sample under the hold rule; `plan_cache`: searches reuse
     solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by
-    every cube world, searched move by move (`cmctd.cube.moves`), and the controller a one-cube
-    controller applied cube-wise; else the world's own planner of whole configurations and its
-    controller."""
+    every cube world, searched move by move (`cmctd.cube.moves`), and the controller cube-single's,
+    applied cube-wise; else the world's own planner of whole configurations and its controller."""
     world = load_cube_world(env)
     built = cache_dir() / "checkpoints"
     if moves:
@@ -69,7 +70,9 @@ def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controll
                         f"({MOVES}); train one with `cmctd-cluster train --env cube-triple --moves`, or "
                         f"give --whole-plans to use a world's own planner")
     one = load_cube_world(ONE_CUBE)
-    control_path = find_artifact(controller, built / f"{MOVES}-controller.pt", shipped_checkpoint(f"{MOVES}-controller"),
-                                 f"no move controller: train one with `cmctd-cluster train-controller --env cube-triple --moves`")
+    control_path = find_artifact(controller, built / f"{ONE_CUBE}-controller.pt",
+                                 shipped_checkpoint(f"{ONE_CUBE}-controller"),
+                                 f"no controller for {ONE_CUBE}: train one with "
+                                 f"`cmctd-cluster train-controller --env {ONE_CUBE}`")
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
                      load_controller(control_path, one))

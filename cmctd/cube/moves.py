@@ -123,6 +123,29 @@ def workspace_of(cubes: np.ndarray) -> Workspace:
     return Workspace((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), float(np.median(resting[:, 2])))
 
 
+#: One-move training windows (`move_windows`): each starts 40 to 80 steps before its cube's lift.
+WINDOW_LEAD = (40, 80)
+
+
+def move_windows(states: np.ndarray, horizon: int, lead: tuple[int, int] = WINDOW_LEAD) -> np.ndarray:
+    """The move planner's training sequences from one-cube states [E, L, 7] (effector, gripper, a cube):
+    for every lift of the cube (its height rising `LIFT` over its lowest of the 20 steps before), the
+    `horizon + lead[1] - lead[0]` steps from `lead[1]` before it, so that a `horizon`-step window drawn in
+    it holds the approach, the grasp and the move: [M, horizon + spread, 7]."""
+    states = np.asarray(states)
+    z = states[..., 6]
+    low = np.stack([np.min(z[:, max(0, t - 20): t + 1], axis=1) for t in range(z.shape[1])], axis=1)
+    lifted = z - low >= LIFT
+    onset = lifted[:, 1:] & ~lifted[:, :-1]
+    length = horizon + lead[1] - lead[0]
+    out = []
+    for e, t in zip(*np.nonzero(onset)):
+        first = t + 1 - lead[1]
+        if first >= 0 and first + length <= states.shape[1]:
+            out.append(states[e, first: first + length])
+    return np.stack(out) if out else np.zeros((0, length, states.shape[-1]))
+
+
 def movable(cubes: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
     """[n]: whether each cube of a configuration [n, 3] can be grasped (no cube stands on it)."""
     return ~stands_on(cubes, rules).any(axis=0)

@@ -115,14 +115,12 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
 
 
 def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, tmp_path, capsys):
-    """`train --moves` and `train-controller --moves` make the one-cube move planner and controller from a
-    play dataset; `eval` runs them in a two-cube world (the move search is the default); a world's own
-    planner without --whole-plans is one line."""
+    """`train --moves` makes the one-cube move planner from a play dataset; `eval` runs it with a one-cube
+    controller in a two-cube world (the move search is the default); a world's own planner without
+    --whole-plans is one line."""
     import json
 
     from cmctd.cluster.cli import main
-    from cmctd.cube.controller import load_controller
-    from cmctd.cube.world import load_cube_world
     from cmctd.diffusion.model import load_checkpoint
 
     world, data = single
@@ -138,17 +136,16 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
     assert set(model.info["workspace"]) == {"low", "high", "table_z"} and model.info["speed"] > 0
     assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
                  "--init", str(moves), "--out", str(tmp_path / "again.pt")]) == 0
-    assert main(["train-controller", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "5",
-                 "--batch", "32", "--threads", "1", "--out", str(controller)]) == 0
-    assert load_controller(controller, load_cube_world("cube-single")).info["moves_from"] == "cube-single"
+    assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5",
+                 "--batch", "32", "--threads", "1", "--eval-starts", "2", "--out", str(controller)]) == 0
     out = tmp_path / "eval"
-    assert main(["eval", "--env", "cube-double", "--tasks", "1", "--seeds", "0", "--budget", "2", "--samples", "6",
-                 "--max-steps", "30", "--checkpoint", str(moves), "--controller", str(controller),
-                 "--out", str(out)]) == 0
+    assert main(["eval", "--env", "cube-double", "--planner", "online,replan,df", "--tasks", "1", "--seeds", "0",
+                 "--budget", "2", "--samples", "6", "--max-steps", "30", "--checkpoint", str(moves),
+                 "--controller", str(controller), "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
     assert results["knowledge_detail"]["search"] == "moves"
-    run, = results["runs"]
-    assert run["world"] == "cube-double" and 0 < run["steps"] <= 30
+    assert [r["planner"] for r in results["runs"]] == ["online", "replan", "df"]
+    assert all(r["world"] == "cube-double" and 0 < r["steps"] <= 30 for r in results["runs"])
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--out", str(whole)]) == 0
     capsys.readouterr()
     assert main(["eval", "--env", "cube-double", "--tasks", "1", "--checkpoint", str(whole)]) == 2

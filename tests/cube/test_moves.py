@@ -200,3 +200,14 @@ def test_a_cube_goes_on_top_of_the_cube_below_its_goal_even_if_that_one_is_a_lit
     cubes = np.array([[0.45, 0.0, 0.02], [0.425, 0.2, 0.02]])         # cube 0 placed 2.5 cm off its goal
     move, = [m for m in propose(cubes, goal, 0.04, SPACE) if m.to_goal]
     assert move.cube == 1 and np.allclose(move.target, [0.45, 0.0, 0.06])
+
+
+def test_one_move_windows_hold_the_approach_and_the_lift():
+    from cmctd.cube.moves import WINDOW_LEAD, move_windows
+
+    states = np.zeros((2, 400, 7))
+    states[..., 6] = 0.02
+    states[0, 150:200, 6] = 0.15                      # episode 0: one lift at step 150; episode 1: none
+    windows = move_windows(states, 200)
+    assert windows.shape == (1, 200 + WINDOW_LEAD[1] - WINDOW_LEAD[0], 7)
+    assert int(np.argmax(windows[0, :, 6] > 0.03)) == WINDOW_LEAD[1]
