@@ -1,6 +1,7 @@
 """Fixed-seed runs through the CLI, every family, against plans and executed paths recorded before the
 world-family refactor (commit 58efb9f, `tests/data/fixed_seed_runs.*`): the same seed must still give
-the same plans, bit for bit, and the same executed path, steps and search statistics."""
+the same plans, bit for bit, and the same executed path, steps and search statistics (the cube runs with
+`--whole-plans`: the planners of that commit, the move search being the default since issue 26)."""
 
 import json
 from pathlib import Path
