@@ -34,7 +34,7 @@ from cmctd.cluster.commands.options import int_list  # noqa: E402
 from cmctd.cube.episode import CubeEpisode  # noqa: E402
 from cmctd.cube.family import FAMILY  # noqa: E402
 from cmctd.cube.moves import Move  # noqa: E402
-from cmctd.cube.reward import fast  # noqa: E402
+from cmctd.cube.reward import CUBE_SIZE, TABLE_Z, fast  # noqa: E402
 from cmctd.diffusion.sampler import sample_one  # noqa: E402
 from cmctd.planning.registry import search_spec  # noqa: E402
 from cmctd.planning.settings import PlannerSettings  # noqa: E402
@@ -65,7 +65,8 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
         shift = [np.linalg.norm(oracle[-1, world.cube_dims(i)] - oracle[0, world.cube_dims(i)]) for i in range(world.cubes)]
         cube = int(np.argmax(shift))
         dims = world.cube_dims(cube)
-        target = oracle[-1, dims]
+        target = oracle[-1, dims].copy()        # where the oracle put it, at its resting height (table or stack)
+        target[2] = TABLE_Z + CUBE_SIZE * max(0, round((target[2] - TABLE_Z) / CUBE_SIZE))
         spec = replace(search_spec(setup, PlannerSettings()), target=tuple(map(float, episode.target)))
         objective = setup.knowledge.objective(spec)
         history = np.asarray(episode.states[-(server.frame_stack + 1):])
