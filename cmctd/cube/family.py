@@ -134,14 +134,8 @@ class CubeFamily:
         w = load_cube_world(world)
         if options.get("moves"):
             return self._moves_training_set(w, dataset, d_model, layers, options)
-        horizon = options.get("horizon") or CUBE_HORIZON
-        if horizon % 10:
-            raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
-        path = dataset or play_data.default_path(w)
-        data = {}
-        for split, p in (("train", path), ("val", val_path(path))):
-            obs = play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
-            data[split] = w.plan_states(obs)
+        horizon = _horizon(options)
+        data = {split: w.plan_states(obs) for split, obs in _play_episodes(w, dataset)}
         no_offsets = bool(options.get("no_offsets"))
         net_config = NetConfig(d_model=d_model, layers=layers, state_dim=w.state_dim, grid_dim=0,
                                plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD,
@@ -157,18 +151,15 @@ class CubeFamily:
         holds one lift of that cube, `move_windows`: stacks and unstacking included), the data's top speed
         and its workspace beside the network. (Whole episodes, where the arm works on another cube two
         thirds of the time on cube-triple, made a model that put its cube down in 12 of 60 candidates.)"""
-        horizon = options.get("horizon") or CUBE_HORIZON
-        if horizon % 10:
-            raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+        horizon = _horizon(options)
         one = load_cube_world("cube-single")
-        path = dataset or play_data.default_path(w)
         data, cubes = {}, None
-        for split, p in (("train", path), ("val", val_path(path))):
-            obs = play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
+        for split, obs in _play_episodes(w, dataset):
             states = w.plan_states(obs)
             data[split] = np.concatenate([move_windows(w.one_cube_state(states, i), horizon) for i in range(w.cubes)])
             if not len(data[split]):
-                raise UserError(f"{p} holds no cube lift to learn a move from; it is too small to train on")
+                raise UserError(f"the {split} split of {dataset or play_data.default_path(w)} holds no cube lift "
+                                f"to learn a move from; it is too small to train on")
             cubes = w.cube_positions(obs) if cubes is None else cubes
         net_config = NetConfig(d_model=d_model, layers=layers, state_dim=MOVE_DIM, grid_dim=0,
                                plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD, offsets=one.offset_pairs)
@@ -183,6 +174,21 @@ class CubeFamily:
 
     def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
         raise UserError(f"{world} has no waypoints (its planners: {', '.join(self.planners)})")
+
+
+def _horizon(options: Mapping[str, Any]) -> int:
+    """`--horizon` (default `CUBE_HORIZON`), checked: a multiple of the 10 frames per token."""
+    horizon = options.get("horizon") or CUBE_HORIZON
+    if horizon % 10:
+        raise UserError(f"--horizon must be a multiple of 10 (the frames per token), got {horizon}")
+    return horizon
+
+
+def _play_episodes(w, dataset: Path | None):
+    """('train' | 'val', observations [E, 1001, obs_dim]) of `w`'s play dataset (`dataset` or the cache's)."""
+    path = dataset or play_data.default_path(w)
+    for split, p in (("train", path), ("val", val_path(path))):
+        yield split, play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
 
 
 FAMILY = CubeFamily()

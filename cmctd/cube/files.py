@@ -52,12 +52,16 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
     if model.config.state_dim != world.state_dim:
         raise UserError(f"checkpoint {model_path} plans {model.config.state_dim} numbers per state, "
                         f"{world.name} has {world.state_dim}; it is not a {world.name} planner")
-    control_path = find_artifact(controller, built / f"{world.name}-controller.pt",
-                                 shipped_checkpoint(f"{world.name}-controller"),
-                                 f"no controller for {world.name}: train one with "
-                                 f"`cmctd-cluster train-controller --env {world.name}`")
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
-                     load_controller(control_path, world))
+                     _controller(world, controller, built))
+
+
+def _controller(world: CubeWorld, path: Path | None, built: Path) -> CubeController:
+    """`world`'s controller: the one named, else the one built under `built`, else the shipped one."""
+    found = find_artifact(path, built / f"{world.name}-controller.pt", shipped_checkpoint(f"{world.name}-controller"),
+                          f"no controller for {world.name}: train one with "
+                          f"`cmctd-cluster train-controller --env {world.name}`")
+    return load_controller(found, world)
 
 
 def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controller: Path | None, hold: bool,
@@ -69,10 +73,5 @@ def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controll
         raise UserError(f"checkpoint {model_path} is a {model.maze!r} planner, not the move planner "
                         f"({MOVES}); train one with `cmctd-cluster train --env cube-triple --moves`, or "
                         f"give --whole-plans to use a world's own planner")
-    one = load_cube_world(ONE_CUBE)
-    control_path = find_artifact(controller, built / f"{ONE_CUBE}-controller.pt",
-                                 shipped_checkpoint(f"{ONE_CUBE}-controller"),
-                                 f"no controller for {ONE_CUBE}: train one with "
-                                 f"`cmctd-cluster train-controller --env {ONE_CUBE}`")
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
-                     load_controller(control_path, one))
+                     _controller(load_cube_world(ONE_CUBE), controller, built))

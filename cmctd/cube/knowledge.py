@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cmctd.cube.world import CubeWorld
-from cmctd.cube.reward import CubeRules, implausible
+from cmctd.cube.reward import LIFT, CubeRules, implausible, lifted
 from cmctd.pointmaze.knowledge import content_key
 from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.moves import MoveObjective, Workspace
@@ -124,18 +124,13 @@ def data_speed(states: np.ndarray, world: CubeWorld) -> float:
     return float(np.percentile(np.abs(np.diff(pos, axis=1)), 99.9))
 
 
-#: A cube that comes to its goal during a plan must have been lifted on the way, at least this far (metres)
-#: above where the plan found it: a slide is no move (no controller pushes a cube into place; sliding
-#: arrivals were 7 of the 11 false "reached" searches on cube-double).
-LIFT = 0.02
 
 
 def placed(cubes: np.ndarray, goal: np.ndarray, tolerance: float) -> np.ndarray:
     """[B, T, n]: whether each cube of plans [B, T, n, 3] is at its goal [n, 3] at each step, counting a cube
     only if it was there at the plan's start or has been lifted by `LIFT` since (`CubeObjective`)."""
     at_goal = np.linalg.norm(cubes - goal, axis=-1) <= tolerance
-    lifted = np.maximum.accumulate(cubes[..., 2] - cubes[:, :1, :, 2], axis=1) >= LIFT
-    return at_goal & (at_goal[:, :1] | lifted)
+    return at_goal & (at_goal[:, :1] | lifted(cubes[..., 2]))
 
 
 class CubeObjective:

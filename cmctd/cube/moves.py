@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cmctd.cube.plan_cache import PlanCache
-from cmctd.cube.reward import CUBE_SIZE, CubeRules, fast, implausible, stands_on, supported
+from cmctd.cube.reward import CUBE_SIZE, LIFT, CubeRules, fast, implausible, lifted, stands_on, supported
 from cmctd.cube.world import CubeWorld
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
 from cmctd.search.reward import PlanScores
@@ -31,9 +31,6 @@ from cmctd.search.reward import PlanScores
 #: The move planner's state: effector xyz, gripper opening, the moved cube's xyz.
 MOVE_DIM = 7
 MOVED = slice(4, 7)
-#: A cube must be lifted this far (metres) above where a move found it for the move to count (a slide is
-#: no move).
-LIFT = 0.02
 #: A move's placement must end this near (metres) to the spot it was guided to, to count as reaching it.
 MOVE_TOLERANCE = 0.02
 #: Before a lift: the open gripper goes from the move's start up to a travel height (`GRASP_HOVER` over the
@@ -202,9 +199,8 @@ def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Wo
 def move_ends(cube_path: np.ndarray, support: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
     """[B]: the step at which each move's cube (paths [B, T, 3]) is placed: lifted `LIFT` above its start,
     then at rest and supported (`support` [B, T]); -1 if never."""
-    lifted = np.maximum.accumulate(cube_path[..., 2] - cube_path[:, :1, 2], axis=1) >= LIFT
     still = ~fast(cube_path[:, :, None], rules)[..., 0]
-    placed = lifted & still & support
+    placed = lifted(cube_path[..., 2]) & still & support
     return np.where(placed.any(axis=1), placed.argmax(axis=1), -1)
 
 

@@ -32,6 +32,15 @@ CUBE_SIZE = 0.04
 TABLE_Z = 0.02
 #: OGBench's success distance of a cube to its goal.
 GOAL_TOLERANCE = 0.04
+#: A cube moved by a plan must be lifted at least this far (metres) above where the plan found it: a slide
+#: is no move (no controller pushes a cube into place; sliding arrivals were 7 of the 11 false "reached"
+#: searches on cube-double).
+LIFT = 0.02
+
+
+def lifted(z: np.ndarray) -> np.ndarray:
+    """[B, T, ...]: whether each cube of heights [B, T, ...] has been `LIFT` above its first height by then."""
+    return np.maximum.accumulate(z - z[:, :1], axis=1) >= LIFT
 
 
 @dataclass(frozen=True)
