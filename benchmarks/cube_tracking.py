@@ -123,6 +123,7 @@ def oracle_moves(world: CubeWorld, task: int, seed: int, noise: float) -> tuple[
 def track(world: CubeWorld, task: int, seed: int, controller, moves: list[np.ndarray]) -> tuple[bool, int]:
     """The controller tracking the oracle's moves from the same reset, one `follow` per move."""
     episode = CubeEpisode(world, task, controller, seed=seed)
+    episode.stop_misplaced = False          # no planner here to plan again: follow every move to its end
     try:
         for plan in moves:
             if episode.done:

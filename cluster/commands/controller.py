@@ -38,6 +38,9 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=d.threads,
                    help=f"torch threads (default {d.threads})")
+    p.add_argument("--arm-frame", action="store_true",
+                   help="observe in the arm's frame: no joint angles, cubes relative to the effector (so a "
+                        "stack's heights look like the table's)")
     p.add_argument("--eval-starts", type=at_most(100_000, "each start is 10 env steps"), default=200,
                    help="held-out states the controller is judged from (default 200)")
     p.add_argument("--eval-window", type=at_most(1000, "longer than a play episode"), default=None, metavar="STEPS",
@@ -74,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
 
             controller = train_controller(world, episodes(train, "observations"), episodes(train, "actions"),
                                           episodes(val, "observations"), episodes(val, "actions"),
-                                          training=training, on_step=on_step)
+                                          training=training, arm_frame=args.arm_frame, on_step=on_step)
         controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
-                                      f"--batch {args.batch} --seed {args.seed}")
+                                      f"--batch {args.batch} --seed {args.seed}" + (" --arm-frame" if args.arm_frame else ""))
         digest = save_controller(controller, out)
         print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
               f"loss {controller.info['final_val_loss']:.4f}")

@@ -39,6 +39,9 @@ class ControllerConfig:
     horizon: int = 10
     hidden: int = 256
     layers: int = 3
+    #: observations in the arm's frame (`CubeWorld.arm_frame_obs`: no joint angles, cubes relative to the
+    #: effector), so that heights the data never showed (a stack) look like ones it did
+    arm_frame: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -73,6 +76,8 @@ class CubeController:
     def inputs(self, obs: np.ndarray, goal_states: np.ndarray, steps) -> tuple[torch.Tensor, ...]:
         obs = np.asarray(obs, dtype=np.float64)
         offset = np.asarray(goal_states, dtype=np.float64) - self.world.plan_states(obs)
+        if self.config.arm_frame:
+            obs = self.world.arm_frame_obs(obs)
         o = (obs - self.norm["obs_mean"]) / self.norm["obs_std"]
         d = offset / self.norm["offset_std"]
         k = np.broadcast_to(np.asarray(steps, dtype=np.float64), obs.shape[:-1])[..., None] / self.config.horizon
@@ -114,19 +119,21 @@ class ControllerTraining:
 
 def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, val_episodes: np.ndarray,
                      val_actions: np.ndarray, config: ControllerConfig | None = None,
-                     training: ControllerTraining = ControllerTraining(),
+                     training: ControllerTraining = ControllerTraining(), arm_frame: bool = False,
                      on_step: Callable[[int, float, float | None], None] | None = None) -> CubeController:
     """Behaviour cloning on hindsight goals; validation loss (action MSE) on the held-out episodes (their
     steps to go drawn once, seed-fixed)."""
     t0 = time.perf_counter()
     torch.set_num_threads(training.threads)
     torch.manual_seed(training.seed)
-    config = config or ControllerConfig(world.obs_dim, world.state_dim)
+    config = config or ControllerConfig(world.arm_frame_dim if arm_frame else world.obs_dim, world.state_dim,
+                                        arm_frame=arm_frame)
     rng = np.random.default_rng(training.seed)
     states = world.plan_states(episodes)
     obs, goals, acts, steps = hindsight_examples(world, episodes, actions, config.horizon, rng, states)
     offsets = goals - world.plan_states(obs)
-    norm = {"obs_mean": obs.mean(0), "obs_std": obs.std(0) + 1e-6, "offset_std": offsets.std(0) + 1e-6}
+    seen = world.arm_frame_obs(obs) if config.arm_frame else obs
+    norm = {"obs_mean": seen.mean(0), "obs_std": seen.std(0) + 1e-6, "offset_std": offsets.std(0) + 1e-6}
     controller = CubeController(world, config, GoalPolicy(config), norm)
     x = controller.inputs(obs, goals, steps)
     a = torch.as_tensor(acts, dtype=torch.float32)

@@ -30,6 +30,12 @@ SETTLE_STEPS = 20
 LOST_STEPS = 10
 CARRIED = 0.003
 HELD = 0.04
+#: A cube is misplaced when the plan leaves it where it is for the rest of the plan, the real cube rests
+#: (moves under `CARRIED` per step) and is over `MISPLACED` metres from the planned spot, for `LOST_STEPS`
+#: steps in a row: a placement that landed off its spot (a cube that fell off a stack, one 1.5 cm off the
+#: cube the next must go on) or a cube the arm knocked. The rest of the plan assumed it was right, so
+#: the plan is abandoned too.
+MISPLACED = 0.01
 
 
 def check_tasks(tasks: list[int]) -> list[int]:
@@ -58,7 +64,8 @@ class CubeEpisode(Episode):
         self.target = self.goal_cubes.reshape(-1)
         self.states: list[np.ndarray] = [self.start_state.copy()]
         self.plans: list[np.ndarray] = []
-        self.off_plan = 0                   # plans abandoned because a carried cube was lost
+        self.off_plan = 0                   # plans abandoned: a carried cube lost, or a cube left off its spot
+        self.stop_misplaced = True
 
     def track(self, plan: np.ndarray) -> "SubgoalTracking":
         return SubgoalTracking(self, plan)
@@ -68,7 +75,9 @@ class SubgoalTracking:
     """At env step k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
     to be there in that many steps (the last one once the plan runs out, in the steps the plan has left;
     then for `SETTLE_STEPS` more steps, in one). Done after the plan, when the env terminates, or when a
-    cube the plan carries is lost (`LOST_STEPS`: what is left of the plan no longer fits)."""
+    cube the plan carries is lost or one it has put down is misplaced (`LOST_STEPS`, `MISPLACED`: what is
+    left of the plan no longer fits; `episode.stop_misplaced` False keeps following after a misplacement,
+    as a benchmark that has no planner to plan again does)."""
 
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, plan
@@ -78,7 +87,10 @@ class SubgoalTracking:
         cubes = np.stack([plan[:, world.cube_dims(i)] for i in range(world.cubes)], axis=1)   # [T, n, 3]
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
         self.carried = np.concatenate([step, np.zeros((1, world.cubes))], axis=0) > CARRIED   # [T, n]
+        # [T, n]: the plan leaves the cube where it is from this frame to its end
+        self.settled = (np.linalg.norm(cubes - cubes[-1], axis=-1) <= CARRIED)[::-1].cumprod(axis=0)[::-1] > 0
         self.missing = np.zeros(world.cubes, dtype=int)
+        self.misplaced = np.zeros(world.cubes, dtype=int)
         # a one-cube controller (the move planner's, cube-wise) sees the arm and the cube it works on
         self.cubewise = episode.controller.world.cubes == 1 and world.cubes > 1
         self.active = world.active_cubes(plan) if self.cubewise else None
@@ -102,7 +114,13 @@ class SubgoalTracking:
         away = np.array([np.linalg.norm(state[ep.world.cube_dims(i)] - state[:3]) > HELD
                          for i in range(ep.world.cubes)])
         self.missing = np.where(carried & away, self.missing + 1, 0)
-        lost = bool((self.missing >= LOST_STEPS).any())
+        frame = min(self.taken, len(self.plan) - 1)
+        planned, before = self.plan[frame], ep.states[-2]
+        off = np.array([np.linalg.norm(state[ep.world.cube_dims(i)] - planned[ep.world.cube_dims(i)]) > MISPLACED
+                        and np.linalg.norm(state[ep.world.cube_dims(i)] - before[ep.world.cube_dims(i)]) <= CARRIED
+                        for i in range(ep.world.cubes)])
+        self.misplaced = np.where(self.settled[frame] & off & ep.stop_misplaced, self.misplaced + 1, 0)
+        lost = bool((self.missing >= LOST_STEPS).any() or (self.misplaced >= LOST_STEPS).any())
         if lost:
             ep.off_plan += 1
         return bool(terminated) or lost

@@ -127,8 +127,9 @@ WINDOW_LEAD = (40, 80)
 def move_windows(states: np.ndarray, horizon: int, lead: tuple[int, int] = WINDOW_LEAD) -> np.ndarray:
     """The move planner's training sequences from one-cube states [E, L, 7] (effector, gripper, a cube):
     for every lift of the cube (its height rising `LIFT` over its lowest of the 20 steps before), the
-    `horizon + lead[1] - lead[0]` steps from `lead[1]` before it, so that a `horizon`-step window drawn in
-    it holds the approach, the grasp and the move: [M, horizon + spread, 7]."""
+    `horizon + lead[1] - lead[0]` steps from `lead[1]` before it (or from the episode's reset, if that is
+    nearer: a planner that never saw a reset could not move from one), so that a `horizon`-step window
+    drawn in it holds the approach, the grasp and the move: [M, horizon + spread, 7]."""
     states = np.asarray(states)
     z = states[..., 6]
     low = np.stack([np.min(z[:, max(0, t - 20): t + 1], axis=1) for t in range(z.shape[1])], axis=1)
@@ -137,8 +138,8 @@ def move_windows(states: np.ndarray, horizon: int, lead: tuple[int, int] = WINDO
     length = horizon + lead[1] - lead[0]
     out = []
     for e, t in zip(*np.nonzero(onset)):
-        first = t + 1 - lead[1]
-        if first >= 0 and first + length <= states.shape[1]:
+        first = max(0, t + 1 - lead[1])          # a lift soon after the reset: the window starts there
+        if first + length <= states.shape[1]:
             out.append(states[e, first: first + length])
     return np.stack(out) if out else np.zeros((0, length, states.shape[-1]))
 
@@ -174,26 +175,44 @@ def goal_spot(cubes: np.ndarray, cube: int, goal: np.ndarray, tolerance: float,
     return None
 
 
+def in_the_way(cubes: np.ndarray, goal: np.ndarray, open_: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
+    """[n]: the cubes that keep another from its goal: one on (or overlapping) another unsolved cube's goal
+    spot, or one standing on an unsolved cube (which must move before it can be put right)."""
+    n = len(cubes)
+    on_goal = np.linalg.norm(cubes[:, None] - goal[None], axis=-1) < rules.overlap            # [i, j]: i on j's goal
+    on_goal &= ~np.eye(n, dtype=bool) & open_[None]
+    return on_goal.any(axis=1) | (stands_on(cubes, rules) & open_[None]).any(axis=1)
+
+
 def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Workspace,
             rules: CubeRules = CubeRules()) -> list[Move]:
-    """The children of a configuration: each unsolved, graspable cube to its goal (`goal_spot`: if clear
-    and supported now), then to its `SPOTS` nearest temporary spots; goal moves first."""
+    """The children of a configuration: each unsolved, graspable cube whose goal is ready (`goal_spot`:
+    clear and supported now) to its goal; if none is, each graspable cube in the way (`in_the_way`; if
+    none is, each unsolved graspable cube) to its `SPOTS` nearest temporary spots. Temporary moves beside a
+    ready goal move only spread a search over moves that bring no cube home (the oracle's order)."""
     cubes = np.asarray(cubes, dtype=np.float64)
     open_ = np.linalg.norm(cubes - goal, axis=-1) > tolerance
     free = movable(cubes, rules)
-    lattice = workspace.lattice()
-    to_goal, to_spot = [], []
+    to_goal = []
     for i in np.flatnonzero(open_ & free):
         spot = goal_spot(cubes, i, goal[i], tolerance, rules)
         if spot is not None:
             to_goal.append(Move(int(i), tuple(map(float, spot)), True))
+    if to_goal:
+        return to_goal
+    movers = np.flatnonzero(free & in_the_way(cubes, goal, open_, rules))
+    if not len(movers):
+        movers = np.flatnonzero(open_ & free)
+    lattice = workspace.lattice()
+    to_spot = []
+    for i in movers:
         keep = np.ones(len(lattice), bool)
         for p in np.concatenate([goal, np.delete(cubes, i, axis=0)]):
             keep &= np.linalg.norm(lattice[:, :2] - p[:2], axis=-1) >= SPOT_CLEARANCE
         spots = lattice[keep]
         spots = spots[np.argsort(np.linalg.norm(spots[:, :2] - cubes[i, :2], axis=-1), kind="stable")]
         to_spot += [Move(int(i), tuple(map(float, s)), False) for s in spots[:SPOTS]]
-    return to_goal + to_spot
+    return to_spot
 
 
 def move_ends(cube_path: np.ndarray, support: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
@@ -276,20 +295,24 @@ class MoveObjective:
             full = np.repeat(request.state[None], t, axis=0)
             full[:, :4] = plans[row, :, :4]
             full[:, self.world.cube_dims(int(i))] = plans[row, :, MOVED]
-            move = self.retime(full, int(i))[:length]
+            move = self.retime(full, int(i), request.goal[row])[:length]
             out[row, : len(move)] = move
             out[row, len(move):] = move[-1]
         return out
 
-    def retime(self, plan: np.ndarray, cube: int) -> np.ndarray:
+    def retime(self, plan: np.ndarray, cube: int, target: np.ndarray | None = None) -> np.ndarray:
         """One move `plan` [T, D] of `cube` made so that a controller can follow it. The model plans where
         the cube goes: the carry, from its lift to its first placement (`move_ends`), keeps its path, its
         timing re-drawn at `CARRY_SPEED` of the data's top speed; the cube stands at its start until then
         (a sampled cube creeps a few centimetres toward its target under guidance; the creep is taken out
         of the carry, fading over `GRASP_BLEND` steps). Before the carry the open gripper goes up to a
         travel height, over the cube and onto it (`APPROACH_SPEED`) and closes there (`GRASP_CLOSE`
-        frames); after it, it opens and rises clear (`RELEASE_OPEN`, `RELEASE_LIFT`). A plan whose cube is
-        never lifted, or never put down, is returned as sampled (the score finds no move in it)."""
+        frames); after it, it opens and rises clear (`RELEASE_OPEN`, `RELEASE_LIFT`). In the carry the
+        effector holds the cube: a sampled effector strays from its cube by centimetres where the cube is
+        put down, which the real gripper, carrying the cube, cannot. A placement within `MOVE_TOLERANCE`
+        of `target` is drawn onto it, the offset faded in along the carry (a cube put 2 cm off the one
+        under it falls off the stack). A plan whose cube is never lifted, or never put down, is returned as
+        sampled (the score finds no move in it)."""
         dims = self.world.cube_dims(cube)
         carried = fast(plan[None, :, None, dims], self.rules)[0, :, 0]
         if not carried.any():
@@ -329,8 +352,11 @@ class MoveObjective:
         close[:, 3] = np.linspace(GRIPPER_OPEN, closed, GRASP_CLOSE + 1)[1:]
         if not in_hand:
             parts.append(close)
-        carry = plan[lift: placed + 1]
+        carry = plan[lift: placed + 1].copy()
         arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(carry[:, dims], axis=0), axis=-1))]
+        if target is not None and np.linalg.norm(carry[-1, dims] - target) <= MOVE_TOLERANCE:
+            carry[:, dims] += (arc / max(arc[-1], 1e-9))[:, None] * (np.asarray(target) - carry[-1, dims])
+        carry[:, :3] = carry[:, dims]
         n = max(1, int(np.ceil(arc[-1] / (CARRY_SPEED * speed))))
         at = np.linspace(0.0, arc[-1], n + 1)[1:]
         parts.append(np.stack([np.interp(at, arc, carry[:, k]) for k in range(carry.shape[1])], axis=-1))

@@ -24,7 +24,10 @@ XYZ_CENTER = np.array([0.425, 0.0, 0.0])
 XYZ_SCALE = 10.0
 PROPRIO_DIMS = 19
 CUBE_DIMS = 9
+JOINT_VELOCITIES = slice(6, 12)
 EFFECTOR = slice(12, 15)
+#: The effector's yaw (cos, sin), the gripper's opening and its contact flag.
+GRIP = slice(15, 19)
 GRIPPER_OPENING = 17
 #: OGBench's observation scaling of the gripper opening (0 open .. 1 closed, times 3).
 GRIPPER_SCALE = 3.0
@@ -93,6 +96,21 @@ class CubeWorld:
         return np.concatenate([self.effector_position(obs), obs[..., GRIPPER_OPENING:GRIPPER_OPENING + 1]
                                / GRIPPER_SCALE, cubes], axis=-1)
 
+    @property
+    def arm_frame_dim(self) -> int:
+        return 10 + CUBE_DIMS * self.cubes
+
+    def arm_frame_obs(self, obs: np.ndarray) -> np.ndarray:
+        """Observations [..., obs_dim] without where the arm is in the world [..., 10 + 9 n]: the joint
+        velocities, the effector's yaw, the gripper, then each cube relative to the effector (its offset,
+        quaternion and yaw). A controller fed this sees a grasp from a stack as one from the table."""
+        obs = np.asarray(obs)
+        parts = [obs[..., JOINT_VELOCITIES], obs[..., GRIP]]
+        for i in range(self.cubes):
+            cube = obs[..., PROPRIO_DIMS + CUBE_DIMS * i: PROPRIO_DIMS + CUBE_DIMS * (i + 1)]
+            parts += [cube[..., :3] - obs[..., EFFECTOR], cube[..., 3:]]
+        return np.concatenate(parts, axis=-1)
+
     def one_cube_obs(self, obs: np.ndarray, i: int) -> np.ndarray:
         """Observations [..., obs_dim] as a one-cube world's [..., 28]: the arm's proprioception and cube
         `i` (what the move planner and the cube-wise controller see)."""
@@ -105,25 +123,22 @@ class CubeWorld:
         states = np.asarray(states)
         return np.concatenate([states[..., :4], states[..., self.cube_dims(i)]], axis=-1)
 
-    def active_cubes(self, plan: np.ndarray, threshold: float = 1e-3) -> np.ndarray:
+    def active_cubes(self, plan: np.ndarray, shift: float = 0.03) -> np.ndarray:
         """[T]: at each frame of a plan [T, state_dim], the cube the arm works on: the next one to move
-        (from that frame on), else the last one that moved, else the one nearest the effector."""
+        (from that frame on, the first to get `shift` away from where it is at that frame), else the last
+        one that did, else the one nearest the effector. A cube jostled by less than `shift` (the one under
+        a cube that is lifted off it) is not the one the arm works on."""
         plan = np.asarray(plan, dtype=np.float64)
         cubes = np.stack([plan[:, self.cube_dims(i)] for i in range(self.cubes)], axis=1)   # [T, n, 3]
-        moves = np.linalg.norm(np.diff(cubes, axis=0), axis=-1) > threshold               # [T - 1, n]
         t = len(plan)
         active = np.full(t, -1)
-        upcoming = -1
-        for k in range(t - 2, -1, -1):
-            if moves[k].any():
-                upcoming = int(moves[k].argmax())
-            active[k] = upcoming
-        last = -1
         for k in range(t):
-            if k > 0 and moves[k - 1].any():
-                last = int(moves[k - 1].argmax())
-            if active[k] < 0:
-                active[k] = last
+            away = np.linalg.norm(cubes[k:] - cubes[k], axis=-1) > shift                    # [T - k, n]
+            first = np.where(away.any(axis=0), away.argmax(axis=0), t)
+            if first.min() < t:
+                active[k] = int(first.argmin())
+            elif k > 0:
+                active[k] = active[k - 1]
         nearest = int(np.linalg.norm(cubes[0] - plan[0, :3], axis=-1).argmin())
         return np.where(active < 0, nearest, active)
 

@@ -57,3 +57,23 @@ def test_controller_trains_round_trips_and_is_judged(single, tmp_path):
     (tmp_path / "bad.pt").write_bytes(path.read_bytes()[:200])
     with pytest.raises(UserError, match="damaged"):
         load_controller(tmp_path / "bad.pt", world)
+
+
+def test_arm_frame_controller_sees_no_height_and_round_trips(single, tmp_path):
+    world, data = single
+    obs = data["observations"][:4].copy()
+    raised = obs.copy()
+    raised[:, 0:6] += 0.3                              # other joint angles
+    raised[:, 14] += 0.8                               # effector 8 cm higher (scaled by 10) ...
+    raised[:, 21] += 0.8                               # ... and the cube with it: a grasp from a stack
+    assert np.allclose(world.arm_frame_obs(obs), world.arm_frame_obs(raised), atol=1e-12)
+    assert world.arm_frame_obs(obs).shape == (4, world.arm_frame_dim)
+    eps, acts = _episodes(data, "observations"), _episodes(data, "actions")
+    c = train_controller(world, eps[:1], acts[:1], eps[1:], acts[1:], arm_frame=True,
+                         training=ControllerTraining(steps=20, batch=64, threads=1))
+    goals = world.plan_states(obs) + [0.0, 0.0, -0.02, 0.5, 0.0, 0.0, 0.0]
+    up = world.plan_states(raised) + [0.0, 0.0, -0.02, 0.5, 0.0, 0.0, 0.0]
+    assert np.allclose(c.act(obs, goals), c.act(raised, up), atol=1e-6)
+    save_controller(c, tmp_path / "c.pt")
+    back = load_controller(tmp_path / "c.pt", world)
+    assert back.config.arm_frame and np.array_equal(back.act(obs, goals), c.act(obs, goals))

@@ -59,3 +59,22 @@ def test_a_plan_that_carries_a_cube_the_gripper_never_took_is_abandoned(cubes):
         assert ep.follow(plan).steps == 60 + SETTLE_STEPS and ep.off_plan == 1
     finally:
         ep.close()
+
+
+def test_a_plan_that_puts_a_cube_where_the_real_one_is_not_is_abandoned():
+    """A plan in which cube 0 stands 3 cm from where the real one rests, for the rest of the plan (a
+    placement that landed off its spot), is given up after `LOST_STEPS`; with `stop_misplaced` off (the
+    tracking benchmark) it is followed to its end."""
+    from cmctd.cube.episode import LOST_STEPS, SETTLE_STEPS, CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world("cube-double")
+    ep = CubeEpisode(world, 1, _StillController(load_cube_world("cube-single")), seed=0)
+    try:
+        plan = np.repeat(ep.start_state[None], 61, axis=0)
+        plan[:, world.cube_dims(0)] += [0.03, 0.0, 0.0]
+        assert ep.follow(plan).steps == LOST_STEPS and ep.off_plan == 1
+        ep.stop_misplaced = False
+        assert ep.follow(plan).steps == 60 + SETTLE_STEPS and ep.off_plan == 1
+    finally:
+        ep.close()

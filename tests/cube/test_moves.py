@@ -47,6 +47,17 @@ def test_a_stack_is_built_bottom_up_and_an_obstructed_cube_is_not_grasped():
     assert {m.cube for m in propose(stacked, np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]]), 0.04, SPACE)} == {1}
 
 
+def test_only_goal_moves_when_one_is_ready_else_the_cubes_in_the_way_make_room():
+    goal = np.array([[0.425, 0.2, 0.02], [0.425, 0.2, 0.06], [0.425, 0.2, 0.10]])
+    ready = np.array([[0.425, 0.2, 0.02], [0.35, -0.1, 0.02], [0.5, -0.2, 0.02]])
+    moves = propose(ready, goal, 0.04, SPACE)
+    assert [(m.cube, m.to_goal) for m in moves] == [(1, True)]  # cube 1 onto cube 0; cube 2 waits
+    # a botched stack: cube 2 sits on cube 0, where cube 1 must go; cube 1 is beside it on the table
+    botched = np.array([[0.428, 0.198, 0.02], [0.451, 0.159, 0.02], [0.426, 0.199, 0.06]])
+    moves = propose(botched, goal, 0.04, SPACE)
+    assert moves and {m.cube for m in moves} == {2} and not any(m.to_goal for m in moves)
+
+
 def _carry(start, end, steps=60, lift=0.1):
     """A sampled one-cube move [steps, 7]: the arm reaches the cube, the cube goes up, over and down."""
     plan = np.zeros((steps, 7))
@@ -120,6 +131,9 @@ def test_active_cubes_name_the_cube_the_arm_works_on():
     assert DOUBLE.active_cubes(plan).tolist() == [0, 0, 0, 0, 0, 0]
     plan[5, 7:10] = [0.6, 0.0, 0.02]          # then cube 1
     assert DOUBLE.active_cubes(plan).tolist() == [0, 0, 0, 1, 1, 1]
+    plan[5, 7:10] = [0.5, 0.0, 0.02]
+    plan[1:, 7:10] = [0.503, 0.0, 0.02]       # cube 1 jostled by 3 mm first (the cube under a lifted one)
+    assert DOUBLE.active_cubes(plan).tolist() == [0, 0, 0, 0, 0, 0]
 
 
 class _Poison:
@@ -211,3 +225,6 @@ def test_one_move_windows_hold_the_approach_and_the_lift():
     windows = move_windows(states, 200)
     assert windows.shape == (1, 200 + WINDOW_LEAD[1] - WINDOW_LEAD[0], 7)
     assert int(np.argmax(windows[0, :, 6] > 0.03)) == WINDOW_LEAD[1]
+    states[1, 30:60, 6] = 0.15                        # a lift 30 steps after the reset: from the reset on
+    windows = move_windows(states, 200)
+    assert len(windows) == 2 and int(np.argmax(windows[1, :, 6] > 0.03)) == 30
