@@ -228,3 +228,20 @@ def test_one_move_windows_hold_the_approach_and_the_lift():
     states[1, 30:60, 6] = 0.15                        # a lift 30 steps after the reset: from the reset on
     windows = move_windows(states, 200)
     assert len(windows) == 2 and int(np.argmax(windows[1, :, 6] > 0.03)) == 30
+
+
+def test_a_carry_holds_its_cube_and_lands_on_its_target():
+    """The effector carries the cube (a sampled one strays); a placement 1.5 cm off its target is drawn
+    onto it."""
+    goal = np.array([[0.45, 0.1, 0.06], [0.45, 0.1, 0.02]])
+    objective = _objective(goal)
+    state = np.r_[0.35, -0.1, 0.2, 0.0, 0.35, -0.1, 0.02, 0.45, 0.1, 0.02]
+    move = _carry(np.array([0.35, -0.1, 0.02]), np.array([0.465, 0.1, 0.06]), lift=0.0)   # straight, low
+    move[20:40, 0] += 0.03                                                                  # the arm strays
+    request = _request(objective, state, 0, goal[0], move[None])
+    plan = objective.world_plans(move[None], request)[0]
+    cube = plan[:, 4:7]
+    lift = int(np.argmax(cube[:, 2] > 0.021))
+    placed = int(np.argmax((np.linalg.norm(cube - goal[0], axis=-1) < 1e-9)))
+    assert placed > lift and np.allclose(cube[placed], goal[0])
+    assert np.allclose(plan[lift:placed + 1, :3], cube[lift:placed + 1])                   # held
