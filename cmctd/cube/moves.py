@@ -185,11 +185,12 @@ def in_the_way(cubes: np.ndarray, goal: np.ndarray, open_: np.ndarray, rules: Cu
 
 
 def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Workspace,
-            rules: CubeRules = CubeRules()) -> list[Move]:
+            rules: CubeRules = CubeRules(), widen: bool = False) -> list[Move]:
     """The children of a configuration: each unsolved, graspable cube whose goal is ready (`goal_spot`:
     clear and supported now) to its goal; if none is, each graspable cube in the way (`in_the_way`; if
     none is, each unsolved graspable cube) to its `SPOTS` nearest temporary spots. Temporary moves beside a
-    ready goal move only spread a search over moves that bring no cube home (the oracle's order)."""
+    ready goal move only spread a search over moves that bring no cube home (the oracle's order); with
+    `widen` (the goal moves from here were tried and found nothing) they are offered after them."""
     cubes = np.asarray(cubes, dtype=np.float64)
     open_ = np.linalg.norm(cubes - goal, axis=-1) > tolerance
     free = movable(cubes, rules)
@@ -198,7 +199,7 @@ def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Wo
         spot = goal_spot(cubes, i, goal[i], tolerance, rules)
         if spot is not None:
             to_goal.append(Move(int(i), tuple(map(float, spot)), True))
-    if to_goal:
+    if to_goal and not widen:
         return to_goal
     movers = np.flatnonzero(free & in_the_way(cubes, goal, open_, rules))
     if not len(movers):
@@ -212,7 +213,7 @@ def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Wo
         spots = lattice[keep]
         spots = spots[np.argsort(np.linalg.norm(spots[:, :2] - cubes[i, :2], axis=-1), kind="stable")]
         to_spot += [Move(int(i), tuple(map(float, s)), False) for s in spots[:SPOTS]]
-    return to_spot
+    return to_goal + to_spot
 
 
 def move_ends(cube_path: np.ndarray, support: np.ndarray, rules: CubeRules = CubeRules()) -> np.ndarray:
@@ -240,14 +241,15 @@ class MoveObjective:
         self.goal = np.asarray(spec.target, dtype=np.float64).reshape(self.world.cubes, 3)
         self.tolerance = spec.tolerance
         self.release = RELEASE_OPEN + RELEASE_LIFT
+        self._asked: dict[tuple, int] = {}              # requests per state (`request`)
 
     # ---- configurations -------------------------------------------------------------------------
     def cubes_of(self, states: np.ndarray) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)
         return states[..., 4:].reshape(states.shape[:-1] + (self.world.cubes, 3))
 
-    def moves(self, state: np.ndarray) -> list[Move]:
-        return propose(self.cubes_of(state), self.goal, self.tolerance, self.workspace, self.rules)
+    def moves(self, state: np.ndarray, widen: bool = False) -> list[Move]:
+        return propose(self.cubes_of(state), self.goal, self.tolerance, self.workspace, self.rules, widen)
 
     def project(self, states: np.ndarray, cube: int) -> np.ndarray:
         """World states [..., D] as the move planner's [..., 7] for `cube`."""
@@ -258,7 +260,9 @@ class MoveObjective:
     def request(self, history: np.ndarray, n: int) -> MoveRequest:
         history = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)
         state = history[-1]
-        moves = self.moves(state) or [Move(i, tuple(map(float, self.cubes_of(state)[i])), False)
+        key = tuple(np.round(state, 3))                 # asked again from here: its goal moves found nothing
+        self._asked[key] = self._asked.get(key, 0) + 1
+        moves = self.moves(state, widen=self._asked[key] > 1) or [Move(i, tuple(map(float, self.cubes_of(state)[i])), False)
                                       for i in range(self.world.cubes)]
         return self.move_request(history, moves, n)
 

@@ -52,6 +52,13 @@ def test_only_goal_moves_when_one_is_ready_else_the_cubes_in_the_way_make_room()
     ready = np.array([[0.425, 0.2, 0.02], [0.35, -0.1, 0.02], [0.5, -0.2, 0.02]])
     moves = propose(ready, goal, 0.04, SPACE)
     assert [(m.cube, m.to_goal) for m in moves] == [(1, True)]  # cube 1 onto cube 0; cube 2 waits
+    widened = propose(ready, goal, 0.04, SPACE, widen=True)     # the goal move was tried and found nothing
+    assert widened[0] == moves[0] and len(widened) > 1 and not any(m.to_goal for m in widened[1:])
+    objective = _objective(goal, world=load_cube_world("cube-triple"))
+    state = np.r_[0.4, 0.0, 0.2, 0.0, ready.ravel()]
+    targets = lambda r: {tuple(g) for g in r.goal}                           # noqa: E731
+    assert targets(objective.request(state[None], 6)) == {tuple(goal[1])}    # first ask: the goal move only
+    assert len(targets(objective.request(state[None], 6))) > 1              # asked again from there: widened
     # a botched stack: cube 2 sits on cube 0, where cube 1 must go; cube 1 is beside it on the table
     botched = np.array([[0.428, 0.198, 0.02], [0.451, 0.159, 0.02], [0.426, 0.199, 0.06]])
     moves = propose(botched, goal, 0.04, SPACE)
