@@ -116,11 +116,13 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
 
 def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, tmp_path, capsys):
     """`train --moves` makes the one-cube move planner from a play dataset; `eval` runs it with a one-cube
-    controller in a two-cube world (the move search is the default); a world's own planner without
+    controller (here one in the arm's frame) in a two-cube world (the move search is the default); a
+    world's own planner without
     --whole-plans is one line."""
     import json
 
     from cmctd.cluster.cli import main
+    from cmctd.cube.controller import load_controller
     from cmctd.diffusion.model import load_checkpoint
 
     world, data = single
@@ -136,8 +138,9 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
     assert set(model.info["workspace"]) == {"low", "high", "table_z"} and model.info["speed"] > 0
     assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
                  "--init", str(moves), "--out", str(tmp_path / "again.pt")]) == 0
-    assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5",
+    assert main(["train-controller", "--env", world.name, "--dataset", str(path), "--steps", "5", "--arm-frame",
                  "--batch", "32", "--threads", "1", "--eval-starts", "2", "--out", str(controller)]) == 0
+    assert load_controller(controller, world).config.arm_frame      # executed cube-wise in the arm's frame below
     out = tmp_path / "eval"
     assert main(["eval", "--env", "cube-double", "--planner", "online,replan,df", "--tasks", "1", "--seeds", "0",
                  "--budget", "2", "--samples", "6", "--max-steps", "30", "--checkpoint", str(moves),
