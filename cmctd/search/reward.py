@@ -27,8 +27,10 @@ class PlanScores:
     end: np.ndarray | None = None
 
     def kept(self, plans: np.ndarray, index: int) -> np.ndarray:
-        """Plan `index` of `plans` [B, T, D] up to its `end` (all of it without one)."""
-        return plans[index] if self.end is None else plans[index][: int(self.end[index]) + 1]
+        """Plan `index` of `plans` [B, T, D] up to its `end` (all of it without one), as its own array: a
+        view would keep the whole batch alive in the node (or cache) that holds it (500 expansions of
+        30 cube candidates held about 380 MB per search that way)."""
+        return (plans[index] if self.end is None else plans[index][: int(self.end[index]) + 1]).copy()
 
     def ranking_key(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Higher is better: reward first; ties (valid plans that do not arrive) are broken by nearness of

@@ -161,3 +161,15 @@ def test_maze_progress_rewards_going_round_the_wall():
     assert straight._progress_reward(bend) == 0.0
     with pytest.raises(ValueError, match="progress"):
         SearchTree(from_geometry(g), start, spec(tuple(goal), progress="sideways"))
+
+
+def test_a_kept_plan_does_not_hold_its_batch():
+    """A node keeps its own plan, not a view of the whole sampled batch (which would keep every
+    candidate of every expansion alive)."""
+    from cmctd.search.reward import PlanScores
+
+    plans = np.zeros((30, 50, 4))
+    z = np.zeros(30)
+    for end in (None, np.full(30, 9)):
+        kept = PlanScores(z, z > 0, z, z, z, end=end).kept(plans, 3)
+        assert not np.shares_memory(kept, plans) and len(kept) == (50 if end is None else 10)
