@@ -84,7 +84,7 @@ class SubgoalTracking:
         self.limit = len(plan) - 1 + SETTLE_STEPS
         self.taken = 0
         world = episode.world
-        cubes = np.stack([plan[:, world.cube_dims(i)] for i in range(world.cubes)], axis=1)   # [T, n, 3]
+        cubes = world.state_cubes(plan)                                                       # [T, n, 3]
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
         self.carried = np.concatenate([step, np.zeros((1, world.cubes))], axis=0) > CARRIED   # [T, n]
         # [T, n]: the plan leaves the cube where it is from this frame to its end
@@ -111,14 +111,11 @@ class SubgoalTracking:
         ep.states.append(state)
         self.taken += 1
         carried = self.carried[min(self.taken, len(self.plan) - 1)]
-        away = np.array([np.linalg.norm(state[ep.world.cube_dims(i)] - state[:3]) > HELD
-                         for i in range(ep.world.cubes)])
-        self.missing = np.where(carried & away, self.missing + 1, 0)
         frame = min(self.taken, len(self.plan) - 1)
-        planned, before = self.plan[frame], ep.states[-2]
-        off = np.array([np.linalg.norm(state[ep.world.cube_dims(i)] - planned[ep.world.cube_dims(i)]) > MISPLACED
-                        and np.linalg.norm(state[ep.world.cube_dims(i)] - before[ep.world.cube_dims(i)]) <= CARRIED
-                        for i in range(ep.world.cubes)])
+        real, planned, before = ep.world.state_cubes([state, self.plan[frame], ep.states[-2]])      # [n, 3] each
+        away = np.linalg.norm(real - state[:3], axis=-1) > HELD
+        self.missing = np.where(carried & away, self.missing + 1, 0)
+        off = (np.linalg.norm(real - planned, axis=-1) > MISPLACED) & (np.linalg.norm(real - before, axis=-1) <= CARRIED)
         self.misplaced = np.where(self.settled[frame] & off & ep.stop_misplaced, self.misplaced + 1, 0)
         lost = bool((self.missing >= LOST_STEPS).any() or (self.misplaced >= LOST_STEPS).any())
         if lost:

@@ -153,7 +153,7 @@ class CubeObjective:
 
     def cubes_of(self, states: np.ndarray) -> np.ndarray:
         """[..., cubes, 3] cube positions of planned states [..., D]."""
-        return np.asarray(states)[..., 4:].reshape(np.shape(states)[:-1] + (self.world.cubes, 3))
+        return self.world.state_cubes(states)
 
     def unsolved(self, state: np.ndarray) -> list[int]:
         far = np.linalg.norm(self.cubes_of(state) - self.goal, axis=-1) > self.tolerance

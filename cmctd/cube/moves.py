@@ -190,7 +190,7 @@ def propose(cubes: np.ndarray, goal: np.ndarray, tolerance: float, workspace: Wo
     clear and supported now) to its goal; if none is, each graspable cube in the way (`in_the_way`; if
     none is, each unsolved graspable cube) to its `SPOTS` nearest temporary spots. Temporary moves beside a
     ready goal move only spread a search over moves that bring no cube home (the oracle's order); with
-    `widen` (the goal moves from here were tried and found nothing) they are offered after them."""
+    `widen` they are offered after them (`MoveObjective.request`: a state asked for again)."""
     cubes = np.asarray(cubes, dtype=np.float64)
     open_ = np.linalg.norm(cubes - goal, axis=-1) > tolerance
     free = movable(cubes, rules)
@@ -245,8 +245,7 @@ class MoveObjective:
 
     # ---- configurations -------------------------------------------------------------------------
     def cubes_of(self, states: np.ndarray) -> np.ndarray:
-        states = np.asarray(states, dtype=np.float64)
-        return states[..., 4:].reshape(states.shape[:-1] + (self.world.cubes, 3))
+        return self.world.state_cubes(states)
 
     def moves(self, state: np.ndarray, widen: bool = False) -> list[Move]:
         return propose(self.cubes_of(state), self.goal, self.tolerance, self.workspace, self.rules, widen)
@@ -260,7 +259,9 @@ class MoveObjective:
     def request(self, history: np.ndarray, n: int) -> MoveRequest:
         history = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)
         state = history[-1]
-        key = tuple(np.round(state, 3))                 # asked again from here: its goal moves found nothing
+        # asked for again from this state in this search (a node's retry after its goal moves found nothing,
+        # or its expansion after a rollout from it): temporary spots too
+        key = tuple(np.round(state, 3))
         self._asked[key] = self._asked.get(key, 0) + 1
         moves = self.moves(state, widen=self._asked[key] > 1) or [Move(i, tuple(map(float, self.cubes_of(state)[i])), False)
                                       for i in range(self.world.cubes)]

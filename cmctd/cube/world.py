@@ -55,9 +55,14 @@ class CubeWorld:
     def obs_dim(self) -> int:
         return PROPRIO_DIMS + CUBE_DIMS * self.cubes
 
+    def cube_obs(self, i: int) -> slice:
+        """Where cube `i`'s part of the observation (position, quaternion, yaw) sits."""
+        start = PROPRIO_DIMS + CUBE_DIMS * i
+        return slice(start, start + CUBE_DIMS)
+
     def cube_position(self, i: int) -> slice:
         """Where cube `i`'s (scaled) position sits in the observation."""
-        start = PROPRIO_DIMS + CUBE_DIMS * i
+        start = self.cube_obs(i).start
         return slice(start, start + 3)
 
     def cube_positions(self, obs: np.ndarray) -> np.ndarray:
@@ -74,6 +79,11 @@ class CubeWorld:
     def state_dim(self) -> int:
         """Numbers in a planned state (`plan_states`): effector xyz, gripper opening, each cube's xyz."""
         return 4 + 3 * self.cubes
+
+    def state_cubes(self, states: np.ndarray) -> np.ndarray:
+        """[..., cubes, 3]: every cube's xyz in planned states [..., state_dim] (float64)."""
+        states = np.asarray(states, dtype=np.float64)
+        return states[..., 4:].reshape(states.shape[:-1] + (self.cubes, 3))
 
     def cube_dims(self, i: int) -> slice:
         """Where cube `i`'s xyz sits in a planned state."""
@@ -98,7 +108,8 @@ class CubeWorld:
 
     @property
     def arm_frame_dim(self) -> int:
-        return 10 + CUBE_DIMS * self.cubes
+        """Numbers in an observation in the arm's frame (`arm_frame_obs`)."""
+        return len(range(PROPRIO_DIMS)[JOINT_VELOCITIES]) + len(range(PROPRIO_DIMS)[GRIP]) + CUBE_DIMS * self.cubes
 
     def arm_frame_obs(self, obs: np.ndarray) -> np.ndarray:
         """Observations [..., obs_dim] without where the arm is in the world [..., 10 + 9 n]: the joint
@@ -107,7 +118,7 @@ class CubeWorld:
         obs = np.asarray(obs)
         parts = [obs[..., JOINT_VELOCITIES], obs[..., GRIP]]
         for i in range(self.cubes):
-            cube = obs[..., PROPRIO_DIMS + CUBE_DIMS * i: PROPRIO_DIMS + CUBE_DIMS * (i + 1)]
+            cube = obs[..., self.cube_obs(i)]
             parts += [cube[..., :3] - obs[..., EFFECTOR], cube[..., 3:]]
         return np.concatenate(parts, axis=-1)
 
@@ -115,8 +126,7 @@ class CubeWorld:
         """Observations [..., obs_dim] as a one-cube world's [..., 28]: the arm's proprioception and cube
         `i` (what the move planner and the cube-wise controller see)."""
         obs = np.asarray(obs)
-        start = PROPRIO_DIMS + CUBE_DIMS * i
-        return np.concatenate([obs[..., :PROPRIO_DIMS], obs[..., start: start + CUBE_DIMS]], axis=-1)
+        return np.concatenate([obs[..., :PROPRIO_DIMS], obs[..., self.cube_obs(i)]], axis=-1)
 
     def one_cube_state(self, states: np.ndarray, i: int) -> np.ndarray:
         """Planned states [..., state_dim] as a one-cube world's [..., 7]: effector, gripper, cube `i`."""
@@ -129,7 +139,7 @@ class CubeWorld:
         one that did, else the one nearest the effector. A cube jostled by less than `shift` (the one under
         a cube that is lifted off it) is not the one the arm works on."""
         plan = np.asarray(plan, dtype=np.float64)
-        cubes = np.stack([plan[:, self.cube_dims(i)] for i in range(self.cubes)], axis=1)   # [T, n, 3]
+        cubes = self.state_cubes(plan)                                                       # [T, n, 3]
         t = len(plan)
         active = np.full(t, -1)
         for k in range(t):
