@@ -3,6 +3,7 @@ sub-package with a `FAMILY` record (`cmctd.planning.family.Family`) and one line
 
 from __future__ import annotations
 
+from cmctd.antmaze.family import FAMILY as ANTMAZE
 from cmctd.cube.family import FAMILY as CUBE
 from cmctd.errors import UserError
 from cmctd.planning.family import Family
@@ -13,6 +14,7 @@ FAMILIES: tuple[Family, ...] = (
     POINTMAZE,
     CUBE,
     VISUAL,
+    ANTMAZE,
 )
 
 

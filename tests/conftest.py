@@ -93,3 +93,30 @@ def tiny(tiny_visual_files):
     mp = small_data()
     yield tiny_visual_files
     mp.undo()
+
+
+
+@pytest.fixture(scope="session")
+def ant():
+    from cmctd.antmaze.world import load_ant_world
+
+    return load_ant_world("antmaze-medium")
+
+
+@pytest.fixture(scope="session")
+def navigate(ant):
+    """Three real navigate episodes (1001 steps) of the medium maze: (train split of 2, val split of 1)."""
+    from cmctd.antmaze.data import ant_episodes
+
+    return (ant_episodes(ant, "navigate", 0, "train", 0, 2), ant_episodes(ant, "navigate", 0, "val", 0, 1))
+
+
+@pytest.fixture(scope="session")
+def tiny_controller(ant, navigate):
+    """A controller trained 300 steps on the fixture's episodes (plumbing, not quality)."""
+    from cmctd.antmaze.data import episodes
+    from cmctd.planning.goal_controller import ControllerTraining, train_controller
+
+    train, val = navigate
+    parts = [episodes(d, k, 1001) for d in (train, val) for k in ("observations", "actions")]
+    return train_controller(ant, *parts, training=ControllerTraining(steps=300, batch=256, threads=1))

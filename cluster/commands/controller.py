@@ -1,5 +1,5 @@
-"""`cmctd-cluster train-controller`: train a cube world's low-level controller on its play data and judge
-it in MuJoCo on held-out episodes."""
+"""`cmctd-cluster train-controller`: train a world's low-level controller on its data and judge it in
+MuJoCo on held-out episodes: a cube world's on its play data, an ant maze's on its navigate data."""
 
 from __future__ import annotations
 
@@ -17,18 +17,25 @@ from cmctd.cluster.commands.options import at_most
 from cmctd.artifacts import output_file
 from cmctd.errors import UserError
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
-from cmctd.cube.controller import (ControllerTraining, evaluate_controller, load_controller, save_controller,
-                                   train_controller)
+from cmctd.antmaze import data as ant_data
+from cmctd.antmaze.controller import judge_controller
+from cmctd.antmaze.family import split_name
+from cmctd.antmaze.world import ANT_ENVS, AntWorld, load_ant_world
+from cmctd.families import resolve_world
+from cmctd.cube.controller import evaluate_controller
+from cmctd.planning.goal_controller import ControllerTraining, load_controller, save_controller, train_controller
 
 
 def add_parser(sub) -> None:
     d = ControllerTraining()
-    p = sub.add_parser("train-controller", help="train a cube env's low-level controller on its play data",
-                       description="Train the goal-conditioned controller of a cube env (behaviour cloning "
-                                   "on hindsight subgoals 10 steps ahead) on its play dataset, then judge "
-                                   "it in MuJoCo from held-out validation states against the data's own "
-                                   "actions and standing still. Prints JSON lines.")
-    p.add_argument("--env", required=True, metavar="{" + ",".join(CUBE_ENVS) + "}", help="cube manipulation env")
+    p = sub.add_parser("train-controller", help="train a cube env's or an ant maze's low-level controller",
+                       description="Train the goal-conditioned controller of a cube env (on its play data) or "
+                                   "an ant maze (on its navigate data) by behaviour cloning on hindsight "
+                                   "subgoals up to 10 steps ahead, then judge it in MuJoCo from held-out "
+                                   "validation states against the data's own actions and standing still. "
+                                   "Prints JSON lines.")
+    p.add_argument("--env", required=True, metavar="{" + ",".join(CUBE_ENVS + ANT_ENVS) + "}",
+                   help="cube manipulation env or ant maze")
     p.add_argument("--dataset", type=Path, default=None,
                    help="training .npz (default: the cache's ENV-play-v0.npz; `cmctd-cluster dataset --env`)")
     p.add_argument("--steps", type=at_most(10_000_000, "about 150 steps/s on a CPU"), default=d.steps,
@@ -46,8 +53,9 @@ def add_parser(sub) -> None:
     p.add_argument("--eval-window", type=at_most(1000, "longer than a play episode"), default=None, metavar="STEPS",
                    help="judge by tracking the data's states over this many steps (default: one subgoal, "
                         "10; 200 judges what executing a plan asks of the controller)")
-    p.add_argument("--eval-tolerance", type=float, default=0.02, metavar="M",
-                   help="success radius of the judge in metres (default 0.02; OGBench's task success: 0.04)")
+    p.add_argument("--eval-tolerance", type=float, default=None, metavar="M",
+                   help="success radius of the judge in metres (default: cube 0.02, OGBench's task success "
+                        "0.04; ant 0.5, the env's success radius)")
     p.add_argument("--evaluate", type=Path, default=None, metavar="CHECKPOINT",
                    help="only judge this controller checkpoint")
     p.add_argument("--out", type=Path, default=None,
@@ -56,8 +64,13 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.eval_tolerance > 0:
+    if args.eval_tolerance is not None and not args.eval_tolerance > 0:
         raise UserError(f"--eval-tolerance must be a positive distance in metres, got {args.eval_tolerance}")
+    family, name = resolve_world(args.env)
+    if family.name == "antmaze":
+        return run_ant(args, load_ant_world(split_name(name)[0]))
+    if args.eval_tolerance is None:
+        args.eval_tolerance = 0.02
     world = load_cube_world(args.env)
     path = args.dataset or play_data.default_path(world)
     val = play_data.load_play(val_path(path), world)
@@ -87,4 +100,47 @@ def run(args: argparse.Namespace) -> int:
         row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy,
                                   window=args.eval_window, tolerance=args.eval_tolerance)
         print(json.dumps({"env": world.name, **row}), flush=True)
+    return 0
+
+
+#: The ant judge's held-out starts per window (one subgoal; a 200-step path), and its windows.
+ANT_WINDOWS = ((10, 1), (200, 4))
+
+
+def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
+    """An ant maze's controller: trained on the navigate data (OGBench's `ob[2:]` and the offset to an xy
+    subgoal up to 10 steps ahead), judged on one-subgoal windows and 200-step held-out paths."""
+    if args.arm_frame:
+        raise UserError("--arm-frame is for cube worlds")
+    steps = ant_data.sizes(world, "navigate")[1]
+    path = args.dataset or ant_data.default_path(world, "navigate")
+    val = ant_data.load_ant(val_path(path), world, "navigate")
+    if args.evaluate is not None:
+        controller = load_controller(args.evaluate, world)
+    else:
+        out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
+        train = ant_data.load_ant(path, world, "navigate")
+        training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
+        t0 = time.perf_counter()
+        with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
+            def on_step(step: int, loss: float, v: float | None) -> None:
+                if v is not None:
+                    bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
+                bar.update(1)
+
+            controller = train_controller(world, *(ant_data.episodes(d, k, steps) for d in (train,) for k in
+                                                   ("observations", "actions")),
+                                          *(ant_data.episodes(val, k, steps) for k in ("observations", "actions")),
+                                          training=training, on_step=on_step)
+        controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
+                                      f"--batch {args.batch} --seed {args.seed}")
+        digest = save_controller(controller, out)
+        print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
+              f"loss {controller.info['final_val_loss']:.4f}")
+    windows = ((args.eval_window, 1),) if args.eval_window else ANT_WINDOWS
+    for window, share in windows:
+        for policy in ("learned", "replay", "still"):
+            row = judge_controller(world, controller, val, steps, starts=max(1, args.eval_starts // share),
+                                   window=window, seed=args.seed, tolerance=args.eval_tolerance, policy=policy)
+            print(json.dumps({"env": world.name, **row}), flush=True)
     return 0

@@ -1,229 +1,16 @@
-"""The cube worlds' low-level controller, learned from the play data: a goal-conditioned policy that
-drives the arm toward a planned state up to `horizon` (10) env steps ahead, in a given number of steps.
-
-Trained by behaviour cloning with hindsight goals: every (observation o_t, action a_t) of the dataset
-is labelled with the planned state the data actually reached k steps later, s(o_{t+k})
-(`CubeWorld.plan_states`: effector, gripper, cubes), k drawn from 1..horizon afresh every
-`ControllerTraining.redraw` steps, so the policy learns a = pi(o_t, s_goal - s(o_t), k). The steps to go
-matter: conditioned on the offset alone (version 1), the policy took every offset for a 10-step move and
-undershot a fixed subgoal as its time ran out (4 cm short after 10 steps).
-The paper uses a value-based policy (Diffusion-QL) with the same subgoal interval; this is the simpler
-learned controller the issue allows, judged by `evaluate_controller` on held-out episodes in MuJoCo.
-"""
+"""The cube worlds' low-level controller (`cmctd.planning.goal_controller`, learned from the play data)
+judged in MuJoCo from held-out states of the play data."""
 
 from __future__ import annotations
 
-import json
-import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
-from typing import Callable
-
 import numpy as np
-import torch
-from torch import nn
 
-from cmctd.diffusion.checkpoint_file import content_hash, read_payload, write_payload
-from cmctd.cube.world import CubeWorld, quiet_reset
+from cmctd.cube.world import quiet_reset
 from cmctd.errors import UserError
-
-FORMAT = "cmctd-cube-controller"
-VERSION = 2
-ACTION_DIM = 5
+from cmctd.planning.goal_controller import GoalController, subgoal
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    obs_dim: int
-    state_dim: int
-    horizon: int = 10
-    hidden: int = 256
-    layers: int = 3
-    #: observations in the arm's frame (`CubeWorld.arm_frame_obs`: no joint angles, cubes relative to the
-    #: effector), so that heights the data never showed (a stack) look like ones it did
-    arm_frame: bool = False
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-class GoalPolicy(nn.Module):
-    """MLP: (normalised observation, normalised goal offset, steps to go / horizon) -> action in [-1, 1]."""
-
-    def __init__(self, config: ControllerConfig):
-        super().__init__()
-        sizes = [config.obs_dim + config.state_dim + 1] + [config.hidden] * config.layers
-        layers: list[nn.Module] = []
-        for a, b in zip(sizes[:-1], sizes[1:]):
-            layers += [nn.Linear(a, b), nn.GELU()]
-        self.body = nn.Sequential(*layers, nn.Linear(sizes[-1], ACTION_DIM))
-
-    def forward(self, obs: torch.Tensor, offset: torch.Tensor, togo: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.body(torch.cat([obs, offset, togo], dim=-1)))
-
-
-@dataclass
-class CubeController:
-    """The trained policy with its normalisation; `act` is what execution calls."""
-
-    world: CubeWorld
-    config: ControllerConfig
-    net: GoalPolicy
-    norm: dict[str, np.ndarray]
-    info: dict = field(default_factory=dict)
-    content_hash: str = ""
-
-    def inputs(self, obs: np.ndarray, goal_states: np.ndarray, steps) -> tuple[torch.Tensor, ...]:
-        obs = np.asarray(obs, dtype=np.float64)
-        offset = np.asarray(goal_states, dtype=np.float64) - self.world.plan_states(obs)
-        if self.config.arm_frame:
-            obs = self.world.arm_frame_obs(obs)
-        o = (obs - self.norm["obs_mean"]) / self.norm["obs_std"]
-        d = offset / self.norm["offset_std"]
-        k = np.broadcast_to(np.asarray(steps, dtype=np.float64), obs.shape[:-1])[..., None] / self.config.horizon
-        return tuple(torch.as_tensor(x, dtype=torch.float32) for x in (o, d, k))
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray, goal_states: np.ndarray, steps=None) -> np.ndarray:
-        """Actions [..., 5] that drive observations [..., obs_dim] toward planned states [..., state_dim]
-        in `steps` env steps (1..horizon; default horizon)."""
-        steps = self.config.horizon if steps is None else np.clip(steps, 1, self.config.horizon)
-        return self.net(*self.inputs(obs, goal_states, steps)).double().numpy()
-
-
-def hindsight_examples(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, horizon: int,
-                       rng: np.random.Generator, states: np.ndarray | None = None
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """From episodes [E, L, obs_dim] and their actions [E, L, 5]: every (o_t, s(o_{t+k}), a_t, k) with
-    t + horizon inside the episode, k drawn from 1..horizon for each, flattened (`states`: the
-    episodes' planned states, if already at hand)."""
-    states = world.plan_states(episodes) if states is None else states
-    e, length = episodes.shape[:2]
-    steps = rng.integers(1, horizon + 1, size=(e, length - horizon))
-    goals = np.take_along_axis(states, (np.arange(length - horizon)[None] + steps)[..., None], axis=1)
-    obs = episodes[:, :-horizon].reshape(-1, episodes.shape[-1])
-    acts = actions[:, :-horizon].reshape(-1, actions.shape[-1])
-    return obs, goals.reshape(-1, states.shape[-1]), acts, steps.reshape(-1)
-
-
-@dataclass(frozen=True)
-class ControllerTraining:
-    steps: int = 20000
-    batch: int = 1024
-    lr: float = 1e-3
-    weight_decay: float = 1e-5
-    seed: int = 0
-    threads: int = 2
-    redraw: int = 1000          # steps between fresh draws of the hindsight goals' steps to go
-
-
-def train_controller(world: CubeWorld, episodes: np.ndarray, actions: np.ndarray, val_episodes: np.ndarray,
-                     val_actions: np.ndarray, config: ControllerConfig | None = None,
-                     training: ControllerTraining = ControllerTraining(), arm_frame: bool = False,
-                     on_step: Callable[[int, float, float | None], None] | None = None) -> CubeController:
-    """Behaviour cloning on hindsight goals; validation loss (action MSE) on the held-out episodes (their
-    steps to go drawn once, seed-fixed)."""
-    t0 = time.perf_counter()
-    torch.set_num_threads(training.threads)
-    torch.manual_seed(training.seed)
-    config = config or ControllerConfig(world.arm_frame_dim if arm_frame else world.obs_dim, world.state_dim,
-                                        arm_frame=arm_frame)
-    rng = np.random.default_rng(training.seed)
-    states = world.plan_states(episodes)
-    obs, goals, acts, steps = hindsight_examples(world, episodes, actions, config.horizon, rng, states)
-    offsets = goals - world.plan_states(obs)
-    seen = world.arm_frame_obs(obs) if config.arm_frame else obs
-    norm = {"obs_mean": seen.mean(0), "obs_std": seen.std(0) + 1e-6, "offset_std": offsets.std(0) + 1e-6}
-    controller = CubeController(world, config, GoalPolicy(config), norm)
-    x = controller.inputs(obs, goals, steps)
-    a = torch.as_tensor(acts, dtype=torch.float32)
-    v_obs, v_goals, v_acts, v_steps = hindsight_examples(world, val_episodes, val_actions, config.horizon,
-                                                         np.random.default_rng(training.seed + 1))
-    vx = controller.inputs(v_obs, v_goals, v_steps)
-    va = torch.as_tensor(v_acts, dtype=torch.float32)
-    opt = torch.optim.AdamW(controller.net.parameters(), lr=training.lr, weight_decay=training.weight_decay)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, training.steps)
-    gen = torch.Generator().manual_seed(training.seed)
-    history = []
-    val_every = max(1, training.steps // 10)
-    for step in range(1, training.steps + 1):
-        if step % training.redraw == 0:
-            _, goals, _, steps = hindsight_examples(world, episodes, actions, config.horizon, rng, states)
-            x = controller.inputs(obs, goals, steps)
-        idx = torch.randint(len(a), (training.batch,), generator=gen)
-        controller.net.train()
-        loss = ((controller.net(*(t[idx] for t in x)) - a[idx]) ** 2).mean()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        sched.step()
-        val = None
-        if step % val_every == 0 or step == training.steps:
-            controller.net.eval()
-            with torch.no_grad():
-                val = float(((controller.net(*vx) - va) ** 2).mean())
-            history.append([step, val])
-        if on_step:
-            on_step(step, loss.item(), val)
-    controller.net.eval()
-    controller.info = {"train_steps": training.steps, "batch": training.batch, "seed": training.seed,
-                       "episodes": int(len(episodes)), "examples": int(len(a)), "val_loss": history,
-                       "final_val_loss": history[-1][1], "train_seconds": round(time.perf_counter() - t0, 1)}
-    return controller
-
-
-def _payload(c: CubeController) -> dict:
-    return {"format": FORMAT, "version": VERSION, "world": c.world.name,
-            "config": json.dumps(c.config.to_dict(), sort_keys=True), "info": json.dumps(c.info, sort_keys=True),
-            "norm": {k: torch.as_tensor(v, dtype=torch.float64) for k, v in c.norm.items()},
-            "state": {k: v.detach().clone().contiguous() for k, v in c.net.state_dict().items()}}
-
-
-def _hash(p: dict) -> str:
-    return content_hash(f"{p['format']}|{p['version']}|{p['world']}|{p['config']}", (p["norm"], p["state"]))
-
-
-def save_controller(c: CubeController, path: Path) -> str:
-    payload = _payload(c)
-    c.content_hash = payload["hash"] = _hash(payload)
-    write_payload(path, payload)
-    return c.content_hash
-
-
-def load_controller(path: Path, world: CubeWorld) -> CubeController:
-    """Read a controller checkpoint for `world`; a missing, damaged or foreign file is one `UserError`."""
-    payload = read_payload(path, f"train one with `cmctd-cluster train-controller --env {world.name}`")
-    try:
-        if payload.get("format") != FORMAT:
-            raise UserError(f"checkpoint {path} is not a cube controller")
-        if payload["version"] != VERSION:
-            raise UserError(f"controller {path} has version {payload['version']}, this cmctd reads {VERSION}")
-        config = ControllerConfig(**json.loads(payload["config"]))
-        net = GoalPolicy(config)
-        net.load_state_dict(payload["state"])
-        norm = {k: v.numpy() for k, v in payload["norm"].items()}
-        recorded = payload["hash"]
-    except UserError:
-        raise
-    except Exception as e:
-        raise UserError(f"cannot read controller {path} ({type(e).__name__}); it is damaged") from None
-    if _hash(payload) != recorded:
-        raise UserError(f"controller {path} fails its content hash; it is damaged")
-    if payload["world"] != world.name:
-        raise UserError(f"controller {path} was trained on {payload['world']!r}, not {world.name!r}")
-    net.eval()
-    return CubeController(world, config, net, norm, json.loads(payload["info"]), recorded)
-
-
-def subgoal(taken: int, plan_states: int, horizon: int) -> tuple[int, int]:
-    """The tracking rule: at env step `taken` of a plan of `plan_states` states, the planned state the
-    controller drives toward (`horizon` ahead; the last one near the end) and the steps it has to get
-    there (at least 1)."""
-    ahead = min(taken + horizon, plan_states - 1)
-    return ahead, max(1, ahead - taken)
-
-
-def evaluate_controller(controller: CubeController, data: dict[str, np.ndarray], starts: int = 200,
+def evaluate_controller(controller: GoalController, data: dict[str, np.ndarray], starts: int = 200,
                         seed: int = 0, tolerance: float = 0.02, policy: str = "learned",
                         window: int | None = None) -> dict[str, float]:
     """From `starts` random states of held-out episodes (restored in MuJoCo from their qpos / qvel), track
@@ -262,7 +49,7 @@ def evaluate_controller(controller: CubeController, data: dict[str, np.ndarray],
             elif policy == "replay":
                 a = acts[t + k]
             else:
-                a = np.zeros(ACTION_DIM)
+                a = np.zeros(controller.config.action_dim)
             ob, *_ = env.step(np.clip(a, -1, 1))
         now = world.plan_states(ob)
         eff_err.append(float(np.linalg.norm(now[:3] - goal[:3])))

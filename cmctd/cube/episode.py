@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.cube.world import CubeWorld, quiet_reset
-from cmctd.cube.controller import CubeController, subgoal
+from cmctd.planning.goal_controller import GoalController, subgoal
 from cmctd.errors import UserError
 from cmctd.planning.episode import Episode
 
@@ -49,7 +49,7 @@ class CubeEpisode(Episode):
     """A running cube episode; its states are the planned states (`CubeWorld.plan_states`) of what the
     env observed; plans [T, state_dim] are tracked by the learned controller (`SubgoalTracking`)."""
 
-    def __init__(self, world: CubeWorld, task_id: int, controller: CubeController, *, max_steps: int | None = None,
+    def __init__(self, world: CubeWorld, task_id: int, controller: GoalController, *, max_steps: int | None = None,
                  seed: int = 0):
         check_tasks([task_id])
         self.world = world

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from cmctd.artifacts import cache_dir, find_artifact
 from cmctd.cube.world import CubeWorld, load_cube_world
-from cmctd.cube.controller import CubeController, load_controller
+from cmctd.planning.goal_controller import GoalController, load_controller
 from cmctd.cube.knowledge import CubeKnowledge
 from cmctd.errors import UserError
 from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpoint
@@ -33,7 +33,7 @@ class CubeSetup:
     world: CubeWorld
     model: PlannerModel
     knowledge: CubeKnowledge
-    controller: CubeController
+    controller: GoalController
 
 
 def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
@@ -56,7 +56,7 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
                      _controller(world, controller, built))
 
 
-def _controller(world: CubeWorld, path: Path | None, built: Path) -> CubeController:
+def _controller(world: CubeWorld, path: Path | None, built: Path) -> GoalController:
     """`world`'s controller: the one named, else the one built under `built`, else the shipped one."""
     found = find_artifact(path, built / f"{world.name}-controller.pt", shipped_checkpoint(f"{world.name}-controller"),
                           f"no controller for {world.name}: train one with "

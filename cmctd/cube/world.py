@@ -111,6 +111,16 @@ class CubeWorld:
         """Numbers in an observation in the arm's frame (`arm_frame_obs`)."""
         return len(range(PROPRIO_DIMS)[JOINT_VELOCITIES]) + len(range(PROPRIO_DIMS)[GRIP]) + CUBE_DIMS * self.cubes
 
+    #: Numbers in an action (effector xyz, yaw, gripper).
+    action_dim = 5
+
+    def controller_obs(self, obs: np.ndarray, arm_frame: bool = False) -> np.ndarray:
+        """What the low-level controller sees of observations: all of them, or in the arm's frame."""
+        return self.arm_frame_obs(obs) if arm_frame else np.asarray(obs)
+
+    def controller_obs_dim(self, arm_frame: bool = False) -> int:
+        return self.arm_frame_dim if arm_frame else self.obs_dim
+
     def arm_frame_obs(self, obs: np.ndarray) -> np.ndarray:
         """Observations [..., obs_dim] without where the arm is in the world [..., 10 + 9 n]: the joint
         velocities, the effector's yaw, the gripper, then each cube relative to the effector (its offset,

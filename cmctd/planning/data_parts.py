@@ -23,6 +23,9 @@ from cmctd.planning.family import DatasetRequest
 
 SPLITS = {"train": 0, "val": 1}
 
+#: Per-episode records beside OGBench's fields that a chunk may hold (the goal cell of a stitch episode).
+EXTRA = ("cmctd_goal_ij",)
+
 ChunkMaker = Callable[[str, int, str, int, int], dict]
 
 
@@ -74,9 +77,10 @@ def generate_parts(name: str, make_chunk: ChunkMaker, train: Path, episodes: int
             raise
         pool.shutdown()
     for split, path in (("train", train), ("val", val_path(train))):
-        chunks = [load_dataset(_part_path(parts, split, first, count), name, extra=())
+        chunks = [load_dataset(_part_path(parts, split, first, count), name, extra=EXTRA)
                   for first, count in plan[split]]
-        save_dataset(path, {k: np.concatenate([c[k] for c in chunks]) for k in FIELDS}, name)
+        keys = [k for k in FIELDS + EXTRA if all(k in c for c in chunks)]
+        save_dataset(path, {k: np.concatenate([c[k] for c in chunks]) for k in keys}, name)
     shutil.rmtree(parts)
 
 

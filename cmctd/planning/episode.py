@@ -67,13 +67,15 @@ class Episode:
         """The family's hook: how `plan` [T, D] is tracked from the current state."""
         raise NotImplementedError
 
-    def follow(self, plan: np.ndarray, max_steps: int | None = None) -> FollowResult:
+    def follow(self, plan: np.ndarray, max_steps: int | None = None, tracking: Tracking | None = None) -> FollowResult:
         """Track `plan` [T, D] from the current state for at most `max_steps` env steps. Stops at success,
-        at the episode limit, at the tracking's own limit, or when the tracking says the plan is done."""
+        at the episode limit, at the tracking's own limit, or when the tracking says the plan is done.
+        `tracking`: how the plan is tracked, if not by the family's `track` (a scripted expert driving
+        along it)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
-        tracking = self.track(plan)
+        tracking = tracking if tracking is not None else self.track(plan)
         budget = self.steps_left if max_steps is None else min(max_steps, self.steps_left)
         if tracking.limit is not None:
             budget = min(budget, tracking.limit)

@@ -14,10 +14,15 @@ from cmctd.pointmaze.world import Query, World
 
 
 def reset_to(env, query: Query, seed: int) -> tuple[np.ndarray, dict]:
-    """Reset `env` to `query`'s cells with OGBench's own reset; its start (and goal) noise comes from
-    numpy's global generator: seeded with `seed` here, then restored. Returns the reset's observation
-    and info."""
-    options = dict(task_info=dict(init_ij=query.start_ij, goal_ij=query.goal_ij))
+    """Reset `env` to `query`'s cells (`reset_cells`)."""
+    return reset_cells(env, query.start_ij, query.goal_ij, seed)
+
+
+def reset_cells(env, start_ij, goal_ij, seed: int) -> tuple[np.ndarray, dict]:
+    """Reset a maze env to start and goal cells with OGBench's own reset; its start (and goal) noise comes
+    from numpy's global generator: seeded with `seed` here, then restored. Returns the reset's
+    observation and info."""
+    options = dict(task_info=dict(init_ij=tuple(map(int, start_ij)), goal_ij=tuple(map(int, goal_ij))))
     state = np.random.get_state()
     np.random.seed(seed)
     try:

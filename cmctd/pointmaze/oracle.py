@@ -14,12 +14,13 @@ from cmctd.pointmaze.paths import densify
 from cmctd.planning.planner import Planner, Solution
 
 
-def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy) -> np.ndarray:
-    """Start -> centres of the BFS cell path -> goal, at the speed limit."""
+def oracle_plan(geometry: MazeGeometry, start_xy, goal_xy, step: float = STEP) -> np.ndarray:
+    """Start -> centres of the BFS cell path -> goal, `step` apart per axis (default: the point's speed
+    limit)."""
     start_xy = np.asarray(start_xy, dtype=np.float64)
     goal_xy = np.asarray(goal_xy, dtype=np.float64)
     cells = geometry.cell_path(geometry.xy_to_ij(start_xy), geometry.xy_to_ij(goal_xy))
-    return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]), STEP)
+    return densify(np.concatenate([start_xy[None], geometry.ij_to_xy(cells), goal_xy[None]]), step)
 
 
 class OraclePlanner(Planner):

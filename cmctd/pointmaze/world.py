@@ -73,7 +73,12 @@ def check_maze(name: str) -> str:
 def load_world(name: str) -> World:
     """Read the world `name` (medium, large or giant) from OGBench's env."""
     check_maze(name)
-    env_id = f"pointmaze-{name}-v0"
+    return read_world(name, f"pointmaze-{name}-v0")
+
+
+def read_world(name: str, env_id: str) -> World:
+    """A maze world read from OGBench's env `env_id` (a point or an ant in a maze): its map, unit, tasks
+    and success radius."""
     env = make_env(env_id)
     u = env.unwrapped
     geometry = MazeGeometry(name, np.array(u.maze_map, dtype=np.int8), unit=float(u._maze_unit),

@@ -14,7 +14,7 @@ def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
     assert main(["train-controller", "--env", "cube-nine"]) == 2
     assert main(["train-controller", "--env", "cube-single", "--dataset", str(tmp_path / "none.npz")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[0].startswith("error: unknown env 'cube-nine'")
+    assert err[0].startswith("error: unknown world 'cube-nine'")
     assert err[1].startswith("error: dataset file") and "cmctd-cluster dataset --env cube-single" in err[1]
 
 
@@ -111,7 +111,7 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     assert main(["eval", "--maze", "medium", "--env", world.name]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 5 and all(line.startswith("error: ") for line in err)
-    assert "1-5" in err[0] and "distributed" in err[1] and "not a cube controller" in err[2]
+    assert "1-5" in err[0] and "distributed" in err[1] and "not a controller" in err[2]
 
 
 def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, tmp_path, capsys):
@@ -122,7 +122,7 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
     import json
 
     from cmctd.cluster.cli import main
-    from cmctd.cube.controller import load_controller
+    from cmctd.planning.goal_controller import load_controller
     from cmctd.diffusion.model import load_checkpoint
 
     world, data = single

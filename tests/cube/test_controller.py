@@ -6,8 +6,9 @@ import pytest
 
 from cmctd.cube import data as play_data
 from cmctd.cube.world import load_cube_world
-from cmctd.cube.controller import (ControllerTraining, evaluate_controller, hindsight_examples, load_controller,
-                                   save_controller, train_controller)
+from cmctd.cube.controller import evaluate_controller
+from cmctd.planning.goal_controller import (ControllerTraining, hindsight_examples, load_controller, save_controller,
+                                           train_controller)
 from cmctd.errors import UserError
 
 

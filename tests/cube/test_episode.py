@@ -5,7 +5,7 @@ import pytest
 
 from tests.cube.test_controller import _episodes
 
-from cmctd.cube.controller import ControllerTraining, train_controller
+from cmctd.planning.goal_controller import ControllerTraining, train_controller
 from cmctd.errors import UserError
 
 

@@ -175,7 +175,7 @@ def test_the_move_search_runs_a_task_end_to_end_on_a_tiny_model(single, world_na
     privileged state is poisoned it plans exactly as before (the planner reads observations, the goal
     observation and what it learned from the data)."""
     from tests.cube.test_controller import _episodes
-    from cmctd.cube.controller import ControllerTraining, train_controller
+    from cmctd.planning.goal_controller import ControllerTraining, train_controller
     from cmctd.cube.family import FAMILY
     from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
     from cmctd.diffusion.model_server import ModelServer

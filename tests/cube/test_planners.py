@@ -2,7 +2,7 @@
 
 from tests.cube.test_controller import _episodes
 
-from cmctd.cube.controller import ControllerTraining, train_controller
+from cmctd.planning.goal_controller import ControllerTraining, train_controller
 
 
 def test_online_composer_and_replan_run_a_cube_task_end_to_end(single):

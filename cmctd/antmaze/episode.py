@@ -1,0 +1,93 @@
+"""One AntMaze episode: reset to a query, plans of the ant's xy tracked by the learned controller.
+
+The paper's protocol by default (start and goal noise removed, 1000 steps, success = the env's own flag,
+within 0.5 of the goal); `noisy=True` keeps OGBench's noisy start and goal, drawn from a seeded generator.
+A plan is the ant's xy at every env step; at step k of it the controller drives toward the planned xy
+`SUBGOAL_STEPS` (10) ahead, to be there in that many steps (`cmctd.planning.goal_controller.subgoal`,
+as the cube worlds); after the plan's end it drives toward its last point for up to `SETTLE_STEPS`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cmctd.antmaze.world import AntWorld, flipped
+from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
+from cmctd.planning.goal_controller import GoalController, subgoal
+from cmctd.pointmaze.episode import reset_to
+from cmctd.pointmaze.world import Query
+
+SUBGOAL_STEPS = 10
+SETTLE_STEPS = 20
+
+
+class AntEpisode(Episode):
+    """A running ant episode; its states are the ant's xy (`path`); `world` is the maze (map, tasks: the
+    evaluator's and the pictures'), `ant` the ant world, `ob` the last full observation."""
+
+    def __init__(self, ant: AntWorld, query: Query, controller: GoalController | None, *,
+                 max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False, seed: int = 0):
+        self.ant, self.world, self.query, self.controller = ant, ant.world, query, controller
+        self.max_steps, self.noisy, self.seed = max_steps, noisy, seed
+        self.env = ant.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
+        u = self.env.unwrapped
+        ob, _ = reset_to(self.env, query, seed)
+        if not noisy:
+            u.set_xy(np.asarray(query.start_xy))
+            ob = u.get_ob()
+        self.ob = np.asarray(ob, dtype=np.float64)
+        self.start_xy = self.ob[:2].copy()
+        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
+        self.path: list[np.ndarray] = [self.start_xy.copy()]
+        self.plans: list[np.ndarray] = []
+        self.flipped = False
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.path[-1].copy()
+
+    @property
+    def start_state(self) -> np.ndarray:
+        return self.start_xy
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.goal_xy
+
+    @property
+    def states(self) -> list[np.ndarray]:
+        return self.path
+
+    def record(self, ob: np.ndarray) -> None:
+        """One env step's observation: the path, and whether the ant has flipped."""
+        self.ob = np.asarray(ob, dtype=np.float64)
+        self.path.append(self.ob[:2].copy())
+        self.flipped = self.flipped or bool(flipped(self.ob))
+
+    def track(self, plan: np.ndarray) -> "SubgoalTracking":
+        if self.controller is None:
+            raise ValueError("this episode has no controller to track plans with")
+        return SubgoalTracking(self, plan)
+
+
+class SubgoalTracking:
+    """The controller toward the planned xy `SUBGOAL_STEPS` ahead; done `SETTLE_STEPS` after the plan's
+    end, once within the success radius of its last point, or when the ant flips."""
+
+    def __init__(self, episode: AntEpisode, plan: np.ndarray):
+        self.episode, self.plan = episode, np.asarray(plan, dtype=np.float64).reshape(-1, 2)
+        self.limit = len(self.plan) - 1 + SETTLE_STEPS
+        self.taken = 0
+
+    def action(self) -> np.ndarray:
+        ep = self.episode
+        ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
+        return np.clip(ep.controller.act(ep.ob[None], self.plan[ahead][None], togo)[0], -1.0, 1.0)
+
+    def observe(self, ob: np.ndarray, terminated: bool) -> bool:
+        ep = self.episode
+        ep.record(ob)
+        self.taken += 1
+        at_end = (self.taken >= len(self.plan) - 1
+                  and np.linalg.norm(ep.path[-1] - self.plan[-1]) <= ep.world.goal_tolerance)
+        return bool(terminated) or at_end or ep.flipped
