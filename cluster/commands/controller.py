@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 #: The ant judge's held-out starts per window (one subgoal; a 200-step path), and its windows.
-ANT_WINDOWS = ((10, 1), (200, 4))
+ANT_WINDOWS = ((10, 1), (200, 2))
 
 
 def run_ant(args: argparse.Namespace, world: AntWorld) -> int:

@@ -5,7 +5,8 @@ in MuJoCo from held-out dataset states, by the same tracking rule that executes 
 From a held-out state (restored from its qpos / qvel) the data's own next `window` xy positions are the
 plan: `window` 10 is one subgoal, 200 a held-out path tracked with a subgoal every 10 steps. Success: the
 ant ends within `tolerance` (0.5, the env's success radius) of the plan's last point, within the
-tracking's limit (the plan's steps and 20 more). Wall-side starts (within 1 m of a wall block) and turning
+tracking's limit (the plan's steps and 20 more; `in_window_pct`: within the plan's steps). A tracking
+ends once the ant is that close to the plan's end, so `error_median` is the error where it stopped. Wall-side starts (within 1 m of a wall block) and turning
 ones (the data's path turns by over 45° in the window) are reported apart, as the issue asks.
 """
 
@@ -79,9 +80,11 @@ def judge_controller(ant: AntWorld, controller: GoalController, data: dict[str, 
         episode.close()
     err, wall_side, turning = np.array(errors), np.array(wall_side), np.array(turning)
     ok = err <= tolerance
+    in_time = ok & (np.array(used) <= window)
     share = lambda m: float(100 * ok[m].mean()) if m.any() else float("nan")  # noqa: E731
     return {"policy": policy, "starts": starts, "window": window, "tolerance": tolerance,
-            "success_pct": float(100 * ok.mean()), "error_median": float(np.median(err)),
+            "success_pct": float(100 * ok.mean()), "in_window_pct": float(100 * in_time.mean()),
+            "error_median": float(np.median(err)),
             "wall_side_starts": int(wall_side.sum()), "wall_side_success_pct": share(wall_side),
             "turning_starts": int(turning.sum()), "turning_success_pct": share(turning),
             "median_steps": float(np.median(used))}

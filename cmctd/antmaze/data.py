@@ -161,6 +161,11 @@ def ant_stats(world: AntWorld, kind: str, data: dict[str, np.ndarray]) -> dict:
         "free_cells_visited_fraction": float(len({tuple(c) for c in g.xy_to_ij(obs[:, ::10, :2].reshape(-1, 2))}
                                                  & {tuple(c) for c in g.free_cells}) / len(g.free_cells)),
     }
+    # 100-step stretches spent in one cell: the expert circling a goal cell's centre while the env's
+    # (noisy) goal lies more than 0.5 from it, so no success draws the next goal (navigate)
+    cut = obs[:, : (steps // 100) * 100, :2].reshape(len(obs), -1, 100, 2)
+    ij = g.xy_to_ij(cut)
+    stats["one_cell_100_step_fraction"] = float(np.all(ij == ij[:, :, :1], axis=(-1, -2)).mean())
     if kind == "stitch" and "cmctd_goal_ij" in data:
         ends = g.xy_to_ij(obs[:, -1, :2])
         stats["end_in_goal_cell_fraction"] = float(np.all(ends == data["cmctd_goal_ij"], axis=-1).mean())

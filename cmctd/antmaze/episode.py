@@ -2,9 +2,12 @@
 
 The paper's protocol by default (start and goal noise removed, 1000 steps, success = the env's own flag,
 within 0.5 of the goal); `noisy=True` keeps OGBench's noisy start and goal, drawn from a seeded generator.
-A plan is the ant's xy at every env step; at step k of it the controller drives toward the planned xy
-`SUBGOAL_STEPS` (10) ahead, to be there in that many steps (`cmctd.planning.goal_controller.subgoal`,
-as the cube worlds); after the plan's end it drives toward its last point for up to `SETTLE_STEPS`.
+A plan is the ant's xy at every env step. The controller drives toward the planned xy `SUBGOAL_STEPS`
+(10) ahead of the ant's progress along the plan (the nearest plan point in a short window ahead of the
+last one), to be there in that many steps; after the plan's end it drives toward its last point for up
+to `SETTLE_STEPS`. Progress, not the clock: with a subgoal 10 steps ahead of the clock (as the cube
+worlds track), an ant that fell behind aimed ever further ahead, cut corners into walls and stuck
+there (held-out 200-step medium paths: 45 / 50 tracked by the clock; docs/antmaze.md).
 """
 
 from __future__ import annotations
@@ -19,6 +22,10 @@ from cmctd.pointmaze.world import Query
 
 SUBGOAL_STEPS = 10
 SETTLE_STEPS = 20
+#: The farthest subgoal the controller is shown (metres): about the 90th percentile of the navigate data's
+#: 10-step displacements (medium: 1.51; median 1.00). A farther one, from an ant that lost its plan,
+#: is an offset the controller never saw in training: it is drawn in along the same direction.
+REACH = 1.5
 
 
 class AntEpisode(Episode):
@@ -71,23 +78,30 @@ class AntEpisode(Episode):
 
 
 class SubgoalTracking:
-    """The controller toward the planned xy `SUBGOAL_STEPS` ahead; done `SETTLE_STEPS` after the plan's
-    end, once within the success radius of its last point, or when the ant flips."""
+    """The controller toward the planned xy `SUBGOAL_STEPS` ahead of the ant's progress (`index`: the
+    plan point it has reached); done `SETTLE_STEPS` after the plan's end, once it has reached the plan's
+    end within the success radius, or when the ant flips."""
+
+    #: How far ahead of the last reached plan point the nearest one is looked for.
+    WINDOW = 2 * SUBGOAL_STEPS
 
     def __init__(self, episode: AntEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, np.asarray(plan, dtype=np.float64).reshape(-1, 2)
         self.limit = len(self.plan) - 1 + SETTLE_STEPS
-        self.taken = 0
+        self.index = 0
 
     def action(self) -> np.ndarray:
         ep = self.episode
-        ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
-        return np.clip(ep.controller.act(ep.ob[None], self.plan[ahead][None], togo)[0], -1.0, 1.0)
+        ahead = self.plan[self.index: self.index + self.WINDOW]
+        self.index += int(np.argmin(np.linalg.norm(ahead - ep.ob[:2], axis=-1)))
+        target, togo = subgoal(self.index, len(self.plan), SUBGOAL_STEPS)
+        offset = self.plan[target] - ep.ob[:2]
+        goal = ep.ob[:2] + offset * min(1.0, REACH / (float(np.linalg.norm(offset)) + 1e-9))
+        return np.clip(ep.controller.act(ep.ob[None], goal[None], togo)[0], -1.0, 1.0)
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode
         ep.record(ob)
-        self.taken += 1
-        at_end = (self.taken >= len(self.plan) - 1
+        at_end = (self.index >= len(self.plan) - 1 - SUBGOAL_STEPS
                   and np.linalg.norm(ep.path[-1] - self.plan[-1]) <= ep.world.goal_tolerance)
         return bool(terminated) or at_end or ep.flipped

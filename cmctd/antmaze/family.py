@@ -45,12 +45,16 @@ def split_name(world: str) -> tuple[str, str]:
     return world, "stitch"
 
 
+def missing_controller(ant: AntWorld) -> str:
+    return (f"no controller for {ant.name}: train one with `cmctd-cluster train-controller --env {ant.name}` "
+            f"(it needs `cmctd-cluster dataset --env {ant.name}-navigate-v0`)")
+
+
 def load_ant_controller(ant: AntWorld, path: Path | None) -> GoalController:
     """`ant`'s controller: the one named, else the one `train-controller` built, else the shipped one."""
     name = f"{ant.name}-controller"
     found = find_artifact(path, cache_dir() / "checkpoints" / f"{name}.pt", shipped_checkpoint(name),
-                          f"no controller for {ant.name}: train one with `cmctd-cluster train-controller "
-                          f"--env {ant.name}` (it needs `cmctd-cluster dataset --env {ant.name}-navigate-v0`)")
+                          missing_controller(ant))
     return load_controller(found, ant)
 
 
@@ -77,10 +81,16 @@ class AntMazeFamily:
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         ant = load_ant_world(split_name(world)[0])
-        controller = load_ant_controller(ant, options.get("ant_controller"))
+        try:
+            controller = load_ant_controller(ant, options.get("ant_controller"))
+        except UserError:
+            if options.get("ant_controller") is not None:
+                raise
+            controller = None                   # the expert walks without one; planners that need it say so
         defaults = PlannerDefaults(guidance=(0.0,), tolerance=GOAL_TOLERANCE, shortcut=False, retry=True)
         return Setup(self, ant.name, ant, None, None, defaults,
-                     about={"controller": controller.content_hash}, extras={"controller": controller})
+                     about={"controller": controller.content_hash if controller else None},
+                     extras={"controller": controller})
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[Query]:
         return queries_of(setup.world.world, spec)
@@ -103,6 +113,8 @@ class AntMazeFamily:
         raise UserError(f"{setup.name} has no waypoints yet (its planners: {', '.join(self.planners)})")
 
     def planner(self, name: str, setup: Setup, settings: PlannerSettings) -> Planner | None:
+        if name != "expert" and setup.extras["controller"] is None:
+            raise UserError(missing_controller(setup.world))
         return {"oracle": CellPathPlanner, "expert": ExpertPlanner}[name]()
 
     def record(self, setup: Setup, episode: AntEpisode) -> dict:

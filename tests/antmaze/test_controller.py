@@ -53,3 +53,35 @@ def test_cell_path_oracle_runs_the_controller_to_the_step_limit(ant, tiny_contro
     ep.close()
     assert ep.steps == 60 or ep.success or ep.flipped
     assert solution.stats["follows"] == len(ep.plans) >= 1 and len(ep.path) == ep.steps + 1
+
+
+class _Recorder:
+    """A controller stand-in that records the subgoals it is handed and stands still."""
+
+    def __init__(self):
+        self.goals, self.togo = [], []
+
+    def act(self, obs, goals, steps=None):
+        self.goals.append(np.array(goals[0]))
+        self.togo.append(steps)
+        return np.zeros((len(obs), 8))
+
+
+def test_tracking_hands_a_reachable_subgoal_ahead_of_progress(ant):
+    """Subgoals are 10 plan points ahead of the nearest plan point (not of the clock), and never farther
+    than REACH from the ant, along the same direction."""
+    from cmctd.antmaze.episode import REACH, SUBGOAL_STEPS
+
+    rec = _Recorder()
+    ep = AntEpisode(ant, task_query(ant.world, 1), rec, max_steps=10)
+    start = ep.xy
+    near = start + np.linspace(0, 1, 40)[:, None] * np.array([0.5, 0.0])          # a slow plan along +x
+    ep.follow(near, max_steps=3)
+    assert np.allclose(rec.goals[0], near[SUBGOAL_STEPS]) and rec.togo[0] == SUBGOAL_STEPS
+    far = start + np.array([10.0, 0.0]) + np.linspace(0, 1, 40)[:, None] * np.array([1.0, 0.0])
+    rec.goals.clear()
+    before = len(ep.path) - 1
+    ep.follow(far, max_steps=3)
+    ep.close()
+    offset = rec.goals[0] - ep.path[before]
+    assert np.linalg.norm(offset) == pytest.approx(REACH) and offset[0] > 0 and abs(offset[1]) < 0.1 * REACH
