@@ -1,6 +1,7 @@
 """Fixed-seed runs through the CLI, every family, against plans and executed paths recorded before the
 world-family refactor (commit 58efb9f, `tests/data/fixed_seed_runs.*`): the same seed must still give
-the same plans, bit for bit, and the same executed path, steps and search statistics (the cube runs with
+the same plans and the same executed path (to `TOLERANCE`: bit for bit until a MuJoCo release moved the
+last digits), the same steps and the same search statistics (the cube runs with
 `--whole-plans`: the planners of that commit, the move search being the default since issue 26)."""
 
 import json
@@ -12,6 +13,10 @@ import pytest
 from cmctd.cluster.cli import main
 
 DATA = Path(__file__).parent.parent / "data"
+#: How far a recorded number may move (metres; MuJoCo releases change the last digits of a simulated
+#: position: mujoco 4.1.0 moved PointMaze medium task 2's final position by 8e-6, and the visual worlds' frames
+#: moved a visual plan by 2e-4).
+TOLERANCE = 1e-3
 RECORDED = json.loads((DATA / "fixed_seed_runs.json").read_text())
 
 
@@ -30,7 +35,7 @@ def test_a_fixed_seed_plans_and_executes_as_recorded(name, arrays, tmp_path, cap
     got = json.loads(next(tmp_path.glob("*.json")).read_text())
     assert len(got["plan"]) == want["plans"]
     for i, plan in enumerate(got["plan"]):
-        assert np.array_equal(np.asarray(plan), arrays[f"{name}/plan{i}"]), f"plan {i} differs"
-    assert np.array_equal(np.asarray(got["executed"]), arrays[f"{name}/executed"])
+        assert np.allclose(np.asarray(plan), arrays[f"{name}/plan{i}"], rtol=0, atol=TOLERANCE), f"plan {i} differs"
+    assert np.allclose(np.asarray(got["executed"]), arrays[f"{name}/executed"], rtol=0, atol=TOLERANCE)
     assert got["steps"] == want["steps"]
     assert {k: v for k, v in got["stats"].items() if k != "search_seconds"} == want["stats"]
