@@ -48,6 +48,11 @@ def add_parser(sub) -> None:
     p.add_argument("--arm-frame", action="store_true",
                    help="observe in the arm's frame: no joint angles, cubes relative to the effector (so a "
                         "stack's heights look like the table's)")
+    p.add_argument("--navigate-only", action="store_true",
+                   help="ant mazes: train on the navigate data alone, as the paper (default: navigate and stitch; "
+                        "docs/antmaze.md measures both)")
+    p.add_argument("--stitch-dataset", type=Path, default=None,
+                   help="ant mazes: the stitch .npz trained on beside the navigate one (default: the cache's)")
     p.add_argument("--eval-starts", type=at_most(100_000, "each start is 10 env steps"), default=200,
                    help="held-out states the controller is judged from (default 200)")
     p.add_argument("--eval-window", type=at_most(1000, "longer than a play episode"), default=None, metavar="STEPS",
@@ -108,8 +113,9 @@ ANT_WINDOWS = ((10, 1), (200, 2))
 
 
 def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
-    """An ant maze's controller: trained on the navigate data (OGBench's `ob[2:]` and the offset to an xy
-    subgoal up to 10 steps ahead), judged on one-subgoal windows and 200-step held-out paths."""
+    """An ant maze's controller: trained on the navigate and stitch data (OGBench's `ob[2:]` and the
+    offset to an xy subgoal up to 10 steps ahead; `--navigate-only`: the paper's navigate data alone),
+    judged on one-subgoal windows and 200-step held-out navigate paths."""
     if args.arm_frame:
         raise UserError("--arm-frame is for cube worlds")
     steps = ant_data.sizes(world, "navigate")[1]
@@ -119,7 +125,13 @@ def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
         controller = load_controller(args.evaluate, world)
     else:
         out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
-        train = ant_data.load_ant(path, world, "navigate")
+        kinds = ["navigate"] if args.navigate_only else ["navigate", "stitch"]
+        stitch = args.stitch_dataset or ant_data.default_path(world, "stitch")
+        files = {"navigate": path, "stitch": stitch}
+        train_parts = [ant_data.load_ant(files[k], world, k) for k in kinds]
+        val_parts = [val] + [ant_data.load_ant(val_path(files[k]), world, k) for k in kinds[1:]]
+        obs, acts = ant_data.controller_episodes(world, train_parts, kinds)
+        v_obs, v_acts = ant_data.controller_episodes(world, val_parts, kinds)
         training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
         t0 = time.perf_counter()
         with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
@@ -128,12 +140,11 @@ def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
                     bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
                 bar.update(1)
 
-            controller = train_controller(world, *(ant_data.episodes(d, k, steps) for d in (train,) for k in
-                                                   ("observations", "actions")),
-                                          *(ant_data.episodes(val, k, steps) for k in ("observations", "actions")),
-                                          training=training, on_step=on_step)
+            controller = train_controller(world, obs, acts, v_obs, v_acts, training=training, on_step=on_step)
         controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
-                                      f"--batch {args.batch} --seed {args.seed}")
+                                      f"--batch {args.batch} --seed {args.seed}"
+                                      + (" --navigate-only" if args.navigate_only else ""))
+        controller.info["data"] = kinds
         digest = save_controller(controller, out)
         print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
               f"loss {controller.info['final_val_loss']:.4f}")

@@ -143,6 +143,21 @@ def episodes(data: dict[str, np.ndarray], key: str, steps: int) -> np.ndarray:
     return data[key].reshape((-1, steps) + data[key].shape[1:])
 
 
+def controller_episodes(world: AntWorld, splits: list[dict[str, np.ndarray]], kinds: list[str],
+                        length: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's training episodes from dataset splits of the given kinds: observations [E, length,
+    29] and actions [E, length, 8], every episode cut into `length`-step pieces (a stitch episode loses
+    its last step, a navigate one one step in 1001), so navigate and stitch data stack into one set."""
+    obs, acts = [], []
+    for data, kind in zip(splits, kinds):
+        steps = sizes(world, kind)[1]
+        n = (steps // length) * length
+        for key, out in (("observations", obs), ("actions", acts)):
+            e = episodes(data, key, steps)[:, :n]
+            out.append(e.reshape((-1, length) + e.shape[2:]))
+    return np.concatenate(obs), np.concatenate(acts)
+
+
 def ant_stats(world: AntWorld, kind: str, data: dict[str, np.ndarray]) -> dict:
     """The statistics that compare a dataset with OGBench's (torso height, speed, action spread) and show
     it follows the protocol (stitch: the share of episodes that end in their goal cell)."""

@@ -19,19 +19,33 @@ def test_ant_dataset_command_makes_and_describes_stitch_data(tmp_path, capsys):
     assert all(r["end_in_goal_cell_fraction"] == 1.0 for r in rows)
 
 
-def test_ant_controller_trains_and_the_privileged_planners_run(navigate, tmp_path, capsys):
+def test_ant_controller_trains_and_the_privileged_planners_run(ant, navigate, tmp_path, capsys):
     from cmctd.cluster.cli import main
 
     train, val = navigate
     path = tmp_path / "nav.npz"
     save_dataset(path, train, "antmaze-medium-navigate")
     save_dataset(tmp_path / "nav-val.npz", val, "antmaze-medium-navigate")
+    from cmctd.antmaze.data import ant_episodes
+    from cmctd.planning.goal_controller import load_controller
+
+    stitch = tmp_path / "st.npz"
+    for split, f in (("train", stitch), ("val", tmp_path / "st-val.npz")):
+        save_dataset(f, ant_episodes(ant, "stitch", 0, split, 0, 2), "antmaze-medium-stitch")
     ckpt = tmp_path / "c.pt"
-    assert main(["train-controller", "--env", "antmaze-medium", "--dataset", str(path), "--steps", "20",
-                 "--batch", "64", "--threads", "1", "--eval-starts", "2", "--eval-window", "10",
-                 "--out", str(ckpt)]) == 0
+    assert main(["train-controller", "--env", "antmaze-medium", "--dataset", str(path), "--stitch-dataset",
+                 str(stitch), "--steps", "20", "--batch", "64", "--threads", "1", "--eval-starts", "2",
+                 "--eval-window", "10", "--out", str(ckpt)]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
     assert [r["policy"] for r in rows] == ["learned", "replay", "still"] and rows[1]["success_pct"] == 100.0
+    info = load_controller(ckpt, ant).info
+    assert info["data"] == ["navigate", "stitch"] and info["episodes"] == 2 * 5 + 2      # 200-step pieces
+    only = tmp_path / "n.pt"
+    assert main(["train-controller", "--env", "antmaze-medium", "--dataset", str(path), "--navigate-only",
+                 "--steps", "2", "--batch", "8", "--threads", "1", "--eval-starts", "1", "--eval-window", "10",
+                 "--out", str(only)]) == 0
+    assert load_controller(only, ant).info["command"].endswith("--navigate-only")
+    capsys.readouterr()
     runs = tmp_path / "ev"
     assert main(["eval", "--env", "antmaze-medium", "--planner", "oracle,expert", "--tasks", "3", "--seeds", "0",
                  "--max-steps", "300", "--ant-controller", str(ckpt), "--out", str(runs)]) == 0
