@@ -18,8 +18,9 @@ from cmctd.antmaze.expert import AntExpert
 from cmctd.planning.planner import Planner, Solution
 from cmctd.pointmaze.oracle import oracle_plan
 
-#: Metres per env step (per axis) of the oracle's plans: a little under the data's mean speed (≈ 1.3 m/s).
-ORACLE_PACE = 0.12
+#: Metres per env step (per axis) of the oracle's plans: the data's mean speed (1.30–1.41 m/s; at 0.12 the
+#: controller ran out of the 1000 steps on 2 of 50 giant task runs).
+ORACLE_PACE = 0.13
 
 
 class CellPathPlanner(Planner):
