@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
                 f"{name}: {'success' if result.success else 'failure'}, {result.steps} steps")
     if result.physical_min > 0:
         ratio = f"{result.steps_ratio:.2f}x" if result.steps_ratio else "-"
-        executed = f"executed {result.steps} steps (physical minimum {result.physical_min}, {ratio})"
+        executed = f"executed {result.steps} steps ({family.reference} {result.physical_min}, {ratio})"
     else:
         executed = f"executed {result.steps} of {episode.max_steps} steps"
     print(f"{result.world} {result.query} {planner.name} [knowledge {knowledge['label']}]: "

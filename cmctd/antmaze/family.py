@@ -60,6 +60,7 @@ def load_ant_controller(ant: AntWorld, path: Path | None) -> GoalController:
 
 class AntMazeFamily:
     name = "antmaze"
+    reference = "the expert's steps"
     planners = ("oracle", "expert")
     plan_default = "oracle"
     eval_default = "oracle"

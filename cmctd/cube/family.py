@@ -39,6 +39,7 @@ CUBE_PERIOD = 1.0
 
 class CubeFamily:
     name = "cube"
+    reference = "physical minimum"
     planners = ("online", "replan", "df")
     plan_default = "online"
     eval_default = "online"

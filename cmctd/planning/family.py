@@ -145,6 +145,8 @@ class Family(Protocol):
     eval_default: str
     #: flags only its worlds take
     options: tuple[WorldOption, ...]
+    #: what `physical_min`'s reference is called where a run is reported ('physical minimum')
+    reference: str
 
     def worlds(self) -> tuple[str, ...]:
         """Its worlds' short names, as `--env` takes them."""

@@ -41,6 +41,7 @@ HORIZON = 100
 
 class VisualFamily:
     name = "visual"
+    reference = "physical minimum"
     planners = ("online", "distributed", "preplan", "replan")
     plan_default = "online"
     eval_default = "online"
