@@ -38,16 +38,12 @@ def main() -> None:
     g = ant.world.geometry
     rng = np.random.default_rng(0)                                   # the judge's draw
     ep = AntEpisode(ant, task_query(ant.world, 1), load_ant_controller(ant, None), max_steps=10 ** 9)
-    u = ep.env.unwrapped
     obs, qpos, qvel = val["observations"], val["qpos"], val["qvel"]
     rows, one_cell = [], 0
     for k in range(args.starts):
         e = int(rng.integers(len(obs) // steps))
         t = e * steps + int(rng.integers(0, steps - args.window))
-        u.set_state(qpos[t].astype(np.float64), qvel[t].astype(np.float64))
-        u.set_goal(goal_xy=np.array([1e6, 1e6]))
-        ep.ob = np.asarray(u.get_ob(), dtype=np.float64)
-        ep.path, ep.flipped = [ep.ob[:2].copy()], False
+        ep.restore(qpos[t], qvel[t])
         plan = obs[t: t + args.window + 1, :2].astype(np.float64)
         cells = len({tuple(c) for c in g.xy_to_ij(plan)})
         one_cell += cells == 1

@@ -23,7 +23,8 @@ from cmctd.antmaze.family import split_name
 from cmctd.antmaze.world import ANT_ENVS, AntWorld, load_ant_world
 from cmctd.families import resolve_world
 from cmctd.cube.controller import evaluate_controller
-from cmctd.planning.goal_controller import ControllerTraining, load_controller, save_controller, train_controller
+from cmctd.planning.goal_controller import (ControllerTraining, GoalController, load_controller, save_controller,
+                                           train_controller)
 
 
 def add_parser(sub) -> None:
@@ -85,22 +86,9 @@ def run(args: argparse.Namespace) -> int:
         out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
         train = play_data.load_play(path, world)
         episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
-        training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
-        t0 = time.perf_counter()
-        with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
-            def on_step(step: int, loss: float, v: float | None) -> None:
-                if v is not None:
-                    bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
-                bar.update(1)
-
-            controller = train_controller(world, episodes(train, "observations"), episodes(train, "actions"),
-                                          episodes(val, "observations"), episodes(val, "actions"),
-                                          training=training, arm_frame=args.arm_frame, on_step=on_step)
-        controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
-                                      f"--batch {args.batch} --seed {args.seed}" + (" --arm-frame" if args.arm_frame else ""))
-        digest = save_controller(controller, out)
-        print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
-              f"loss {controller.info['final_val_loss']:.4f}")
+        controller = _train(args, world, out, (episodes(train, "observations"), episodes(train, "actions"),
+                                               episodes(val, "observations"), episodes(val, "actions")),
+                            " --arm-frame" if args.arm_frame else "", arm_frame=args.arm_frame)
     for policy in ("learned", "replay", "still"):
         row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy,
                                   window=args.eval_window, tolerance=args.eval_tolerance)
@@ -132,22 +120,8 @@ def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
         val_parts = [val] + [ant_data.load_ant(val_path(files[k]), world, k) for k in kinds[1:]]
         obs, acts = ant_data.controller_episodes(world, train_parts, kinds)
         v_obs, v_acts = ant_data.controller_episodes(world, val_parts, kinds)
-        training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
-        t0 = time.perf_counter()
-        with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
-            def on_step(step: int, loss: float, v: float | None) -> None:
-                if v is not None:
-                    bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
-                bar.update(1)
-
-            controller = train_controller(world, obs, acts, v_obs, v_acts, training=training, on_step=on_step)
-        controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
-                                      f"--batch {args.batch} --seed {args.seed}"
-                                      + (" --navigate-only" if args.navigate_only else ""))
-        controller.info["data"] = kinds
-        digest = save_controller(controller, out)
-        print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
-              f"loss {controller.info['final_val_loss']:.4f}")
+        controller = _train(args, world, out, (obs, acts, v_obs, v_acts),
+                            " --navigate-only" if args.navigate_only else "", data=kinds)
     windows = ((args.eval_window, 1),) if args.eval_window else ANT_WINDOWS
     for window, share in windows:
         for policy in ("learned", "replay", "still"):
@@ -155,3 +129,26 @@ def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
                                    window=window, seed=args.seed, tolerance=args.eval_tolerance, policy=policy)
             print(json.dumps({"env": world.name, **row}), flush=True)
     return 0
+
+
+def _train(args: argparse.Namespace, world, out: Path, episodes: tuple, flags: str, data: list | None = None,
+           **options) -> GoalController:
+    """`train_controller` on (train obs, train actions, val obs, val actions) with a progress bar; the
+    command (with the world's `flags`) recorded, the checkpoint written to `out` and reported."""
+    training = ControllerTraining(steps=args.steps, batch=args.batch, seed=args.seed, threads=args.threads)
+    t0 = time.perf_counter()
+    with tqdm(total=args.steps, desc=f"controller {world.name}", unit="step") as bar:
+        def on_step(step: int, loss: float, v: float | None) -> None:
+            if v is not None:
+                bar.set_postfix(loss=f"{loss:.4f}", val=f"{v:.4f}")
+            bar.update(1)
+
+        controller = train_controller(world, *episodes, training=training, on_step=on_step, **options)
+    controller.info["command"] = (f"cmctd-cluster train-controller --env {world.name} --steps {args.steps} "
+                                  f"--batch {args.batch} --seed {args.seed}" + flags)
+    if data is not None:
+        controller.info["data"] = data
+    digest = save_controller(controller, out)
+    print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; final validation "
+          f"loss {controller.info['final_val_loss']:.4f}")
+    return controller

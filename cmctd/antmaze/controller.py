@@ -53,17 +53,12 @@ def judge_controller(ant: AntWorld, controller: GoalController, data: dict[str, 
     g = ant.world.geometry
     rng = np.random.default_rng(seed)
     episode = AntEpisode(ant, task_query(ant.world, 1), controller, max_steps=10 ** 9)
-    u = episode.env.unwrapped
     errors, wall_side, turning, used = [], [], [], []
     try:
         for _ in range(starts):
             e = int(rng.integers(len(obs) // steps))
             t = e * steps + int(rng.integers(0, steps - window))
-            u.set_state(qpos[t].astype(np.float64), qvel[t].astype(np.float64))
-            u.set_goal(goal_xy=np.array([1e6, 1e6]))                  # no success flag ends a judged window
-            episode.ob = np.asarray(u.get_ob(), dtype=np.float64)
-            episode.path = [episode.ob[:2].copy()]
-            episode.flipped = False
+            episode.restore(qpos[t], qvel[t])
             plan = obs[t: t + window + 1, :2].astype(np.float64)
             tracking = None
             if policy != "learned":

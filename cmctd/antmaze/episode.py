@@ -17,7 +17,7 @@ import numpy as np
 from cmctd.antmaze.world import AntWorld, flipped
 from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
 from cmctd.planning.goal_controller import GoalController, subgoal
-from cmctd.pointmaze.episode import reset_to
+from cmctd.pointmaze.episode import MazePositions, reset_to
 from cmctd.pointmaze.world import Query
 
 SUBGOAL_STEPS = 10
@@ -28,7 +28,7 @@ SETTLE_STEPS = 20
 REACH = 1.5
 
 
-class AntEpisode(Episode):
+class AntEpisode(MazePositions, Episode):
     """A running ant episode; its states are the ant's xy (`path`); `world` is the maze (map, tasks: the
     evaluator's and the pictures'), `ant` the ant world, `ob` the last full observation."""
 
@@ -49,21 +49,14 @@ class AntEpisode(Episode):
         self.plans: list[np.ndarray] = []
         self.flipped = False
 
-    @property
-    def xy(self) -> np.ndarray:
-        return self.path[-1].copy()
-
-    @property
-    def start_state(self) -> np.ndarray:
-        return self.start_xy
-
-    @property
-    def target(self) -> np.ndarray:
-        return self.goal_xy
-
-    @property
-    def states(self) -> list[np.ndarray]:
-        return self.path
+    def restore(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put the ant in a recorded state (the evaluator's judge: a held-out dataset state), with the env's
+        goal moved out of reach so that no success flag ends what is tracked from there."""
+        u = self.env.unwrapped
+        u.set_state(np.asarray(qpos, dtype=np.float64), np.asarray(qvel, dtype=np.float64))
+        u.set_goal(goal_xy=np.array([1e6, 1e6]))
+        self.ob = np.asarray(u.get_ob(), dtype=np.float64)
+        self.path, self.flipped = [self.ob[:2].copy()], False
 
     def record(self, ob: np.ndarray) -> None:
         """One env step's observation: the path, and whether the ant has flipped."""

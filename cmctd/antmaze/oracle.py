@@ -11,6 +11,8 @@ harness and the evaluator's step reference; never planners under the data-only r
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from cmctd.antmaze.episode import AntEpisode
@@ -68,9 +70,14 @@ class ExpertPlanner(Planner):
 
 def reference_steps(episode: AntEpisode) -> int:
     """The evaluator's reference for an episode's executed steps: the steps the noise-free expert takes
-    from the same reset (query, seed, protocol) to the goal, in a fresh env (its limit if it fails)."""
-    twin = AntEpisode(episode.ant, episode.query, None, max_steps=episode.max_steps, noisy=episode.noisy,
-                      seed=episode.seed)
+    from the same reset (query, seed, protocol) to the goal, in a fresh env (its limit if it fails);
+    walked once per reset, whatever the planners compared on it."""
+    return _expert_steps(episode.ant, episode.query, episode.max_steps, episode.noisy, episode.seed)
+
+
+@lru_cache(maxsize=4096)
+def _expert_steps(ant, query, max_steps: int, noisy: bool, seed: int) -> int:
+    twin = AntEpisode(ant, query, None, max_steps=max_steps, noisy=noisy, seed=seed)
     try:
         ExpertPlanner().solve(twin, np.random.default_rng(0))
     finally:

@@ -32,24 +32,13 @@ def reset_cells(env, start_ij, goal_ij, seed: int) -> tuple[np.ndarray, dict]:
     return ob, info
 
 
-class MazeEpisode(Episode):
-    """A running PointMaze episode; its states are the agent's positions (`path`)."""
+class MazePositions:
+    """What a maze episode perceives, from its `path` of positions, `start_xy` and `goal_xy` (the point's
+    and the ant's episodes)."""
 
-    def __init__(self, world: World, query: Query, *, max_steps: int = MAX_EPISODE_STEPS,
-                 noisy: bool = False, seed: int = 0):
-        self.world = world
-        self.query = query
-        self.max_steps = max_steps
-        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
-        u = self.env.unwrapped
-        ob, _ = reset_to(self.env, query, seed)
-        if not noisy:
-            u.set_xy(np.asarray(query.start_xy))
-            ob = u.get_ob()
-        self.start_xy = np.array(ob[:2], dtype=np.float64)
-        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
-        self.path: list[np.ndarray] = [self.start_xy.copy()]
-        self.plans: list[np.ndarray] = []
+    path: list[np.ndarray]
+    start_xy: np.ndarray
+    goal_xy: np.ndarray
 
     @property
     def xy(self) -> np.ndarray:
@@ -67,6 +56,26 @@ class MazeEpisode(Episode):
     def states(self) -> list[np.ndarray]:
         """The states the agent has been in so far (here: its positions)."""
         return self.path
+
+
+class MazeEpisode(MazePositions, Episode):
+    """A running PointMaze episode; its states are the agent's positions (`path`)."""
+
+    def __init__(self, world: World, query: Query, *, max_steps: int = MAX_EPISODE_STEPS,
+                 noisy: bool = False, seed: int = 0):
+        self.world = world
+        self.query = query
+        self.max_steps = max_steps
+        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
+        u = self.env.unwrapped
+        ob, _ = reset_to(self.env, query, seed)
+        if not noisy:
+            u.set_xy(np.asarray(query.start_xy))
+            ob = u.get_ob()
+        self.start_xy = np.array(ob[:2], dtype=np.float64)
+        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
+        self.path: list[np.ndarray] = [self.start_xy.copy()]
+        self.plans: list[np.ndarray] = []
 
     def track(self, plan: np.ndarray) -> "PositionTracking":
         return PositionTracking(self, WaypointTracker(plan))
