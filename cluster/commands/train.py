@@ -17,6 +17,7 @@ from cmctd.cluster.commands.worlds import add_world, add_world_options, world_op
 from cmctd.diffusion.model import load_checkpoint, save_checkpoint
 from cmctd.diffusion.network import NetConfig
 from cmctd.diffusion.training import TrainConfig, init_mismatch, train
+from cmctd.diffusion.training_state import state_path
 from cmctd.errors import UserError
 from cmctd.planning.family import DatasetRequest, TrainingSet
 
@@ -51,6 +52,9 @@ def add_parser(sub) -> None:
                         "evaluation task starts (default: cube worlds 0.2, others 0)")
     p.add_argument("--out", type=Path, default=None,
                    help="checkpoint file (default: CMCTD_HOME/checkpoints/NAME.pt)")
+    p.add_argument("--restart", action="store_true",
+                   help="begin again, discarding the state an interrupted run of this training saved "
+                        "(OUT.resume; by default the same command goes on from it)")
     p.set_defaults(run=run)
 
 
@@ -89,6 +93,11 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
         reason = init_mismatch(init.config, net_config)
         if reason:
             raise UserError(f"checkpoint {args.init}: {reason}; give the same --layers / --d-model / --horizon")
+    resume = state_path(out)
+    if args.restart:
+        resume.unlink(missing_ok=True)
+    elif resume.is_file():
+        print(f"going on from the state an earlier run of this training saved in {resume} (--restart: begin again)")
     t0 = time.perf_counter()
     with tqdm(total=args.steps, desc=f"train {name}", unit="step") as bar:
         last_val = [float("nan")]
@@ -98,10 +107,10 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
                 last_val[0] = val
             if step % 10 == 0 or val is not None:
                 bar.set_postfix(loss=f"{loss:.4f}", val=f"{last_val[0]:.4f}")
-            bar.update(1)
+            bar.update(step - bar.n)
 
         model = train(data["train"], data["val"], name, net_config=net_config,
-                      train_config=train_config, init=init, on_step=on_step)
+                      train_config=train_config, init=init, on_step=on_step, resume=resume)
     if init is not None:
         model.info["init"] = {"checkpoint": init.content_hash, "train_steps": init.info.get("train_steps"),
                               "previous": init.info.get("init")}
@@ -111,6 +120,7 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
                              + (f" --first-frames {train_config.first_frame}" if train_config.first_frame else "")
                              + (f" --init {args.init}" if args.init is not None else ""))
     digest = save_checkpoint(model, out)
+    resume.unlink(missing_ok=True)
     print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
           f"final validation loss {model.info['final_val_loss']:.4f}")
     if shipped is not None and out.resolve() != shipped:

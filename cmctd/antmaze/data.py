@@ -143,6 +143,13 @@ def episodes(data: dict[str, np.ndarray], key: str, steps: int) -> np.ndarray:
     return data[key].reshape((-1, steps) + data[key].shape[1:])
 
 
+def plan_episodes(world: AntWorld, kind: str, path: Path) -> np.ndarray:
+    """The planned states of one split's episodes, [E, steps, 2]: the ant's xy (what the diffusion
+    planner is trained on and the data knowledge is estimated from)."""
+    data = load_ant(path, world, kind)
+    return episodes(data, "observations", sizes(world, kind)[1])[..., :2].astype(np.float32)
+
+
 def controller_episodes(world: AntWorld, splits: list[dict[str, np.ndarray]], kinds: list[str],
                         length: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """The controller's training episodes from dataset splits of the given kinds: observations [E, length,

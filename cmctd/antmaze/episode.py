@@ -2,8 +2,9 @@
 
 The paper's protocol by default (start and goal noise removed, 1000 steps, success = the env's own flag,
 within 0.5 of the goal); `noisy=True` keeps OGBench's noisy start and goal, drawn from a seeded generator.
-A plan is the ant's xy at every env step. The controller drives toward the planned xy `SUBGOAL_STEPS`
-(10) ahead of the ant's progress along the plan (the nearest plan point in a short window ahead of the
+A plan is a route of the ant's xy, walked at the ant's pace (`PACE`) whatever pace it was made at, and on
+to the goal when it ends within a search's arrival radius of it. The controller drives toward the route's
+point `SUBGOAL_STEPS` (10) ahead of the ant's progress along it (the nearest plan point in a short window ahead of the
 last one), to be there in that many steps; after the plan's end it drives toward its last point for up
 to `SETTLE_STEPS`. Progress, not the clock: with a subgoal 10 steps ahead of the clock (as the cube
 worlds track), an ant that fell behind aimed ever further ahead, cut corners into walls and stuck
@@ -18,10 +19,19 @@ from cmctd.antmaze.world import AntWorld, flipped
 from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
 from cmctd.planning.goal_controller import GoalController, subgoal
 from cmctd.pointmaze.episode import MazePositions, reset_to
+from cmctd.pointmaze.paths import resample
 from cmctd.pointmaze.world import Query
+from cmctd.search.knowledge import GOAL_TOLERANCE
 
 SUBGOAL_STEPS = 10
 SETTLE_STEPS = 20
+#: Metres per env step at which the controller follows a plan's route: the data's mean speed (1.30-1.41
+#: m/s; the expert walks at 1.40). Plans come at the pace of whoever made them (a diffusion plan at the
+#: data's, a shortcut at the speed limit per axis, the oracle's cell path); the ant walks them at its own.
+PACE = 0.13
+#: A plan that ends this close to the goal the episode perceives (the searches' arrival radius) is walked
+#: on to the goal itself: the env's success radius (0.5) is tighter than a search's arrival.
+ARRIVAL = GOAL_TOLERANCE
 #: The farthest subgoal the controller is shown (metres): about the 90th percentile of the navigate data's
 #: 10-step displacements (medium: 1.51; median 1.00). A farther one, from an ant that lost its plan,
 #: is an offset the controller never saw in training: it is drawn in along the same direction.
@@ -54,7 +64,8 @@ class AntEpisode(MazePositions, Episode):
         goal moved out of reach so that no success flag ends what is tracked from there."""
         u = self.env.unwrapped
         u.set_state(np.asarray(qpos, dtype=np.float64), np.asarray(qvel, dtype=np.float64))
-        u.set_goal(goal_xy=np.array([1e6, 1e6]))
+        self.goal_xy = np.array([1e6, 1e6])
+        u.set_goal(goal_xy=self.goal_xy)
         self.ob = np.asarray(u.get_ob(), dtype=np.float64)
         self.path, self.flipped = [self.ob[:2].copy()], False
 
@@ -65,9 +76,14 @@ class AntEpisode(MazePositions, Episode):
         self.flipped = self.flipped or bool(flipped(self.ob))
 
     def track(self, plan: np.ndarray) -> "SubgoalTracking":
+        """The plan's route at `PACE` from where the ant stands, walked on to the goal when it ends within
+        `ARRIVAL` of it, tracked by the controller."""
         if self.controller is None:
             raise ValueError("this episode has no controller to track plans with")
-        return SubgoalTracking(self, plan)
+        route = np.asarray(plan, dtype=np.float64).reshape(-1, 2)
+        if np.linalg.norm(route[-1] - self.target) <= ARRIVAL:
+            route = np.vstack([route, self.target[None]])
+        return SubgoalTracking(self, resample(route, PACE))
 
 
 class SubgoalTracking:

@@ -15,14 +15,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from cmctd.antmaze.episode import AntEpisode
+from cmctd.antmaze.episode import PACE, AntEpisode
 from cmctd.antmaze.expert import AntExpert
 from cmctd.planning.planner import Planner, Solution
 from cmctd.pointmaze.oracle import oracle_plan
 
-#: Metres per env step (per axis) of the oracle's plans: the data's mean speed (1.30–1.41 m/s; at 0.12 the
-#: controller ran out of the 1000 steps on 2 of 50 giant task runs).
-ORACLE_PACE = 0.13
+#: The oracle's cell path is drawn at the pace the ant walks plans at (at 0.12 the controller ran out of
+#: the 1000 steps on 2 of 50 giant task runs).
+ORACLE_PACE = PACE
 
 
 class CellPathPlanner(Planner):

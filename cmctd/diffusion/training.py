@@ -8,13 +8,16 @@ s0 lies in the first frames have no full history and always get the noised one. 
 `TrainConfig.first_frame` of the windows starts at an episode's first state (a reset): where every cube
 evaluation task starts, and otherwise one window in ~800 of a 1001-step episode. The loss is the MSE of
 the predicted clean plan tokens. AdamW with warm-up and cosine decay; the saved weights are an EMA.
+A run saves its state as it goes (`training_state`) and the same run started again goes on from it.
 """
 
 from __future__ import annotations
 
 import copy
+import json
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -23,6 +26,8 @@ import torch
 from cmctd.diffusion.model import Normalizer, PlannerModel
 from cmctd.diffusion.network import Denoiser, NetConfig
 from cmctd.diffusion.schedule import NUM_LEVELS, add_noise, alpha_bars
+from cmctd.diffusion.training_state import SAVE_EVERY, load_state, run_key, save_state
+from cmctd.errors import UserError
 
 
 @dataclass(frozen=True)
@@ -149,7 +154,7 @@ class Trainer:
         if step < self.cfg.warmup:
             return self.cfg.lr * (step + 1) / self.cfg.warmup
         frac = (step - self.cfg.warmup) / max(1, self.cfg.steps - self.cfg.warmup)
-        return self.cfg.lr * 0.5 * (1 + np.cos(np.pi * min(1.0, frac)))
+        return float(self.cfg.lr * 0.5 * (1 + np.cos(np.pi * min(1.0, frac))))
 
     def step(self) -> float:
         for group in self.opt.param_groups:
@@ -167,6 +172,26 @@ class Trainer:
         self.steps_done += 1
         return float(loss.detach())
 
+    def state(self) -> dict:
+        """Everything the next steps depend on (`training_state`): weights, optimiser, step, generators."""
+        return {"net": self.net.state_dict(), "ema": self.ema.state_dict(), "opt": self.opt.state_dict(),
+                "steps_done": self.steps_done, "rng": json.dumps(self.rng.bit_generator.state),
+                "trng": self.trng.get_state(), "torch_rng": torch.get_rng_state()}
+
+    def restore(self, state: dict) -> None:
+        """Go on from a `state()` of the same run."""
+        try:
+            self.net.load_state_dict(state["net"])
+            self.ema.load_state_dict(state["ema"])
+            self.opt.load_state_dict(state["opt"])
+            self.steps_done = int(state["steps_done"])
+            self.rng.bit_generator.state = json.loads(state["rng"])
+            self.trng.set_state(state["trng"])
+            torch.set_rng_state(state["torch_rng"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as e:
+            raise UserError(f"the saved training state does not fit this network ({type(e).__name__}); "
+                            f"train with --restart") from None
+
     @torch.no_grad()
     def val_loss(self) -> float:
         return float(self._loss(self.ema, self.val_batch))
@@ -177,21 +202,39 @@ class Trainer:
 
 def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_config: NetConfig = NetConfig(),
           train_config: TrainConfig = TrainConfig(), init: PlannerModel | None = None,
-          on_step: Callable[[int, float, float | None], None] | None = None) -> PlannerModel:
+          on_step: Callable[[int, float, float | None], None] | None = None,
+          resume: Path | None = None) -> PlannerModel:
     """Train and return the EMA model; `on_step(step, loss, val_loss_or_None)` reports progress. With
-    `init`, training starts from that model's (EMA) weights with a fresh schedule."""
+    `init`, training starts from that model's (EMA) weights with a fresh schedule. With `resume` (a
+    `training_state` file), the run goes on from the state saved there, if any, and saves its own every
+    `SAVE_EVERY` steps and when interrupted; the caller removes the file once the model is saved."""
     t0 = time.perf_counter()
     trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
-    val_history = []
-    for s in range(train_config.steps):
-        loss = trainer.step()
-        val = None
-        if (s + 1) % train_config.val_every == 0 or s + 1 == train_config.steps:
-            val = trainer.val_loss()
-            val_history.append([s + 1, val])
-        if on_step is not None:
-            on_step(s + 1, loss, val)
+    val_history, before = [], 0.0
+    key = run_key(maze, net_config, train_config, episodes, init.content_hash if init is not None else None)
+    if resume is not None and Path(resume).is_file():
+        state, val_history, before = load_state(resume, key)
+        trainer.restore(state)
+
+    def save() -> None:
+        save_state(resume, key, trainer.state(), val_history, before + time.perf_counter() - t0)
+
+    try:
+        for s in range(trainer.steps_done, train_config.steps):
+            loss = trainer.step()
+            val = None
+            if (s + 1) % train_config.val_every == 0 or s + 1 == train_config.steps:
+                val = trainer.val_loss()
+                val_history.append([s + 1, val])
+            if resume is not None and (s + 1) % SAVE_EVERY == 0 and s + 1 < train_config.steps:
+                save()
+            if on_step is not None:
+                on_step(s + 1, loss, val)
+    except KeyboardInterrupt:
+        if resume is not None and trainer.steps_done:
+            save()
+        raise
     info = {"train_steps": train_config.steps, "batch": train_config.batch, "seed": train_config.seed,
-            "train_seconds": round(time.perf_counter() - t0, 1), "val_loss": val_history,
+            "train_seconds": round(before + time.perf_counter() - t0, 1), "val_loss": val_history,
             "final_val_loss": val_history[-1][1], "episodes": int(len(episodes))}
     return trainer.model(info)

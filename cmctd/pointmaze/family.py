@@ -146,18 +146,11 @@ class PointMazeFamily:
         if not Path(path).is_file():
             raise UserError(f"no dataset {path}; generate it with `cmctd-cluster dataset --env {world}`")
         data = dataset_file.load_dataset(path, maze)
-        est = occupancy.estimate(ds.episodes_of(data))
-        settings = {"speed_quantile": occupancy.SPEED_QUANTILE, "close_radius": occupancy.CLOSE_RADIUS,
-                    "min_connected": occupancy.MIN_CONNECTED}
-        name = Path(path).name.removesuffix(".npz")
-        key = knowledge_file.write(out, maze, name, knowledge_file.fingerprint(np.asarray(data["observations"],
-                                                                                          dtype=np.float32)),
-                                   est, settings)
-        summary = {"maze": maze, "file": str(out), "key": key, "dataset": name, "episodes": est.episodes,
-                   "speed": round(est.speed, 6), "visited_points": est.visited_points,
-                   "free_points": est.free_points, "bytes": out.stat().st_size}
+        summary = knowledge_file.estimate_to_file(
+            out, maze, Path(path).name.removesuffix(".npz"), ds.episodes_of(data),
+            knowledge_file.fingerprint(np.asarray(data["observations"], dtype=np.float32)))
         if options.get("compare"):
-            summary["against_map"] = occupancy.compare_with_map(load_world(maze), est.free)
+            summary["against_map"] = occupancy.compare_with_map(load_world(maze), knowledge_file.read(out, maze).free)
         return summary
 
     def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:

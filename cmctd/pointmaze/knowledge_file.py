@@ -22,6 +22,7 @@ from cmctd.pointmaze.free_space import FreeSpace
 from cmctd.pointmaze.dataset import dataset_name
 from cmctd.pointmaze.knowledge import Knowledge, content_key, from_map, paper
 from cmctd.search.knowledge import DEFAULT_MODE, check_mode
+from cmctd.pointmaze import occupancy
 from cmctd.pointmaze.occupancy import PLAN_TOLERANCE, OccupancyEstimate, free_space
 
 FORMAT = "cmctd-knowledge"
@@ -78,6 +79,18 @@ def write(path: Path, maze: str, dataset: str, fingerprint: str, est: OccupancyE
     return key
 
 
+def estimate_to_file(path: Path, maze: str, dataset: str, episodes: np.ndarray, fingerprint: str) -> dict:
+    """Estimate free space and speed from the positions of `dataset`'s episodes [E, L, 2] (its name, its
+    `fingerprint`), write them to `path` as `maze`'s data knowledge, and return what was written."""
+    est = occupancy.estimate(episodes)
+    settings = {"speed_quantile": occupancy.SPEED_QUANTILE, "close_radius": occupancy.CLOSE_RADIUS,
+                "min_connected": occupancy.MIN_CONNECTED}
+    key = write(path, maze, dataset, fingerprint, est, settings)
+    return {"maze": maze, "file": str(path), "key": key, "dataset": dataset, "episodes": est.episodes,
+            "speed": round(est.speed, 6), "visited_points": est.visited_points, "free_points": est.free_points,
+            "bytes": Path(path).stat().st_size}
+
+
 def read_header(path: Path) -> dict:
     """The JSON header of a knowledge file (checked as `read` checks it)."""
     return _read(Path(path))[0]
@@ -130,10 +143,10 @@ def _read(path: Path) -> tuple[dict, FreeSpace]:
     return header, free
 
 
-def load_knowledge(world, mode: str = DEFAULT_MODE, path=None) -> Knowledge:
-    """The knowledge of `mode` for `world`: the data estimate from `path` (default: the shipped file),
-    the paper's agent, or the env map (privileged)."""
+def load_knowledge(world, mode: str = DEFAULT_MODE, path=None, dataset: str | None = None) -> Knowledge:
+    """The knowledge of `mode` for `world`: the data estimate from `path` (default: the shipped file;
+    `dataset`: the dataset it must come from, as `read`), the paper's agent, or the env map (privileged)."""
     if check_mode(mode) == "map":
         return from_map(world)
-    data = read(find(world.name, path), world.name)
+    data = read(find(world.name, path), world.name, dataset)
     return data if mode == "data" else paper(data)

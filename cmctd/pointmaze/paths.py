@@ -35,6 +35,17 @@ def densify(waypoints: np.ndarray, step: float) -> np.ndarray:
     return np.concatenate(out)
 
 
+def resample(path: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along the polyline `path` [T, D] every `spacing` of its length, its ends kept: the same
+    route at another pace."""
+    path = np.asarray(path, dtype=np.float64)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))]
+    if len(path) < 2 or arc[-1] <= 0:
+        return path[-1:].copy()
+    at = np.r_[np.arange(0.0, arc[-1], spacing), arc[-1]]
+    return np.stack([np.interp(at, arc, path[:, d]) for d in range(path.shape[1])], axis=-1)
+
+
 #: How far from the plan's own points the shortcut may go: across most of the corridor the plan travels
 #: (2.5 wide for the agent's centre at 0.75 clearance), never through a wall (4 thick). 1.5 and 2.5 gave
 #: the same executed steps on the 30 Preplan plans measured in the module docstring.

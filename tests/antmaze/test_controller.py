@@ -55,6 +55,21 @@ def test_cell_path_oracle_runs_the_controller_to_the_step_limit(ant, tiny_contro
     assert solution.stats["follows"] == len(ep.plans) >= 1 and len(ep.path) == ep.steps + 1
 
 
+def test_a_plan_that_arrives_is_walked_on_to_the_goal(ant):
+    """A plan ending within a search's arrival radius (1.0) of the goal goes on to the goal itself (the env
+    succeeds within 0.5); one that ends farther stops where it ends."""
+    from cmctd.antmaze.episode import ARRIVAL
+
+    ep = AntEpisode(ant, task_query(ant.world, 1), _Recorder(), max_steps=10)
+    goal = ep.target
+    short = np.array([goal + [3.0, 0.0], goal + [0.8 * ARRIVAL, 0.0]])
+    route = ep.track(short).plan
+    assert np.allclose(route[-1], goal) and np.allclose(route[0], short[0])
+    far = np.array([goal + [3.0, 0.0], goal + [1.5 * ARRIVAL, 0.0]])
+    assert np.allclose(ep.track(far).plan[-1], far[-1])
+    ep.close()
+
+
 class _Recorder:
     """A controller stand-in that records the subgoals it is handed and stands still."""
 
@@ -68,16 +83,16 @@ class _Recorder:
 
 
 def test_tracking_hands_a_reachable_subgoal_ahead_of_progress(ant):
-    """Subgoals are 10 plan points ahead of the nearest plan point (not of the clock), and never farther
-    than REACH from the ant, along the same direction."""
-    from cmctd.antmaze.episode import REACH, SUBGOAL_STEPS
+    """A plan's route is walked at PACE whatever its own pace; subgoals are 10 route points ahead of the
+    nearest one (not of the clock), and never farther than REACH from the ant, along the same direction."""
+    from cmctd.antmaze.episode import PACE, REACH, SUBGOAL_STEPS
 
     rec = _Recorder()
     ep = AntEpisode(ant, task_query(ant.world, 1), rec, max_steps=10)
     start = ep.xy
-    near = start + np.linspace(0, 1, 40)[:, None] * np.array([0.5, 0.0])          # a slow plan along +x
+    near = start + np.linspace(0, 1, 40)[:, None] * np.array([4.0, 0.0])          # 40 points along +x, 4 m
     ep.follow(near, max_steps=3)
-    assert np.allclose(rec.goals[0], near[SUBGOAL_STEPS]) and rec.togo[0] == SUBGOAL_STEPS
+    assert np.allclose(rec.goals[0], start + [SUBGOAL_STEPS * PACE, 0.0]) and rec.togo[0] == SUBGOAL_STEPS
     far = start + np.array([10.0, 0.0]) + np.linspace(0, 1, 40)[:, None] * np.array([1.0, 0.0])
     rec.goals.clear()
     before = len(ep.path) - 1

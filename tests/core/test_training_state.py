@@ -1,0 +1,58 @@
+"""Training is a resumable command: an interrupted run goes on from its saved state to the weights of an
+uninterrupted one; a state of another run, or a damaged one, is refused."""
+
+import numpy as np
+import pytest
+import torch
+
+from cmctd.diffusion import training
+from cmctd.diffusion.network import NetConfig
+from cmctd.diffusion.training import TrainConfig, train
+from cmctd.diffusion.training_state import state_path
+from cmctd.errors import UserError
+
+NET = NetConfig(frame_stack=2, plan_tokens=2, d_model=16, layers=1, heads=2, ffn=32, extent=(0.0, 0.0, 4.0, 4.0))
+STEPS = 8
+
+
+def episodes(seed: int, n: int = 6) -> np.ndarray:
+    return np.cumsum(np.random.default_rng(seed).normal(0, 0.1, (n, 12, 2)), axis=1) + 2.0
+
+
+def run(resume=None, stop_at=None, config=TrainConfig(steps=STEPS, batch=8, warmup=2, val_every=4, val_batch=16,
+                                                      threads=1)):
+    def on_step(step, loss, val):
+        if step == stop_at:
+            raise KeyboardInterrupt
+    return train(episodes(0), episodes(1, 3), "medium", net_config=NET, train_config=config, on_step=on_step,
+                 resume=resume)
+
+
+def weights(model):
+    return {k: v.clone() for k, v in model.net.state_dict().items()}
+
+
+def test_an_interrupted_training_goes_on_to_the_uninterrupted_weights(tmp_path, monkeypatch):
+    monkeypatch.setattr(training, "SAVE_EVERY", 2)
+    whole = weights(run())
+    resume = state_path(tmp_path / "m.pt")
+    with pytest.raises(KeyboardInterrupt):
+        run(resume, stop_at=5)                         # saved at step 4 and when interrupted at 5
+    assert resume.is_file()
+    model = run(resume)
+    got = weights(model)
+    assert got.keys() == whole.keys() and all(torch.equal(got[k], whole[k]) for k in whole)
+    assert [s for s, _ in model.info["val_loss"]] == [4, 8]
+
+
+def test_a_state_of_another_run_or_a_damaged_one_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(training, "SAVE_EVERY", 2)
+    resume = state_path(tmp_path / "m.pt")
+    with pytest.raises(KeyboardInterrupt):
+        run(resume, stop_at=3)
+    other = TrainConfig(steps=STEPS, batch=8, warmup=2, val_every=4, val_batch=16, threads=1, lr=1e-3)
+    with pytest.raises(UserError, match="another training"):
+        run(resume, config=other)
+    resume.write_bytes(b"junk")
+    with pytest.raises(UserError, match="damaged"):
+        run(resume)
