@@ -25,17 +25,30 @@ from cmctd.search.knowledge import GOAL_TOLERANCE
 
 SUBGOAL_STEPS = 10
 SETTLE_STEPS = 20
-#: Metres per env step at which the controller follows a plan's route: the data's mean speed (1.30-1.41
-#: m/s; the expert walks at 1.40). Plans come at the pace of whoever made them (a diffusion plan at the
-#: data's, a shortcut at the speed limit per axis, the oracle's cell path); the ant walks them at its own.
-PACE = 0.13
+#: Metres per env step at which the controller follows a plan's route: the expert's speed (1.40 m/s; the
+#: data's mean is 1.30-1.41). Plans come at the pace of whoever made them (a diffusion plan at the data's,
+#: a shortcut at the speed limit per axis, the oracle's cell path); the ant walks them at its own. Medium,
+#: Online and Preplan, tasks 1-5 x seeds 0-2: 0.13 gave 1.18 / 1.21 x the expert's steps (summed), 0.14
+#: 1.13 / 1.20 with every run solved, 0.15 1.15 / 1.22 with one Online run lost (docs/antmaze.md).
+PACE = 0.14
 #: A plan that ends this close to the goal the episode perceives (the searches' arrival radius) is walked
-#: on to the goal itself: the env's success radius (0.5) is tighter than a search's arrival.
+#: on to the goal itself and through it, `SUBGOAL_STEPS` steps further the way it came: the env's success
+#: radius (0.5) is tighter than a search's arrival, and an ant told to stop on the goal point circles
+#: round it (medium, 10 Online runs: up to 36 searches and 3.9x the expert's steps at the goal) where one
+#: walking through it passes within the radius.
 ARRIVAL = GOAL_TOLERANCE
 #: The farthest subgoal the controller is shown (metres): about the 90th percentile of the navigate data's
 #: 10-step displacements (medium: 1.51; median 1.00). A farther one, from an ant that lost its plan,
 #: is an offset the controller never saw in training: it is drawn in along the same direction.
 REACH = 1.5
+
+
+def through(route: np.ndarray, goal: np.ndarray, beyond: float) -> np.ndarray:
+    """`route` [T, 2] on to `goal` and `beyond` past it, the way the route last came."""
+    heading = goal - route[max(0, len(route) - 1 - SUBGOAL_STEPS)]
+    if np.linalg.norm(heading) < 1e-6:
+        return np.vstack([route, goal[None]])
+    return np.vstack([route, goal[None], (goal + beyond * heading / np.linalg.norm(heading))[None]])
 
 
 class AntEpisode(MazePositions, Episode):
@@ -82,7 +95,7 @@ class AntEpisode(MazePositions, Episode):
             raise ValueError("this episode has no controller to track plans with")
         route = np.asarray(plan, dtype=np.float64).reshape(-1, 2)
         if np.linalg.norm(route[-1] - self.target) <= ARRIVAL:
-            route = np.vstack([route, self.target[None]])
+            route = through(route, self.target, SUBGOAL_STEPS * PACE)
         return SubgoalTracking(self, resample(route, PACE))
 
 

@@ -13,6 +13,7 @@ the planners' training data).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -47,6 +48,10 @@ from cmctd.search.waypoints import WAYPOINT_COUNTS, compute_waypoints, load_wayp
 #: The guidance set of every ant planner: PointMaze's (the paper's {0, 1, ..., 5} is in MCTD's guidance
 #: units, not ours).
 GUIDANCE = POINTMAZE_GUIDANCE["medium"]
+#: How far inside the data's safe free space an executed shortcut keeps where it can (metres): the ant's
+#: legs reach past the torso positions the data holds. Medium, Online / Preplan, tasks 1-5 x seeds 0-2:
+#: 0 gave 1.13 / 1.20 x the expert's steps, 0.5 gave 0.99 / 1.00, 0.75 1.05 / 1.01 (docs/antmaze.md).
+SHORTCUT_CLEARANCE = 0.5
 #: The privileged checks (they read the map), beside the diffusion planners.
 PRIVILEGED = ("oracle", "expert")
 SUFFIXES = {"-stitch-v0": "stitch", "-navigate-v0": "navigate", "-stitch": "stitch", "-navigate": "navigate",
@@ -108,8 +113,9 @@ class AntMazeFamily:
             controller = None                   # the expert walks without one; planners that need it say so
         model = knowledge = server = None
         if settings.checkpoint is not None or shipped_checkpoint(ant.name).is_file():
-            knowledge = load_knowledge(ant.world, settings.knowledge, settings.knowledge_file,
-                                       dataset=ant_data.record_name(ant, "stitch"))
+            knowledge = replace(load_knowledge(ant.world, settings.knowledge, settings.knowledge_file,
+                                               dataset=ant_data.record_name(ant, "stitch")),
+                                clearance=SHORTCUT_CLEARANCE)
             model = load_model(ant.name, settings.checkpoint)
             server = partial(load_server, ant.name, settings.checkpoint)
         defaults = PlannerDefaults(guidance=GUIDANCE, tolerance=GOAL_TOLERANCE, retry=True,

@@ -41,7 +41,9 @@ WARP_SLACK = 1.25
 class Knowledge:
     """world_name: the maze's name; mode: one of MODES; speed: the per-axis top speed per env step;
     free: free space (None in paper mode); walls: the env map's exact wall test (map mode only);
-    key: a content hash of all of it (workers cache derived tables by it); source: where it came from."""
+    key: a content hash of all of it (workers cache derived tables by it); source: where it came from;
+    clearance: how far inside the safe free space shortcuts keep where they can (`paths.shortcut`: 0 for
+    the point, whose positions are the data's; more for a wider body, set by its family)."""
 
     world_name: str
     mode: str
@@ -50,6 +52,7 @@ class Knowledge:
     walls: MazeGeometry | None = None
     key: str = ""
     source: str = ""
+    clearance: float = 0.0
 
     @property
     def label(self) -> str:
@@ -119,7 +122,7 @@ class Knowledge:
         the raw plan in paper mode (which knows no free space)."""
         if self.free is None:
             return np.asarray(plan, dtype=np.float64)
-        return shortcut(self.free, plan)
+        return shortcut(self.free, plan, clearance=self.clearance)
 
 
 def content_key(*parts) -> str:

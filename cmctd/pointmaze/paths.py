@@ -62,13 +62,26 @@ def corridor(free: FreeSpace, plan: np.ndarray, width: float = WIDTH) -> np.ndar
     return near & free.safe
 
 
-def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH) -> np.ndarray:
-    """The shortcut of `plan` [T, 2] (first and last point kept), one env step at top speed apart."""
+def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH, clearance: float = 0.0) -> np.ndarray:
+    """The shortcut of `plan` [T, 2] (first and last point kept), one env step at top speed apart.
+    `clearance`: how much farther from the edge of the safe free space the path keeps (an agent wider than
+    the data's spread of positions, the ant, cannot cut corners as tight as a point), where the corridor
+    still joins the plan's ends that far in; else at the safe part's own edge."""
     plan = np.asarray(plan, dtype=np.float64)
     if len(plan) < 3:
         return densify(plan, free.step)
-    fastest = free.fastest_path(plan[0], plan[-1], corridor(free, plan, width))
-    return fastest if fastest is not None else straight_shortcut(free, plan)
+    inside = corridor(free, plan, width)
+    for mask in (inside & _kept_clear(free.safe, free.step, clearance), inside) if clearance > 0 else (inside,):
+        fastest = free.fastest_path(plan[0], plan[-1], mask)
+        if fastest is not None:
+            return fastest
+    return straight_shortcut(free, plan)
+
+
+def _kept_clear(mask: np.ndarray, step: float, clearance: float) -> np.ndarray:
+    """The points of `mask` at least `clearance` inside it (whole lattice steps)."""
+    return ndimage.binary_erosion(mask, np.ones((3, 3), dtype=bool), iterations=max(1, int(round(clearance / step))),
+                                  border_value=0)
 
 
 def straight_shortcut(free: FreeSpace, plan: np.ndarray) -> np.ndarray:

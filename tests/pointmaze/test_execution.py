@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from cmctd.pointmaze.controller import WaypointTracker
 from cmctd.pointmaze.episode import MazeEpisode as Episode
@@ -110,3 +111,20 @@ def test_shortcut_of_a_plan_through_a_wall_keeps_its_points():
     assert g.free_space.fastest_path(through[0], through[-1], corridor(g.free_space, through)) is None
     assert np.array_equal(shortcut(g.free_space, through), straight_shortcut(g.free_space, through))
     assert np.allclose(shortcut(g.free_space, through)[[0, -1]], through[[0, -1]])
+
+
+def test_a_shortcut_with_clearance_keeps_farther_from_walls_where_it_can(medium):
+    """`clearance` (the ant's) keeps the path that much farther inside the safe free space round the bend;
+    where the plan's ends lie nearer the walls than that, it still joins them."""
+    from cmctd.pointmaze.paths import resample, shortcut
+
+    g = medium.geometry
+    route = densify(g.ij_to_xy([(1, 1), (2, 1), (2, 2), (3, 2), (3, 3)]), 0.2)
+    tight, clear = (shortcut(g.free_space, route, clearance=c) for c in (0.0, 0.5))
+    inner = lambda p: g.wall_clearance(p[5:-5]).min()  # noqa: E731
+    assert inner(clear) >= inner(tight) + 0.3
+    assert np.allclose(clear[[0, -1]], route[[0, -1]])
+    # the same route at another pace: every point `spacing` along it, its ends kept
+    paced = resample(clear, 0.14)
+    steps = np.linalg.norm(np.diff(paced, axis=0), axis=1)
+    assert np.allclose(paced[[0, -1]], clear[[0, -1]]) and steps.max() <= 0.14 + 1e-9 and np.median(steps) == pytest.approx(0.14)
