@@ -57,14 +57,16 @@ def test_cell_path_oracle_runs_the_controller_to_the_step_limit(ant, tiny_contro
 
 def test_a_plan_that_arrives_is_walked_on_to_the_goal(ant):
     """A plan ending within a search's arrival radius (1.0) of the goal goes on to the goal itself (the env
-    succeeds within 0.5); one that ends farther stops where it ends."""
-    from cmctd.antmaze.episode import ARRIVAL
+    succeeds within 0.5) and 10 steps through it the way it came; one that ends farther stops where it
+    ends."""
+    from cmctd.antmaze.episode import ARRIVAL, PACE, SUBGOAL_STEPS
 
     ep = AntEpisode(ant, task_query(ant.world, 1), _Recorder(), max_steps=10)
     goal = ep.target
     short = np.array([goal + [3.0, 0.0], goal + [0.8 * ARRIVAL, 0.0]])
     route = ep.track(short).plan
-    assert np.allclose(route[-1], goal) and np.allclose(route[0], short[0])
+    assert np.allclose(route[0], short[0]) and np.linalg.norm(route - goal, axis=1).min() < PACE
+    assert np.allclose(route[-1], goal - [SUBGOAL_STEPS * PACE, 0.0])
     far = np.array([goal + [3.0, 0.0], goal + [1.5 * ARRIVAL, 0.0]])
     assert np.allclose(ep.track(far).plan[-1], far[-1])
     ep.close()
