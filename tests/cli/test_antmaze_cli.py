@@ -60,6 +60,21 @@ def test_ant_controller_trains_and_the_privileged_planners_run(ant, navigate, tm
     assert len(record["executed"]) == record["steps"] + 1 and record["flipped"] is False
 
 
+def test_ant_diffusion_planners_run_from_the_command_line(tmp_path, capsys):
+    """`eval` with the shipped medium planner, knowledge and controller: a short run per composer, its
+    JSON naming the data knowledge and the planner's checkpoint."""
+    from cmctd.cluster.cli import main
+
+    out = tmp_path / "ev"
+    assert main(["eval", "--env", "antmaze-medium-stitch-v0", "--planner", "online,preplan", "--tasks", "3",
+                 "--seeds", "0", "--samples", "6", "--budget", "3", "--max-steps", "60", "--backend", "inprocess",
+                 "--out", str(out)]) == 0
+    runs = json.loads((out / "results.json").read_text())["runs"]
+    assert [r["planner"] for r in runs] == ["online", "preplan"]
+    assert all(r["knowledge"] == "data" and 0 < r["steps"] <= 60 for r in runs)
+    assert len(list(out.glob("*.png"))) == 2
+
+
 def test_ant_bad_input_is_one_line(tmp_path, capsys):
     from cmctd.cluster.cli import main
 
@@ -69,6 +84,10 @@ def test_ant_bad_input_is_one_line(tmp_path, capsys):
     assert main(["eval", "--env", "antmaze-medium", "--planner", "online", "--ant-controller", str(bad)]) == 2
     assert main(["train-controller", "--env", "antmaze-large", "--dataset", str(tmp_path / "none.npz")]) == 2
     assert main(["dataset", "--env", "antmaze-huge-stitch-v0"]) == 2
+    assert main(["eval", "--env", "antmaze-medium", "--planner", "online", "--checkpoint", str(bad)]) == 2
+    assert main(["train", "--env", "antmaze-medium", "--dataset", str(tmp_path / "none.npz")]) == 2
+    assert main(["train", "--env", "antmaze-medium", "--horizon", "50"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("error: ") for line in err)
+    assert len(err) == 7 and all(line.startswith("error: ") for line in err)
     assert "antmaze-large-navigate" in err[2] and "unknown world" in err[3]
+    assert "damaged" in err[4] and "none.npz" in err[5] and "100 steps" in err[6]
