@@ -47,7 +47,7 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
     (["waypoints", "--env", "cube-single"], "cube-single has no waypoints"),
     (["knowledge", "--env", "cube-double"], "cube-double has no knowledge file"),
     (["waypoints", "--env", "visual-pointmaze-large"], "written with its knowledge file"),
-    (["build-graph", "--env", "cube-single"], "this command is for pointmaze, visual worlds"),
+    (["build-graph", "--env", "cube-single"], "this command is for pointmaze, visual, antmaze worlds"),
     (["eval", "--env", "cube-single-play-v0", "--noisy"], "--noisy is for PointMaze"),
     (["eval", "--maze", "medium", "--tasks", "6"], "task 6 is out of range"),
     (["eval", "--maze", "medium", "--start-cell", "0,0", "--goal-cell", "6,6"], "inside a wall"),
