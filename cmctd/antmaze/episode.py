@@ -18,7 +18,7 @@ import numpy as np
 from cmctd.antmaze.world import AntWorld, flipped
 from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
 from cmctd.planning.goal_controller import GoalController, subgoal
-from cmctd.pointmaze.episode import MazePositions, reset_to
+from cmctd.pointmaze.episode import MazePositions, start_episode
 from cmctd.pointmaze.paths import resample
 from cmctd.pointmaze.world import Query
 from cmctd.search.knowledge import GOAL_TOLERANCE
@@ -59,15 +59,10 @@ class AntEpisode(MazePositions, Episode):
                  max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False, seed: int = 0):
         self.ant, self.world, self.query, self.controller = ant, ant.world, query, controller
         self.max_steps, self.noisy, self.seed = max_steps, noisy, seed
-        self.env = ant.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
-        u = self.env.unwrapped
-        ob, _ = reset_to(self.env, query, seed)
-        if not noisy:
-            u.set_xy(np.asarray(query.start_xy))
-            ob = u.get_ob()
+        self.env, ob, _ = start_episode(ant, query, seed, max_steps, noisy)
         self.ob = np.asarray(ob, dtype=np.float64)
         self.start_xy = self.ob[:2].copy()
-        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
+        self.goal_xy = np.array(self.env.unwrapped.cur_goal_xy, dtype=np.float64)
         self.path: list[np.ndarray] = [self.start_xy.copy()]
         self.plans: list[np.ndarray] = []
         self.flipped = False

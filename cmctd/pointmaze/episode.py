@@ -32,6 +32,18 @@ def reset_cells(env, start_ij, goal_ij, seed: int) -> tuple[np.ndarray, dict]:
     return ob, info
 
 
+def start_episode(world, query: Query, seed: int, max_steps: int, noisy: bool = False):
+    """A fresh env of `world` (anything with OGBench's maze `make_env`: the point, its frames, the ant)
+    reset to `query` (`reset_to`) and, by the paper's protocol unless `noisy`, set on the start cell's
+    centre: (env, observation, the reset's info)."""
+    env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
+    ob, info = reset_to(env, query, seed)
+    if not noisy:
+        env.unwrapped.set_xy(np.asarray(query.start_xy))
+        ob = env.unwrapped.get_ob()
+    return env, ob, info
+
+
 class MazePositions:
     """What a maze episode perceives, from its `path` of positions, `start_xy` and `goal_xy` (the point's
     and the ant's episodes)."""
@@ -66,14 +78,9 @@ class MazeEpisode(MazePositions, Episode):
         self.world = world
         self.query = query
         self.max_steps = max_steps
-        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=noisy)
-        u = self.env.unwrapped
-        ob, _ = reset_to(self.env, query, seed)
-        if not noisy:
-            u.set_xy(np.asarray(query.start_xy))
-            ob = u.get_ob()
+        self.env, ob, _ = start_episode(world, query, seed, max_steps, noisy)
         self.start_xy = np.array(ob[:2], dtype=np.float64)
-        self.goal_xy = np.array(u.cur_goal_xy, dtype=np.float64)
+        self.goal_xy = np.array(self.env.unwrapped.cur_goal_xy, dtype=np.float64)
         self.path: list[np.ndarray] = [self.start_xy.copy()]
         self.plans: list[np.ndarray] = []
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.pointmaze.controller import WaypointTracker
-from cmctd.pointmaze.episode import reset_to
+from cmctd.pointmaze.episode import start_episode
 from cmctd.planning.episode import MAX_EPISODE_STEPS, Episode
 from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.visual.vision import VisionModel
@@ -48,11 +48,8 @@ class VisualEpisode(Episode):
         self.vision = vision
         self.max_steps = max_steps
         self.full_speed = full_speed
-        self.env = world.make_env(max_episode_steps=max_steps, add_noise_to_goal=False)
+        self.env, frame, info = start_episode(world, query, seed, max_steps)    # the paper's protocol: no noise
         u = self.env.unwrapped
-        _, info = reset_to(self.env, query, seed)
-        u.set_xy(np.asarray(query.start_xy))   # the paper's protocol: no start noise
-        frame = u.get_ob()
         self.goal_frame = np.asarray(info["goal"])
         self.frames: list[np.ndarray] = [frame]
         self.states: list[np.ndarray] = [vision.states(frame[None])[0]]
