@@ -32,7 +32,8 @@ def distributed_job(search: str, knowledge: WorldKnowledge, origins, goal, spec:
     trees = [TreeJob(search, knowledge, tuple(map(float, o)), spec, tree_seed(seed, i))
              for i, o in enumerate(origins)]
     points = np.concatenate([origins, goal.reshape(1, -1)])
-    return GraphSearchJob(search, points, 0, len(origins), trees, list(range(len(origins))), settings)
+    return GraphSearchJob(search, points, 0, len(origins), trees, list(range(len(origins))), settings,
+                          knowledge=knowledge)
 
 
 class GraphComposer(Planner):
@@ -54,13 +55,17 @@ class GraphComposer(Planner):
         raise NotImplementedError
 
     def solve(self, episode: Episode, rng: np.random.Generator) -> Solution:
-        """Search, execute the stitched plan; with `retry` (the visual worlds, whose learned controller
-        drifts from a plan) search again from where a run that ended short stopped, while steps are left."""
+        """Search, execute the stitched plan; with `retry` (the visual and ant worlds, whose learned
+        controllers drift from a plan) search again from where a run that ended short stopped, within the
+        steps left."""
         totals = {"expansions": 0, "samples": 0, "sampler_calls": 0, "search_seconds": 0.0, "plan_steps": 0}
         explored: list[np.ndarray] = []
         searches = 0
         while True:
             job = self.job(episode, rng)
+            if self.retry:                  # the stitched plan must fit the steps the episode has left
+                job = replace(job, settings=replace(job.settings, full_horizon=min(job.settings.full_horizon,
+                                                                                   episode.steps_left)))
             result = self.backend.search(job)
             plan = result.plan
             if self.shortcut and len(plan) > 1:
@@ -78,7 +83,7 @@ class GraphComposer(Planner):
         trace = SearchTrace(tuple(explored), points, tuple((points[e.a], points[e.b]) for e in result.edges))
         stats = {"search_success": result.success, "reason": result.reason, "trees": result.trees,
                  "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
-                 "path": result.path, **totals, "search_seconds": round(totals["search_seconds"], 3)}
+                 "path": result.path, "expected_steps": result.executed_steps, **totals, "search_seconds": round(totals["search_seconds"], 3)}
         if self.retry:
             stats["searches"] = searches
         return Solution(stats, trace)

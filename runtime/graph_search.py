@@ -17,7 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-from cmctd.search.connectivity import ConnectivityGraph, Edge
+from cmctd.search.connectivity import ConnectivityGraph, Edge, Synthesis
+from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.knowledge import GOAL_TOLERANCE
 from cmctd.runtime.tree_worker import SearchStats, TreeJob
 from cmctd.runtime.trees import Trees, canonical_reports
@@ -48,7 +49,9 @@ class SearchSettings:
 @dataclass(frozen=True)
 class GraphSearchJob:
     """One query: graph `points` (source and target among them), the trees to grow and the node each
-    grows from, and optionally the prebuilt edges (with plans) to start from (`base`)."""
+    grows from, and optionally the prebuilt edges (with plans) to start from (`base`). `knowledge`
+    counts a stitched plan's steps against L as the agent will execute it (`executed_steps`; None: its
+    plan steps)."""
 
     search: str
     points: np.ndarray
@@ -58,6 +61,11 @@ class GraphSearchJob:
     nodes: list[int]
     settings: SearchSettings = SearchSettings()
     base: list[Edge] | None = None
+    knowledge: WorldKnowledge | None = None
+
+    def steps(self, found: Synthesis) -> int:
+        """The stitched plan's length as the length limit counts it."""
+        return found.steps if self.knowledge is None else self.knowledge.executed_steps(found.plan, found.steps)
 
 
 @dataclass
@@ -71,6 +79,7 @@ class SearchOutcome:
     plan: np.ndarray
     path: list[int]
     plan_steps: int
+    executed_steps: int
     edges: list[Edge]
     rounds: int
     trees: int
@@ -96,7 +105,7 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
     rounds = 0
     found = graph.synthesize(job.source, job.target) if job.base else None
     reason = "no path" if found is None else "too long"
-    if found is not None and found.steps <= s.full_horizon:
+    if found is not None and job.steps(found) <= s.full_horizon:
         reason = "fits"
     reports = canonical_reports(trees, job.trees, s.rounds, s.per_call, run_id) if reason != "fits" else ()
     for report in reports:
@@ -111,7 +120,7 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
                 explored.append(plan[-101::EXPLORED_STRIDE].astype(np.float32))
         if changed:
             found = graph.synthesize(job.source, job.target)
-            if found is not None and found.steps <= s.full_horizon:
+            if found is not None and job.steps(found) <= s.full_horizon:
                 reason = "fits"
                 break
             if found is not None:
@@ -122,7 +131,7 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
     trees.stop(run_id)
     best = found if found is not None else graph.closest_reachable(job.source, job.target)
     total = sum(stats.values(), SearchStats())
-    return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps,
+    return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps, job.steps(best),
                          [e.without_plan() for e in graph.edge_list()], rounds, len(job.trees), len(dead),
                          total.expansions, total.samples, total.sampler_calls,
                          time.perf_counter() - t0, explored)

@@ -208,4 +208,4 @@ class PreplanComposer(GraphComposer):
         for a, b in zip(nearest(steps_start[:n], self.neighbours), nearest(steps_goal, self.neighbours)):
             add(n, w[a])
             add(b, goal)
-        return GraphSearchJob(search, points, n, n + 1, trees, nodes, self.settings, base=self.base)
+        return GraphSearchJob(search, points, n, n + 1, trees, nodes, self.settings, base=self.base, knowledge=k)

@@ -22,7 +22,7 @@ import numpy as np
 
 from cmctd.antmaze import data as ant_data
 from cmctd.antmaze.data import plan_episodes
-from cmctd.antmaze.episode import AntEpisode
+from cmctd.antmaze.episode import PACE, AntEpisode
 from cmctd.antmaze.oracle import CellPathPlanner, ExpertPlanner, reference_steps
 from cmctd.antmaze.world import ANT_ENVS, AntWorld, load_ant_world
 from cmctd.artifacts import cache_dir, find_artifact, output_file, val_path
@@ -115,7 +115,7 @@ class AntMazeFamily:
         if settings.checkpoint is not None or shipped_checkpoint(ant.name).is_file():
             knowledge = replace(load_knowledge(ant.world, settings.knowledge, settings.knowledge_file,
                                                dataset=ant_data.record_name(ant, "stitch")),
-                                clearance=SHORTCUT_CLEARANCE)
+                                clearance=SHORTCUT_CLEARANCE, pace=PACE)
             model = load_model(ant.name, settings.checkpoint)
             server = partial(load_server, ant.name, settings.checkpoint)
         defaults = PlannerDefaults(guidance=GUIDANCE, tolerance=GOAL_TOLERANCE, retry=True,

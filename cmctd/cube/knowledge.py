@@ -100,6 +100,10 @@ class CubeKnowledge:
                 "search": "moves" if self.moves else "plans",
                 **({"workspace": self.workspace.to_dict()} if self.workspace is not None else {})}
 
+    def executed_steps(self, plan: np.ndarray, planned: int) -> int:
+        """The plan's own steps (`planned`): it is executed on its own schedule."""
+        return planned
+
     def shortcut(self, plan: np.ndarray) -> np.ndarray:
         """The plan to execute: as planned (a cube plan's timing is the controller's schedule)."""
         return np.asarray(plan, dtype=np.float64)

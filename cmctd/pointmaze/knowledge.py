@@ -43,7 +43,10 @@ class Knowledge:
     free: free space (None in paper mode); walls: the env map's exact wall test (map mode only);
     key: a content hash of all of it (workers cache derived tables by it); source: where it came from;
     clearance: how far inside the safe free space shortcuts keep where they can (`paths.shortcut`: 0 for
-    the point, whose positions are the data's; more for a wider body, set by its family)."""
+    the point, whose positions are the data's; more for a wider body, set by its family); pace: how far
+    the executing body moves per env step along the route it is given, where that is not the plan's own
+    timing (0: the point, which tracks a plan's steps; the ant walks any route at its gait's pace), so
+    that a composer's length limit counts the steps the body will take (`executed_steps`)."""
 
     world_name: str
     mode: str
@@ -53,6 +56,7 @@ class Knowledge:
     key: str = ""
     source: str = ""
     clearance: float = 0.0
+    pace: float = 0.0
 
     @property
     def label(self) -> str:
@@ -123,6 +127,17 @@ class Knowledge:
         if self.free is None:
             return np.asarray(plan, dtype=np.float64)
         return shortcut(self.free, plan, clearance=self.clearance)
+
+
+    def executed_steps(self, plan: np.ndarray, planned: int) -> int:
+        """Env steps the body takes to carry out `plan` [T, D] of `planned` steps: those, or with a `pace`
+        the length of its shortcut route (xy) over the pace (the raw plan in paper mode, which has no
+        shortcut)."""
+        plan = np.asarray(plan, dtype=np.float64)
+        if self.pace <= 0 or len(plan) < 2:
+            return planned
+        route = self.shortcut(plan)[:, :2]
+        return int(np.ceil(np.linalg.norm(np.diff(route, axis=0), axis=1).sum() / self.pace))
 
 
 def content_key(*parts) -> str:

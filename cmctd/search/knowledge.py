@@ -79,6 +79,11 @@ class WorldKnowledge(Protocol):
         """The plan to execute."""
         ...
 
+    def executed_steps(self, plan: np.ndarray, planned: int) -> int:
+        """Env steps the agent takes to carry out `plan` [T, D] as a composer executes it, `planned` where
+        it keeps the plan's own timing (the graph composers' length limit counts these)."""
+        ...
+
     def steps_between(self, states, tolerance: float = 0.0) -> np.ndarray:
         """Fewest env steps at top speed between every pair of `states` [N, D] ([N, N], row = from):
         the graph composers' waypoint distances."""

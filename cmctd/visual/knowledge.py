@@ -101,6 +101,10 @@ class VisualKnowledge:
     def describe(self) -> dict:
         return {**self.positions.describe(), "label": self.label, "state_dim": self.state_dim}
 
+    def executed_steps(self, plan: np.ndarray, planned: int) -> int:
+        """The plan's own steps (`planned`): it is executed as planned."""
+        return planned
+
     def shortcut(self, plan: np.ndarray) -> np.ndarray:
         """The plan to execute: as planned (the inverse dynamics follows its latents)."""
         return np.asarray(plan, dtype=np.float64)

@@ -1,6 +1,8 @@
 """The Distributed Composer's pieces without Ray: tree worker, search and the canonical reading order of
 the trees' reports, on an S-shaped maze with the line sampler (`s_job`, shared by the Ray and cluster tests)."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from tests.line_sampler import LineSampler
@@ -92,3 +94,18 @@ def test_canonical_reports_keep_only_the_next_rounds_started():
     assert read == [(0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 2), (2, 3)]
     assert pool.most <= 1 + pool.lookahead                        # never more than the next rounds started
     assert (1, 1) not in pool.started and (2, 1) not in pool.started     # none for a tree that is done
+
+
+def test_length_limit_counts_the_steps_the_agent_will_take():
+    """A body slower than its plans (the ant's pace): a stitched plan that fits L in plan steps but not
+    in the steps its route takes at that pace does not end the search, nor counts as a success."""
+    plain = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
+    assert plain.success and plain.executed_steps == plain.plan_steps
+    route = KNOWLEDGE.shortcut(plain.plan)
+    length = float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
+    pace = length / 2000                                    # the route takes 2000 steps at this pace
+    slow = replace(s_job(seed=1), knowledge=replace(KNOWLEDGE, pace=pace))
+    found = run_search(slow, LocalTrees(LineSampler()), run_id=2)
+    assert not found.success and found.reason == "too long"
+    assert found.plan_steps <= 1000 < found.executed_steps
+    assert replace(KNOWLEDGE, pace=pace).executed_steps(plain.plan, 1) == int(np.ceil(length / pace))
