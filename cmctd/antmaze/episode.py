@@ -53,7 +53,9 @@ def through(route: np.ndarray, goal: np.ndarray, beyond: float) -> np.ndarray:
 
 class AntEpisode(MazePositions, Episode):
     """A running ant episode; its states are the ant's xy (`path`); `world` is the maze (map, tasks: the
-    evaluator's and the pictures'), `ant` the ant world, `ob` the last full observation."""
+    evaluator's and the pictures'), `ant` the ant world, `ob` the last full observation; `tracking`: how
+    a plan's route is walked (the learned controller's `SubgoalTracking`; a benchmark swaps in the
+    expert's gait, `cmctd.antmaze.oracle.GaitTracking`)."""
 
     def __init__(self, ant: AntWorld, query: Query, controller: GoalController | None, *,
                  max_steps: int = MAX_EPISODE_STEPS, noisy: bool = False, seed: int = 0):
@@ -66,6 +68,7 @@ class AntEpisode(MazePositions, Episode):
         self.path: list[np.ndarray] = [self.start_xy.copy()]
         self.plans: list[np.ndarray] = []
         self.flipped = False
+        self.tracking: type[SubgoalTracking] = SubgoalTracking
 
     def restore(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Put the ant in a recorded state (the evaluator's judge: a held-out dataset state), with the env's
@@ -91,7 +94,7 @@ class AntEpisode(MazePositions, Episode):
         route = np.asarray(plan, dtype=np.float64).reshape(-1, 2)
         if np.linalg.norm(route[-1] - self.target) <= ARRIVAL:
             route = through(route, self.target, SUBGOAL_STEPS * PACE)
-        return SubgoalTracking(self, resample(route, PACE))
+        return self.tracking(self, resample(route, PACE))
 
 
 class SubgoalTracking:
@@ -112,7 +115,12 @@ class SubgoalTracking:
         ahead = self.plan[self.index: self.index + self.WINDOW]
         self.index += int(np.argmin(np.linalg.norm(ahead - ep.ob[:2], axis=-1)))
         target, togo = subgoal(self.index, len(self.plan), SUBGOAL_STEPS)
-        offset = self.plan[target] - ep.ob[:2]
+        return self.drive(self.plan[target], togo)
+
+    def drive(self, subgoal_xy: np.ndarray, togo: int) -> np.ndarray:
+        """The action toward `subgoal_xy`, to be there in `togo` steps: the learned controller's."""
+        ep = self.episode
+        offset = subgoal_xy - ep.ob[:2]
         goal = ep.ob[:2] + offset * min(1.0, REACH / (float(np.linalg.norm(offset)) + 1e-9))
         return np.clip(ep.controller.act(ep.ob[None], goal[None], togo)[0], -1.0, 1.0)
 

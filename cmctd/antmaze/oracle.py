@@ -7,6 +7,8 @@ harness and the evaluator's step reference; never planners under the data-only r
   the planners can stand on.
 - `expert`: the scripted expert itself (`cmctd.antmaze.expert`, no action noise) walking the maze; its
   steps are the evaluator's reference for executed steps (`reference_steps`).
+- `GaitTracking`: the expert's gait walking a planner's route in the learned controller's place (the
+  ceiling a perfect controller gives the planners: `benchmarks/ant_ceiling.py`).
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from cmctd.antmaze.episode import PACE, AntEpisode
+from cmctd.antmaze.episode import PACE, AntEpisode, SubgoalTracking
 from cmctd.antmaze.expert import AntExpert
+from cmctd.antmaze.gait import GAIT
 from cmctd.planning.planner import Planner, Solution
 from cmctd.pointmaze.oracle import oracle_plan
 
@@ -54,6 +57,20 @@ class ExpertTracking:
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         self.episode.record(ob)
         return bool(terminated) or self.episode.flipped
+
+
+class GaitTracking(SubgoalTracking):
+    """A route walked as the learned controller walks it (the subgoal `SUBGOAL_STEPS` ahead of progress),
+    by the data generator's gait heading for that subgoal instead: a controller as good as the expert."""
+
+    def __init__(self, episode: AntEpisode, plan: np.ndarray):
+        super().__init__(episode, plan)
+        self.clock = 0
+
+    def drive(self, subgoal_xy: np.ndarray, togo: int) -> np.ndarray:
+        offset = subgoal_xy - self.episode.ob[:2]
+        self.clock += 1
+        return GAIT.action(self.episode.ob, float(np.arctan2(offset[1], offset[0])), self.clock)
 
 
 class ExpertPlanner(Planner):

@@ -7,7 +7,7 @@ import pytest
 
 from tests.pointmaze.test_knowledge import poisoned
 
-from cmctd.antmaze.episode import AntEpisode
+from cmctd.antmaze.episode import PACE, AntEpisode
 from cmctd.antmaze.family import FAMILY
 from cmctd.antmaze.world import AntWorld, load_ant_world
 from cmctd.cluster.composers import RuntimeOptions, make_composer
@@ -65,3 +65,14 @@ def test_ant_plans_are_the_same_on_ray_and_in_process(query):
     finally:
         ray.shutdown()
     assert len(local) == len(remote) > 0 and all(np.array_equal(a, b) for a, b in zip(local, remote))
+
+
+def test_the_ant_composers_count_plans_in_the_ants_steps(query):
+    """A shortcut plan runs at the speed limit, the ant walks its route at `PACE`: the length limit the
+    graph composers check counts the ant's steps, more than the plan's own."""
+    plans, _ = ant_plans("online", query)
+    knowledge = FAMILY.load(NAME, SETTINGS, {}).knowledge
+    plan = plans[0]
+    length = float(np.linalg.norm(np.diff(knowledge.shortcut(plan), axis=0), axis=1).sum())
+    steps = knowledge.executed_steps(plan, len(plan) - 1)
+    assert knowledge.pace == PACE and steps == int(np.ceil(length / PACE)) > len(plan) - 1
