@@ -38,4 +38,5 @@ def test_a_fixed_seed_plans_and_executes_as_recorded(name, arrays, tmp_path, cap
         assert np.allclose(np.asarray(plan), arrays[f"{name}/plan{i}"], rtol=0, atol=TOLERANCE), f"plan {i} differs"
     assert np.allclose(np.asarray(got["executed"]), arrays[f"{name}/executed"], rtol=0, atol=TOLERANCE)
     assert got["steps"] == want["steps"]
-    assert {k: v for k, v in got["stats"].items() if k != "search_seconds"} == want["stats"]
+    # every recorded statistic as recorded (statistics added since, such as `expected_steps`, are new keys)
+    assert {k: got["stats"].get(k) for k in want["stats"]} == want["stats"]
