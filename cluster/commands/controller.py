@@ -39,8 +39,8 @@ def add_parser(sub) -> None:
                    help="cube manipulation env or ant maze")
     p.add_argument("--dataset", type=Path, default=None,
                    help="training .npz (default: the cache's ENV-play-v0.npz; `cmctd-cluster dataset --env`)")
-    p.add_argument("--steps", type=at_most(10_000_000, "about 150 steps/s on a CPU"), default=d.steps,
-                   help=f"gradient steps (default {d.steps})")
+    p.add_argument("--steps", type=at_most(10_000_000, "about 150 steps/s on a CPU"), default=None,
+                   help=f"gradient steps (default {d.steps}; ant mazes {ANT_STEPS})")
     p.add_argument("--batch", type=at_most(65536, "a batch must fit in memory"), default=d.batch,
                    help=f"batch size (default {d.batch})")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
@@ -74,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--eval-tolerance must be a positive distance in metres, got {args.eval_tolerance}")
     family, name = resolve_world(args.env)
     if family.name == "antmaze":
+        args.steps = ANT_STEPS if args.steps is None else args.steps
         return run_ant(args, load_ant_world(split_name(name)[0]))
+    args.steps = ControllerTraining().steps if args.steps is None else args.steps
     if args.eval_tolerance is None:
         args.eval_tolerance = 0.02
     world = load_cube_world(args.env)
@@ -98,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
 
 #: The ant judge's held-out starts per window (one subgoal; a 200-step path), and its windows.
 ANT_WINDOWS = ((10, 1), (200, 2))
+#: The ant controllers' training length: 60 000 steps tracked held-out 200-step paths 98 / 99 % on large /
+#: giant, 20 000 steps 97 / 92 % (docs/antmaze.md).
+ANT_STEPS = 60_000
 
 
 def run_ant(args: argparse.Namespace, world: AntWorld) -> int:
