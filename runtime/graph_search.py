@@ -18,8 +18,7 @@ from typing import Callable
 import numpy as np
 
 from cmctd.search.connectivity import ConnectivityGraph, Edge, Synthesis
-from cmctd.search.knowledge import WorldKnowledge
-from cmctd.search.knowledge import GOAL_TOLERANCE
+from cmctd.search.knowledge import GOAL_TOLERANCE, WorldKnowledge
 from cmctd.runtime.tree_worker import SearchStats, TreeJob
 from cmctd.runtime.trees import Trees, canonical_reports
 
@@ -104,9 +103,8 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
     dead: set[int] = set()
     rounds = 0
     found = graph.synthesize(job.source, job.target) if job.base else None
-    reason = "no path" if found is None else "too long"
-    if found is not None and job.steps(found) <= s.full_horizon:
-        reason = "fits"
+    walked = None if found is None else job.steps(found)         # each synthesis measured once
+    reason = "no path" if found is None else "fits" if walked <= s.full_horizon else "too long"
     reports = canonical_reports(trees, job.trees, s.rounds, s.per_call, run_id) if reason != "fits" else ()
     for report in reports:
         rounds = max(rounds, report.round + 1)
@@ -120,18 +118,19 @@ def run_search(job: GraphSearchJob, trees: Trees, run_id: int,
                 explored.append(plan[-101::EXPLORED_STRIDE].astype(np.float32))
         if changed:
             found = graph.synthesize(job.source, job.target)
-            if found is not None and job.steps(found) <= s.full_horizon:
-                reason = "fits"
-                break
             if found is not None:
-                reason = "too long"
+                walked = job.steps(found)
+                reason = "fits" if walked <= s.full_horizon else "too long"
+                if reason == "fits":
+                    break
         if should_stop():
             reason = "stopped"
             break
     trees.stop(run_id)
     best = found if found is not None else graph.closest_reachable(job.source, job.target)
+    walked = walked if found is not None else job.steps(best)
     total = sum(stats.values(), SearchStats())
-    return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps, job.steps(best),
+    return SearchOutcome(reason == "fits", reason, best.plan, best.path, best.steps, walked,
                          [e.without_plan() for e in graph.edge_list()], rounds, len(job.trees), len(dead),
                          total.expansions, total.samples, total.sampler_calls,
                          time.perf_counter() - t0, explored)

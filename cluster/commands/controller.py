@@ -18,7 +18,7 @@ from cmctd.artifacts import output_file
 from cmctd.errors import UserError
 from cmctd.cube.world import CUBE_ENVS, load_cube_world
 from cmctd.antmaze import data as ant_data
-from cmctd.antmaze.controller import judge_controller
+from cmctd.antmaze.controller import TRAINING_STEPS as ANT_STEPS, judge_controller
 from cmctd.antmaze.family import split_name
 from cmctd.antmaze.world import ANT_ENVS, AntWorld, load_ant_world
 from cmctd.families import resolve_world
@@ -100,9 +100,6 @@ def run(args: argparse.Namespace) -> int:
 
 #: The ant judge's held-out starts per window (one subgoal; a 200-step path), and its windows.
 ANT_WINDOWS = ((10, 1), (200, 2))
-#: The ant controllers' training length: 60 000 steps tracked held-out 200-step paths 98 / 99 % on large /
-#: giant, 20 000 steps 97 / 92 % (docs/antmaze.md).
-ANT_STEPS = 60_000
 
 
 def run_ant(args: argparse.Namespace, world: AntWorld) -> int:

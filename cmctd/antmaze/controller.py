@@ -23,6 +23,9 @@ from cmctd.pointmaze.world import task_query
 
 WALL_SIDE = 1.0
 TURN = np.deg2rad(45.0)
+#: The ant controllers' training length (`train-controller`'s default for the ant mazes): 60 000 steps
+#: tracked held-out 200-step paths 98 / 99 % on large / giant, 20 000 steps 97 / 92 % (docs/antmaze.md).
+TRAINING_STEPS = 60_000
 
 
 class Replay:
