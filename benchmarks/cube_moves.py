@@ -57,7 +57,8 @@ def held_before_lift(plan: np.ndarray, dims: slice) -> bool:
 def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], index: int, candidates: int,
                rng: np.random.Generator) -> dict:
     world = setup.world
-    episode = CubeEpisode(world, task, setup.extras["controller"], seed=seed)
+    episode = CubeEpisode(world, task, setup.extras["controller"], seed=seed,
+                          stack_controller=setup.extras.get("stack_controller"))
     try:
         for plan in moves[:index]:
             episode.follow(plan)

@@ -120,9 +120,11 @@ def oracle_moves(world: CubeWorld, task: int, seed: int, noise: float) -> tuple[
         env.close()
 
 
-def track(world: CubeWorld, task: int, seed: int, controller, moves: list[np.ndarray]) -> tuple[bool, int]:
-    """The controller tracking the oracle's moves from the same reset, one `follow` per move."""
-    episode = CubeEpisode(world, task, controller, seed=seed)
+def track(world: CubeWorld, task: int, seed: int, controller, moves: list[np.ndarray],
+          stack_controller=None) -> tuple[bool, int]:
+    """The controller (and the stack controller for moves from or onto a stack) tracking the oracle's
+    moves from the same reset, one `follow` per move."""
+    episode = CubeEpisode(world, task, controller, seed=seed, stack_controller=stack_controller)
     episode.stop_misplaced = False          # no planner here to plan again: follow every move to its end
     try:
         for plan in moves:
@@ -141,6 +143,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int_list, default=[0, 1, 2])
     ap.add_argument("--noise", type=float, default=0.0, help="the oracle's plan noise (OGBench's data: 0.1)")
     ap.add_argument("--controller", type=Path, default=None, help="controller checkpoint (default: the shipped one)")
+    ap.add_argument("--stack-controller", type=Path, default=None,
+                    help="the move search's controller for moves from or onto a stack (default: the shipped one; "
+                         "'none': the controller for every move)")
     ap.add_argument("--whole-plans", action="store_true",
                     help="each world's own controller of whole configurations (default: the move controller, "
                          "applied cube-wise)")
@@ -149,13 +154,14 @@ def main() -> None:
     rows, summary = [], []
     for env_name in args.env.split(","):
         setup = FAMILY.load(env_name, PlannerSettings(), {"controller": args.controller,
+                                                          "stack_controller": args.stack_controller,
                                                           "whole_plans": args.whole_plans})
-        world, controller = setup.world, setup.extras["controller"]
+        world, controller, stacks = setup.world, setup.extras["controller"], setup.extras["stack_controller"]
         t0 = time.perf_counter()
         for task in args.tasks:
             for seed in args.seeds:
                 moves, solved, oracle_steps = oracle_moves(world, task, seed, args.noise)
-                tracked, steps = track(world, task, seed, controller, moves)
+                tracked, steps = track(world, task, seed, controller, moves, stacks)
                 rows.append({"env": env_name, "task": task, "seed": seed, "moves": len(moves), "oracle_solved": solved,
                              "oracle_steps": oracle_steps, "tracked": tracked, "tracked_steps": steps})
                 print(json.dumps(rows[-1]), flush=True)
@@ -163,7 +169,8 @@ def main() -> None:
         summary.append({"env": env_name, "runs": len(mine), "oracle_solved": sum(r["oracle_solved"] for r in mine),
                         "tracked": sum(r["tracked"] for r in mine),
                         "tracked_when_oracle_solved": sum(r["tracked"] and r["oracle_solved"] for r in mine),
-                        "controller": controller.content_hash[:12], "seconds": round(time.perf_counter() - t0, 1)})
+                        "controller": controller.content_hash[:12],
+                        "stack_controller": stacks.content_hash[:12] if stacks else None, "seconds": round(time.perf_counter() - t0, 1)})
     print(f"{'world':<16} {'runs':>4} {'oracle solved':>13} {'tracked':>8}  controller")
     for s in summary:
         print(f"{s['env']:<16} {s['runs']:>4} {s['oracle_solved']:>13} {s['tracked']:>8}  {s['controller']}")

@@ -8,11 +8,13 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from cmctd.artifacts import cache_dir, val_path
 
 from cmctd.cube import data as play_data
+from cmctd.cube.files import STACK_CONTROLLER
 from cmctd.cluster.commands.options import at_most
 from cmctd.artifacts import output_file
 from cmctd.errors import UserError
@@ -49,6 +51,11 @@ def add_parser(sub) -> None:
     p.add_argument("--arm-frame", action="store_true",
                    help="observe in the arm's frame: no joint angles, cubes relative to the effector (so a "
                         "stack's heights look like the table's)")
+    p.add_argument("--shares-of", default=None, metavar="CUBE_ENV",
+                   help="--env cube-single: train on every cube's share of this multi-cube world's play data (the "
+                        "arm and one cube at a time: stacks and unstacking included): the move search's stack "
+                        "controller (default out: CMCTD_HOME/checkpoints/cube-stack-controller.pt); judged by "
+                        "benchmarks/cube_tracking.py")
     p.add_argument("--navigate-only", action="store_true",
                    help="ant mazes: train on the navigate data alone, as the paper (default: navigate and stitch; "
                         "docs/antmaze.md measures both)")
@@ -80,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
     if args.eval_tolerance is None:
         args.eval_tolerance = 0.02
     world = load_cube_world(args.env)
+    if args.shares_of is not None:
+        return run_shares(args, world, load_cube_world(args.shares_of))
     path = args.dataset or play_data.default_path(world)
     val = play_data.load_play(val_path(path), world)
     if args.evaluate is not None:
@@ -95,6 +104,32 @@ def run(args: argparse.Namespace) -> int:
         row = evaluate_controller(controller, val, starts=args.eval_starts, seed=args.seed, policy=policy,
                                   window=args.eval_window, tolerance=args.eval_tolerance)
         print(json.dumps({"env": world.name, **row}), flush=True)
+    return 0
+
+
+def run_shares(args: argparse.Namespace, world, source) -> int:
+    """A one-cube controller trained on every cube's share of `source`'s play data
+    (`CubeWorld.one_cube_obs`: the arm's proprioception and cube i, for each i); by default written where
+    the move search looks for its stack controller (`cube-stack-controller.pt`). Its judge is the oracle's
+    moves tracked cube-wise (`benchmarks/cube_tracking.py`): the source world's states cannot be
+    restored in the one-cube env that `evaluate_controller` runs."""
+    if world.cubes != 1 or source.cubes < 2:
+        raise UserError(f"--shares-of trains cube-single's controller on a multi-cube world's data: "
+                        f"use --env cube-single --shares-of cube-double|cube-triple|cube-quadruple")
+    if args.evaluate is not None:
+        raise UserError("--shares-of trains a controller; judge one with benchmarks/cube_tracking.py --controller")
+    out = output_file(args.out or cache_dir() / "checkpoints" / f"{STACK_CONTROLLER}.pt")
+    path = args.dataset or play_data.default_path(source)
+    parts = []
+    for p in (path, val_path(path)):
+        d = play_data.load_play(p, source)
+        obs = d["observations"].reshape(-1, play_data.EPISODE_STEPS, source.obs_dim)
+        acts = d["actions"].reshape(-1, play_data.EPISODE_STEPS, d["actions"].shape[-1])
+        parts += [np.concatenate([source.one_cube_obs(obs, i) for i in range(source.cubes)]),
+                  np.concatenate([acts] * source.cubes)]
+    _train(args, world, out, tuple(parts), f" --shares-of {source.name}" + (" --arm-frame" if args.arm_frame else ""),
+           data=[source.name], arm_frame=args.arm_frame)
+    print(f"judge it: python benchmarks/cube_tracking.py --env cube-triple,cube-quadruple --controller {out}")
     return 0
 
 

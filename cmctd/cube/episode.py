@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cmctd.cube.reward import CUBE_SIZE, TABLE_Z
 from cmctd.cube.world import CubeWorld, quiet_reset
 from cmctd.planning.goal_controller import GoalController, subgoal
 from cmctd.errors import UserError
@@ -50,11 +51,12 @@ class CubeEpisode(Episode):
     env observed; plans [T, state_dim] are tracked by the learned controller (`SubgoalTracking`)."""
 
     def __init__(self, world: CubeWorld, task_id: int, controller: GoalController, *, max_steps: int | None = None,
-                 seed: int = 0):
+                 seed: int = 0, stack_controller: GoalController | None = None):
         check_tasks([task_id])
         self.world = world
         self.task_id = task_id
         self.controller = controller
+        self.stack_controller = stack_controller      # a one-cube controller's moves from or onto a stack
         self.max_steps = max_steps or STEP_LIMITS[world.cubes]
         self.env = world.make_env(max_episode_steps=self.max_steps + 1)
         ob, info = quiet_reset(self.env, seed=seed, options=dict(task_id=task_id))
@@ -71,13 +73,28 @@ class CubeEpisode(Episode):
         return SubgoalTracking(self, plan)
 
 
+def stack_moves(cubes: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """[T]: whether the arm's work at each frame of a plan (cubes [T, n, 3]; `active` [T], the cube it works
+    on, `CubeWorld.active_cubes`) takes that cube from or onto another cube: the cube rests above the
+    table where the run of frames on it begins or where it ends."""
+    out = np.zeros(len(active), dtype=bool)
+    first = 0
+    for last in range(len(active)):
+        if last + 1 == len(active) or active[last + 1] != active[first]:
+            i = int(active[first])
+            out[first: last + 1] = max(cubes[first, i, 2], cubes[last, i, 2]) > TABLE_Z + CUBE_SIZE / 2
+            first = last + 1
+    return out
+
+
 class SubgoalTracking:
     """At env step k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
     to be there in that many steps (the last one once the plan runs out, in the steps the plan has left;
     then for `SETTLE_STEPS` more steps, in one). Done after the plan, when the env terminates, or when a
     cube the plan carries is lost or one it has put down is misplaced (`LOST_STEPS`, `MISPLACED`: what is
     left of the plan no longer fits; `episode.stop_misplaced` False keeps following after a misplacement,
-    as a benchmark that has no planner to plan again does)."""
+    as a benchmark that has no planner to plan again does). A one-cube controller runs cube-wise; with
+    the episode's `stack_controller`, the moves from or onto a stack (`stack_moves`) run on it.)"""
 
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, plan
@@ -94,15 +111,21 @@ class SubgoalTracking:
         # a one-cube controller (the move planner's, cube-wise) sees the arm and the cube it works on
         self.cubewise = episode.controller.world.cubes == 1 and world.cubes > 1
         self.active = world.active_cubes(plan) if self.cubewise else None
+        self.on_stack = (stack_moves(cubes, self.active) if self.cubewise and episode.stack_controller is not None
+                         else None)
 
     def action(self) -> np.ndarray:
         ep = self.episode
         ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
         ob, goal = ep.ob, self.plan[ahead]
+        controller = ep.controller
         if self.cubewise:
-            i = int(self.active[min(self.taken, len(self.plan) - 1)])
+            frame = min(self.taken, len(self.plan) - 1)
+            i = int(self.active[frame])
             ob, goal = ep.world.one_cube_obs(ob, i), ep.world.one_cube_state(goal, i)
-        return np.clip(ep.controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
+            if self.on_stack is not None and self.on_stack[frame]:
+                controller = ep.stack_controller
+        return np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode

@@ -46,6 +46,9 @@ class CubeFamily:
     options = (
         WorldOption("--controller", "controller", "cube worlds: controller checkpoint (default: the one "
                     "train-controller wrote, else the shipped one)", path=True),
+        WorldOption("--stack-controller", "stack_controller", "cube worlds: the move search's controller for "
+                    "moves from or onto a stack (default: the one train-controller --shares-of wrote, else the "
+                    "shipped one; 'none': cube-single's controller for every move, the ablation)", path=True),
         WorldOption("--no-plan-cache", "no_plan_cache", "cube worlds, ablation: sample every move instead of "
                     "reusing moves the search solved before"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
@@ -70,13 +73,16 @@ class CubeFamily:
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),
                                 hold=not options.get("no_hold"), plan_cache=not options.get("no_plan_cache"),
-                                moves=not options.get("whole_plans"))
+                                moves=not options.get("whole_plans"), stack_controller=options.get("stack_controller"))
         defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=GOAL_TOLERANCE, shortcut=False, retry=True,
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],
                                    progress="straight")
-        about = {"planner_checkpoint": files.model.content_hash, "knowledge_detail": files.knowledge.describe()}
+        stacks = files.stack_controller
+        about = {"planner_checkpoint": files.model.content_hash, "knowledge_detail": files.knowledge.describe(),
+                 "controller_checkpoint": files.controller.content_hash,
+                 "stack_controller_checkpoint": stacks.content_hash if stacks is not None else None}
         return Setup(self, world, files.world, files.model, files.knowledge, defaults, about=about,
-                     extras={"controller": files.controller})
+                     extras={"controller": files.controller, "stack_controller": files.stack_controller})
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[int]:
         for flag, given in (("--start-cell/--goal-cell", spec.start_cell or spec.goal_cell),
@@ -89,7 +95,8 @@ class CubeFamily:
         return f"task{item}"
 
     def episode(self, setup: Setup, item: int, seed: int, *, max_steps: int | None, noisy: bool) -> CubeEpisode:
-        return CubeEpisode(setup.world, item, setup.extras["controller"], max_steps=max_steps, seed=seed)
+        return CubeEpisode(setup.world, item, setup.extras["controller"], max_steps=max_steps, seed=seed,
+                           stack_controller=setup.extras.get("stack_controller"))
 
     def physical_min(self, setup: Setup, episode: CubeEpisode) -> int:
         return 0                        # no reference: the oracle's steps are not a physical minimum

@@ -18,12 +18,17 @@ from cmctd.diffusion.model import PlannerModel, load_checkpoint, shipped_checkpo
 
 #: Candidates per replanning round of the `replan` baseline (two per level of the guidance set).
 REPLAN_SAMPLES = 6
-#: The move planner's name (its checkpoint `cube-moves.pt`), and the one-cube world whose controller
-#: executes its moves cube-wise (cube-single's, trained on single play data: on cube-triple tasks 1-5 x
-#: seeds 0-1 it tracked the move planner's plans to 8 of 10 successes, a one-cube controller trained on
-#: every cube's share of the triple play data to 5 of 10).
+#: The move planner's name (its checkpoint `cube-moves.pt`) and the one-cube world whose controllers
+#: execute its moves cube-wise: cube-single's own (trained on single play data) on the table, and the
+#: stack controller (`cube-stack-controller.pt`: a cube-single controller in the arm's frame trained on
+#: every cube's share of the triple play data, `STACK_CONTROLLER_COMMAND`) for the moves from or onto a
+#: stack (`cmctd.cube.episode.stack_moves`). Alone, the stack controller built the four-cube stack
+#: (quadruple task 5) in 7 of 10 runs against 2 of 10, and lost table moves cube-single's solves
+#: (double 88 % against 100 %): docs/results.md.
 MOVES = "cube-moves"
 ONE_CUBE = "cube-single"
+STACK_CONTROLLER = "cube-stack-controller"
+STACK_CONTROLLER_COMMAND = "cmctd-cluster train-controller --env cube-single --shares-of cube-triple --arm-frame"
 
 
 @dataclass(frozen=True)
@@ -34,18 +39,21 @@ class CubeSetup:
     model: PlannerModel
     knowledge: CubeKnowledge
     controller: GoalController
+    stack_controller: GoalController | None = None     # the move search's, for moves from or onto a stack
 
 
 def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
-                    hold: bool = True, plan_cache: bool = True, moves: bool = True) -> CubeSetup:
+                    hold: bool = True, plan_cache: bool = True, moves: bool = True,
+                    stack_controller: Path | str | None = None) -> CubeSetup:
     """The env's planner, knowledge (`hold`: sample under the hold rule; `plan_cache`: searches reuse
     solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by
-    every cube world, searched move by move (`cmctd.cube.moves`), and the controller cube-single's,
-    applied cube-wise; else the world's own planner of whole configurations and its controller."""
+    every cube world, searched move by move (`cmctd.cube.moves`), and the controllers cube-single's and
+    the stack controller (`stack_controller`: a path, or "none" for cube-single's alone), applied
+    cube-wise; else the world's own planner of whole configurations and its controller."""
     world = load_cube_world(env)
     built = cache_dir() / "checkpoints"
     if moves:
-        return _move_setup(world, built, checkpoint, controller, hold, plan_cache)
+        return _move_setup(world, built, checkpoint, controller, hold, plan_cache, stack_controller)
     model_path = find_artifact(checkpoint, built / f"{world.name}.pt", shipped_checkpoint(world.name),
                                f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
     model = load_checkpoint(model_path, world.name)
@@ -56,16 +64,19 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
                      _controller(world, controller, built))
 
 
-def _controller(world: CubeWorld, path: Path | None, built: Path) -> GoalController:
-    """`world`'s controller: the one named, else the one built under `built`, else the shipped one."""
-    found = find_artifact(path, built / f"{world.name}-controller.pt", shipped_checkpoint(f"{world.name}-controller"),
-                          f"no controller for {world.name}: train one with "
-                          f"`cmctd-cluster train-controller --env {world.name}`")
+def _controller(world: CubeWorld, path: Path | None, built: Path, name: str | None = None,
+                command: str | None = None) -> GoalController:
+    """`world`'s controller `name` (default `WORLD-controller`): the one named by `path`, else the one
+    built under `built`, else the shipped one."""
+    name = name or f"{world.name}-controller"
+    command = command or f"cmctd-cluster train-controller --env {world.name}"
+    found = find_artifact(path, built / f"{name}.pt", shipped_checkpoint(name),
+                          f"no controller {name} for {world.name}: train one with `{command}`")
     return load_controller(found, world)
 
 
 def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controller: Path | None, hold: bool,
-                plan_cache: bool) -> CubeSetup:
+                plan_cache: bool, stack_controller: Path | str | None) -> CubeSetup:
     model_path = find_artifact(checkpoint, built / f"{MOVES}.pt", shipped_checkpoint(MOVES),
                                f"no move planner: train one with `cmctd-cluster train --env cube-triple --moves`")
     model = load_checkpoint(model_path)
@@ -73,5 +84,9 @@ def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controll
         raise UserError(f"checkpoint {model_path} is a {model.maze!r} planner, not the move planner "
                         f"({MOVES}); train one with `cmctd-cluster train --env cube-triple --moves`, or "
                         f"give --whole-plans to use a world's own planner")
+    one = load_cube_world(ONE_CUBE)
+    stacks = None if str(stack_controller) == "none" else _controller(
+        one, None if stack_controller is None else Path(stack_controller), built, STACK_CONTROLLER,
+        STACK_CONTROLLER_COMMAND)
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
-                     _controller(load_cube_world(ONE_CUBE), controller, built))
+                     _controller(one, controller, built), stacks)

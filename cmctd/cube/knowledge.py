@@ -229,7 +229,7 @@ class CubeObjective:
             move = self.cache.find(i, state, self.goal[i])
             if move is not None:
                 self.cache.hits += 1
-                plan = move.plan + (state - move.start)
+                plan = move.plan + (state - move.key)
                 for j in range(self.world.cubes):
                     if j != i:
                         plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]

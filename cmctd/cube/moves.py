@@ -417,31 +417,49 @@ class MoveObjective:
 
     # ---- the plan cache -------------------------------------------------------------------------
     def recall(self, history: np.ndarray) -> np.ndarray | None:
-        """A stored move from the last of `history` (the first proposed move that has one), shifted onto
-        that state with every other cube held where it stands; None without a cache or a match."""
+        """A stored move of the first proposed move that has one (keyed by the moved cube's start and its
+        target: the other cubes and the arm may be anywhere), rebuilt from the last of `history`: its carry
+        shifted onto the cube's start, every other cube held where it stands, the approach from where
+        the arm is now and the release re-made (`retime`). The tree scores it like a sampled move, so a
+        carry that now passes through a cube is no child. None without a cache or a match."""
         if self.cache is None:
             return None
         state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
         for move in self.moves(state):
-            found = self.cache.find(move.cube, state, np.asarray(move.target))
+            dims = self.world.cube_dims(move.cube)
+            found = self.cache.find(move.cube, state[dims], np.asarray(move.target))
             if found is not None:
                 self.cache.hits += 1
-                plan = found.plan + (state - found.start)
-                for j in range(self.world.cubes):
-                    if j != move.cube:
-                        plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
-                return plan
+                return self.replay(found.plan, state, move.cube, np.asarray(move.target))
         return None
 
+    def replay(self, plan: np.ndarray, state: np.ndarray, cube: int, target: np.ndarray) -> np.ndarray:
+        """A move `plan` [T, D] of `cube` made again from `state` [D]: from its lift on, shifted by the
+        cube's offset to its start there, the other cubes at `state`'s, re-timed from `state`, its last
+        frame held a little (the score finds the placement a frame or so after the re-timing put it)."""
+        dims = self.world.cube_dims(cube)
+        lift = int(fast(plan[None, :, None, dims], self.rules)[0, :, 0].argmax())
+        carry = plan[lift:].copy()
+        shift = state[dims] - plan[0, dims]
+        carry[:, dims] += shift
+        carry[:, :3] += shift
+        for j in range(self.world.cubes):
+            if j != cube:
+                carry[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+        move = self.retime(np.concatenate([state[None], carry]), cube, target)
+        return np.concatenate([move, np.repeat(move[-1:], self.release, axis=0)])   # held, as `world_plans` pads
+
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
-        """Store every valid sampled move whose cube ends within `MOVE_TOLERANCE` of where it was guided."""
+        """Store every valid sampled move whose cube ends within `MOVE_TOLERANCE` of where it was guided,
+        keyed by the cube's start."""
         if self.cache is None or not isinstance(request, MoveRequest) or len(plans) != len(request):
             return
         for row in np.flatnonzero(scores.valid):
             i = int(request.cube[row])
             kept = scores.kept(plans, row)
-            if np.linalg.norm(kept[-1, self.world.cube_dims(i)] - request.goal[row]) <= MOVE_TOLERANCE:
-                self.cache.add(i, kept, request.goal[row])
+            dims = self.world.cube_dims(i)
+            if np.linalg.norm(kept[-1, dims] - request.goal[row]) <= MOVE_TOLERANCE:
+                self.cache.add(i, kept, request.goal[row], key=kept[0, dims])
 
     def stats(self) -> dict:
         return self.cache.stats() if self.cache is not None else {}

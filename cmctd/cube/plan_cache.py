@@ -1,14 +1,15 @@
 """The plan cache of the cube search (paper, appendix on robot arm manipulation): successful one-cube
 moves, reused when the same move is asked for again.
 
-A move is (the cube it moves, the planned state it starts from, the cube's goal). A plan found by any
-sampling call of the search (an expansion's best-of-N or a fast-replanning rollout) whose guided cube
-ends at its goal, and which the objective judges valid, is stored; a later call for the same cube from
-a start within `epsilon` (L2 over the whole planned state) toward a goal within `epsilon` gets the
-stored plan instead of a denoising call. Within one search the same move recurs: a rollout explores a
-child's next move, and the child's own expansion later asks for the same move from the same state.
-The reused plan is shifted onto the new start (by less than `epsilon`) and every other cube is held
-where it is, as the reference code does.
+A move is (the cube it moves, its key, the cube's goal). A plan found by any sampling call of the search
+(an expansion's best-of-N or a fast-replanning rollout) whose guided cube ends at its goal, and which
+the objective judges valid, is stored; a later call for the same cube from a key within `epsilon` (L2)
+toward a goal within `epsilon` gets the stored plan instead of a denoising call. The key is the
+objective's: the move search's is the moved cube's start (the paper's object-wise cache: moving a cube
+from here to there is the same move whatever the other cubes and the arm are doing, so a search that
+tries the moves in another order, or from a node where the arm rests elsewhere, reuses it; the move is
+then rebuilt from the new state and scored again there); the whole-configuration search's is the
+planned state it starts from. Every other cube is held where it is, as the reference code does.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ PLAN_CACHE_EPSILON = 0.01
 @dataclass(frozen=True)
 class CachedMove:
     cube: int
-    start: np.ndarray       # [D] planned state
+    key: np.ndarray         # what the move starts from, as the objective keys it
     goal: np.ndarray        # [3] the cube's goal
-    plan: np.ndarray        # [T, D], plan[0] == start
+    plan: np.ndarray        # [T, D]
 
 
 class PlanCache:
@@ -38,19 +39,21 @@ class PlanCache:
         self.hits = 0
         self.stored = 0
 
-    def find(self, cube: int, start: np.ndarray, goal: np.ndarray) -> CachedMove | None:
+    def find(self, cube: int, key: np.ndarray, goal: np.ndarray) -> CachedMove | None:
         for move in self.moves.get(cube, ()):
-            if (np.linalg.norm(move.start - start) <= self.epsilon
+            if (np.linalg.norm(move.key - key) <= self.epsilon
                     and np.linalg.norm(move.goal - goal) <= self.epsilon):
                 return move
         return None
 
-    def add(self, cube: int, plan: np.ndarray, goal: np.ndarray) -> None:
-        """Store a successful move of `cube` (unless an equivalent one is stored)."""
+    def add(self, cube: int, plan: np.ndarray, goal: np.ndarray, key: np.ndarray | None = None) -> None:
+        """Store a successful move of `cube` under `key` (default: the plan's first state), unless an
+        equivalent one is stored."""
         plan = np.asarray(plan, dtype=np.float64)
         goal = np.asarray(goal, dtype=np.float64)
-        if self.find(cube, plan[0], goal) is None:
-            self.moves.setdefault(cube, []).append(CachedMove(cube, plan[0].copy(), goal.copy(), plan.copy()))
+        key = plan[0] if key is None else np.asarray(key, dtype=np.float64)
+        if self.find(cube, key, goal) is None:
+            self.moves.setdefault(cube, []).append(CachedMove(cube, key.copy(), goal.copy(), plan.copy()))
             self.stored += 1
 
     def stats(self) -> dict:

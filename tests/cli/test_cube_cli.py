@@ -156,3 +156,31 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
                  "--init", str(whole) + "x"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "not the move planner" in err[0] and "--whole-plans" in err[0]
+
+
+def test_a_one_cube_controller_trains_on_every_cubes_share_of_a_multi_cube_world(tmp_path, capsys):
+    """`train-controller --env cube-single --shares-of cube-double`: each cube of each episode is one
+    one-cube episode (the arm and that cube), so the controller trains on twice the episodes; it is a
+    cube-single controller the move search can run cube-wise. Anything but cube-single from a multi-cube
+    world is one line."""
+    from cmctd.cluster.cli import main
+    from cmctd.cube import data as play_data
+    from cmctd.cube.world import load_cube_world
+    from cmctd.planning.goal_controller import load_controller
+
+    double = load_cube_world("cube-double")
+    data = play_data.play_episodes(double, seed=0, split="val", first=0, count=1)
+    path = tmp_path / f"{double.dataset_name}.npz"
+    dataset_file.save_dataset(path, data, double.name)
+    dataset_file.save_dataset(val_path(path), data, double.name)
+    out = tmp_path / "shares.pt"
+    assert main(["train-controller", "--env", "cube-single", "--shares-of", "cube-double", "--dataset", str(path),
+                 "--steps", "3", "--batch", "16", "--threads", "1", "--arm-frame", "--out", str(out)]) == 0
+    controller = load_controller(out, load_cube_world("cube-single"))
+    assert controller.config.arm_frame and controller.info["data"] == ["cube-double"]
+    assert controller.info["episodes"] == 2 and controller.info["command"].endswith("--shares-of cube-double --arm-frame")
+    capsys.readouterr()
+    assert main(["train-controller", "--env", "cube-double", "--shares-of", "cube-triple"]) == 2
+    assert main(["train-controller", "--env", "cube-single", "--shares-of", "cube-single"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all("--shares-of" in line for line in err)

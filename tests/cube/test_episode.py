@@ -78,3 +78,53 @@ def test_a_plan_that_puts_a_cube_where_the_real_one_is_not_is_abandoned():
         assert ep.follow(plan).steps == 60 + SETTLE_STEPS and ep.off_plan == 1
     finally:
         ep.close()
+
+
+def test_the_moves_from_or_onto_a_stack_are_the_ones_marked_for_the_stack_controller():
+    """`stack_moves`: a run of frames on one cube is a stack move when the cube rests above the table
+    where the run begins (taken off a stack) or where it ends (put on one)."""
+    from cmctd.cube.episode import stack_moves
+
+    t = 30
+    cubes = np.zeros((t, 2, 3))
+    cubes[..., 2] = 0.02
+    cubes[:10, 0, 2] = 0.06                          # cube 0 starts on cube 1 and is put on the table
+    cubes[20:, 1, 2] = 0.06                          # cube 1 is then put on cube 0
+    active = np.r_[np.zeros(10, int), np.ones(10, int), np.zeros(10, int)]
+    on_stack = stack_moves(cubes, active)
+    assert on_stack[:10].all() and not on_stack[10:20].any() and not on_stack[20:].any()
+    active = np.r_[np.zeros(10, int), np.ones(20, int)]
+    assert stack_moves(cubes, active)[10:].all()     # the run on cube 1 ends with it on the stack
+
+
+class _CountingController(_StillController):
+    def __init__(self, world):
+        super().__init__(world)
+        self.calls = 0
+
+    def act(self, obs, goal_states, steps=None):
+        self.calls += 1
+        return super().act(obs, goal_states, steps)
+
+
+def test_a_stack_move_runs_on_the_stack_controller_and_a_table_move_on_the_table_one():
+    from cmctd.cube.episode import CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    one = load_cube_world("cube-single")
+    world = load_cube_world("cube-double")
+    table, stack = _CountingController(one), _CountingController(one)
+    ep = CubeEpisode(world, 1, table, seed=0, stack_controller=stack)
+    try:
+        ep.stop_misplaced = False
+        plan = np.repeat(ep.start_state[None], 21, axis=0)
+        ep.follow(plan)                              # nothing leaves the table
+        assert table.calls > 0 and stack.calls == 0
+        up = plan.copy()                             # cube 0 planned onto cube 1
+        onto = ep.start_state[world.cube_dims(1)] + [0.0, 0.0, 0.04]
+        up[:, world.cube_dims(0)] += np.linspace(0, 1, 21)[:, None] * (onto - ep.start_state[world.cube_dims(0)])
+        calls = table.calls
+        ep.follow(up)
+        assert stack.calls > 0 and table.calls == calls
+    finally:
+        ep.close()

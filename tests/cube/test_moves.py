@@ -252,3 +252,29 @@ def test_a_carry_holds_its_cube_and_lands_on_its_target():
     placed = int(np.argmax((np.linalg.norm(cube - goal[0], axis=-1) < 1e-9)))
     assert placed > lift and np.allclose(cube[placed], goal[0])
     assert np.allclose(plan[lift:placed + 1, :3], cube[lift:placed + 1])                   # held
+
+
+def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm_and_other_cubes_are():
+    """The move search's plan cache (the paper's object-wise one): a move stored from one configuration
+    is recalled for the same cube, start and target from another (the other cube moved, the arm
+    elsewhere), rebuilt from there and valid there; a cube standing elsewhere finds nothing."""
+    goal = np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]])
+    objective = _objective(goal)
+    state = np.r_[0.4, 0.0, 0.2, 0.0, 0.35, -0.1, 0.02, 0.5, -0.1, 0.02]
+    move = _carry(np.array([0.35, -0.1, 0.02]), np.array([0.35, 0.1, 0.02]))
+    request = _request(objective, state, 0, goal[0], move[None])
+    plans = objective.world_plans(move[None], request)
+    scores = objective.score(plans, request)
+    objective.remember(plans, request, scores)
+    assert objective.cache.stored == 1
+    elsewhere = np.r_[0.45, 0.15, 0.15, 0.0, 0.35, -0.1, 0.02, 0.5, 0.1, 0.02]   # cube 1 at its goal, arm moved
+    recalled = objective.recall(elsewhere[None])
+    assert recalled is not None and objective.cache.hits == 1
+    np.testing.assert_array_equal(recalled[0], elsewhere)
+    np.testing.assert_array_equal(recalled[:, 7:10], np.repeat(elsewhere[None, 7:10], len(recalled), 0))
+    again = objective.score(recalled[None], request)
+    assert again.valid[0] and again.arrival[0] >= 0                      # the last move, from there
+    assert np.linalg.norm(recalled[again.end[0], 4:7] - goal[0]) <= MOVE_TOLERANCE
+    moved = elsewhere.copy()
+    moved[4:7] = [0.40, -0.1, 0.02]                                       # cube 0 is 5 cm away: another move
+    assert objective.recall(moved[None]) is None
