@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         out = output_file(args.out or cache_dir() / "checkpoints" / f"{world.name}-controller.pt")
         train = play_data.load_play(path, world)
-        episodes = lambda d, k: d[k].reshape(-1, play_data.EPISODE_STEPS, d[k].shape[-1])  # noqa: E731
+        episodes = play_data.episodes
         controller = _train(args, world, out, (episodes(train, "observations"), episodes(train, "actions"),
                                                episodes(val, "observations"), episodes(val, "actions")),
                             " --arm-frame" if args.arm_frame else "", arm_frame=args.arm_frame)
@@ -123,8 +123,7 @@ def run_shares(args: argparse.Namespace, world, source) -> int:
     parts = []
     for p in (path, val_path(path)):
         d = play_data.load_play(p, source)
-        obs = d["observations"].reshape(-1, play_data.EPISODE_STEPS, source.obs_dim)
-        acts = d["actions"].reshape(-1, play_data.EPISODE_STEPS, d["actions"].shape[-1])
+        obs, acts = play_data.episodes(d, "observations"), play_data.episodes(d, "actions")
         parts += [np.concatenate([source.one_cube_obs(obs, i) for i in range(source.cubes)]),
                   np.concatenate([acts] * source.cubes)]
     _train(args, world, out, tuple(parts), f" --shares-of {source.name}" + (" --arm-frame" if args.arm_frame else ""),

@@ -51,6 +51,11 @@ def load_play(path: Path, world: CubeWorld) -> dict[str, np.ndarray]:
     return data
 
 
+def episodes(data: dict[str, np.ndarray], key: str) -> np.ndarray:
+    """A field of a loaded play split [E * EPISODE_STEPS, ...] as episodes [E, EPISODE_STEPS, ...]."""
+    return data[key].reshape(-1, EPISODE_STEPS, *data[key].shape[1:])
+
+
 def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:
     """Episodes `first` .. `first + count - 1` of a split, stacked along time."""
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle

@@ -196,7 +196,7 @@ def _play_episodes(w, dataset: Path | None):
     """('train' | 'val', observations [E, 1001, obs_dim]) of `w`'s play dataset (`dataset` or the cache's)."""
     path = dataset or play_data.default_path(w)
     for split, p in (("train", path), ("val", val_path(path))):
-        yield split, play_data.load_play(p, w)["observations"].reshape(-1, play_data.EPISODE_STEPS, w.obs_dim)
+        yield split, play_data.episodes(play_data.load_play(p, w), "observations")
 
 
 FAMILY = CubeFamily()
