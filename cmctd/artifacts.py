@@ -50,3 +50,19 @@ def output_file(path: Path) -> Path:
     """`output_folder` for the folder a file is written into."""
     output_folder(Path(path).parent)
     return Path(path)
+
+
+#: The packages whose versions change a result (the simulator's physics above all: `pyproject.toml`).
+RESULT_PACKAGES = ("mujoco", "ogbench", "torch", "numpy", "ray")
+
+
+def versions() -> dict[str, str]:
+    """The installed versions of `RESULT_PACKAGES`, written beside every result."""
+    from importlib.metadata import PackageNotFoundError, version
+    found = {}
+    for name in RESULT_PACKAGES:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = "not installed"
+    return found

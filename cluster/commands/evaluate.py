@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from cmctd.cluster.commands.options import (add_planner_options, add_query, add_runtime_options, at_most, int_list,
                                             runtime_from_args, settings_from_args)
-from cmctd.artifacts import output_folder
+from cmctd.artifacts import output_folder, versions
 from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
 from cmctd.cluster.composers import make_composer
 from cmctd.families import FAMILIES
@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
                 for name in (args.planner or s.family.eval_default).split(",")]
     total = sum(len(items[s.name]) for s, _ in planners) * len(args.seeds)
     t0 = time.perf_counter()
-    about = {"command": " ".join(args.argv)}
+    about = {"command": " ".join(args.argv), "versions": versions()}
     if len(setups) == 1:
         about.update(setups[0].about)
     elif any(s.about for s in setups):

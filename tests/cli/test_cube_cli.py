@@ -94,6 +94,8 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     assert "cache_hits" in results["runs"][0]["stats"]
     assert results["command"].startswith("cmctd-cluster eval --env cube-single") and results["knowledge_detail"]["hold"]
     assert results["planner_checkpoint"] == load_checkpoint(planner).content_hash
+    from importlib.metadata import version
+    assert results["versions"]["mujoco"] == version("mujoco")      # the physics the figures came from
     assert sorted(p.name for p in out.glob("*.png")) == [f"cube-single-{n}-task2-s0.png" for n in ("df", "online", "replan")]
     plan_out = tmp_path / "plan"
     assert main(["plan", "--env", world.name, "--task", "2", "--composer", "df", "--out", str(plan_out), *files]) in (0, 1)
