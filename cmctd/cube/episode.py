@@ -76,14 +76,18 @@ class CubeEpisode(Episode):
 def stack_moves(cubes: np.ndarray, active: np.ndarray) -> np.ndarray:
     """[T]: whether the arm's work at each frame of a plan (cubes [T, n, 3]; `active` [T], the cube it works
     on, `CubeWorld.active_cubes`) takes that cube from or onto another cube: the cube rests above the
-    table where the run of frames on it begins or where it ends."""
+    table where the run of frames on it begins or where it comes to rest after it (where the next run
+    on it begins, else at the plan's end: a run may end before the cube is let go)."""
     out = np.zeros(len(active), dtype=bool)
-    first = 0
+    runs, first = [], 0
     for last in range(len(active)):
         if last + 1 == len(active) or active[last + 1] != active[first]:
-            i = int(active[first])
-            out[first: last + 1] = max(cubes[first, i, 2], cubes[last, i, 2]) > TABLE_Z + CUBE_SIZE / 2
+            runs.append((first, last))
             first = last + 1
+    for k, (first, last) in enumerate(runs):
+        i = int(active[first])
+        rest = next((a for a, _ in runs[k + 1:] if active[a] == i), len(active) - 1)
+        out[first: last + 1] = max(cubes[first, i, 2], cubes[rest, i, 2]) > TABLE_Z + CUBE_SIZE / 2
     return out
 
 

@@ -39,8 +39,8 @@ WARP_SLACK = 1.25
 class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
     (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
-    hold rule (`hold_rule`; off is the ablation); plan_cache: whether a search's objective reuses the
-    one-cube moves it solved before (`cmctd.cube.plan_cache`; off is the ablation); key: a content hash
+    hold rule (`hold_rule`; off is the ablation); plan_cache: whether the searches of an episode reuse the
+    one-cube moves they solved before (`cmctd.cube.plan_cache`; off is the ablation); key: a content hash
     (workers cache by it)."""
 
     world: CubeWorld
@@ -114,8 +114,14 @@ class CubeKnowledge:
         (`cmctd.cube.moves`), rather than a network over the whole configuration."""
         return self.workspace is not None
 
-    def objective(self, spec) -> "CubeObjective | MoveObjective":
-        cache = PlanCache() if self.plan_cache else None
+    def memory(self) -> PlanCache | None:
+        """An episode's plan cache (shared by its searches: a search after a failed move reuses the moves
+        of the cubes still where they were), or None without the cache."""
+        return PlanCache() if self.plan_cache else None
+
+    def objective(self, spec, memory: PlanCache | None = None) -> "CubeObjective | MoveObjective":
+        """The search's goal; `memory`: the episode's plan cache (a search of its own without one)."""
+        cache = memory if memory is not None else self.memory()
         if self.workspace is not None:
             return MoveObjective(self, spec, self.workspace, cache)
         return CubeObjective(self, spec, cache)
@@ -149,6 +155,7 @@ class CubeObjective:
     def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
         self.knowledge = knowledge
         self.cache = cache
+        self._mark = cache.mark() if cache is not None else (0, 0)      # this search's counts start here
         self.world = knowledge.world
         self.spec = spec
         self.dim = self.world.state_dim
@@ -247,4 +254,4 @@ class CubeObjective:
                 self.cache.add(i, plans[row], self.goal[i])
 
     def stats(self) -> dict:
-        return self.cache.stats() if self.cache is not None else {}
+        return self.cache.stats(self._mark) if self.cache is not None else {}

@@ -236,6 +236,7 @@ class MoveObjective:
         self.spec = spec
         self.workspace = workspace
         self.cache = cache
+        self._mark = cache.mark() if cache is not None else (0, 0)      # this search's counts start here
         self.rules: CubeRules = knowledge.rules
         self.dim = self.world.state_dim
         self.goal = np.asarray(spec.target, dtype=np.float64).reshape(self.world.cubes, 3)
@@ -462,4 +463,4 @@ class MoveObjective:
                 self.cache.add(i, kept, request.goal[row], key=kept[0, dims])
 
     def stats(self) -> dict:
-        return self.cache.stats() if self.cache is not None else {}
+        return self.cache.stats(self._mark) if self.cache is not None else {}

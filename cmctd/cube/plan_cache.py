@@ -31,7 +31,7 @@ class CachedMove:
 
 
 class PlanCache:
-    """Successful moves of one search; `hits` and `stored` count its use."""
+    """Successful moves of an episode's searches; `hits` and `stored` count its use (`since` per search)."""
 
     def __init__(self, epsilon: float = PLAN_CACHE_EPSILON):
         self.epsilon = epsilon
@@ -56,5 +56,10 @@ class PlanCache:
             self.moves.setdefault(cube, []).append(CachedMove(cube, key.copy(), goal.copy(), plan.copy()))
             self.stored += 1
 
-    def stats(self) -> dict:
-        return {"cache_hits": self.hits, "cache_stored": self.stored}
+    def stats(self, since: tuple[int, int] = (0, 0)) -> dict:
+        """Hits and stored moves, less those of `since` (an earlier `mark()`)."""
+        return {"cache_hits": self.hits - since[0], "cache_stored": self.stored - since[1]}
+
+    def mark(self) -> tuple[int, int]:
+        """The counts now, for a search's own `stats(since=...)`."""
+        return self.hits, self.stored

@@ -143,16 +143,22 @@ class CubeWorld:
         states = np.asarray(states)
         return np.concatenate([states[..., :4], states[..., self.cube_dims(i)]], axis=-1)
 
-    def active_cubes(self, plan: np.ndarray, shift: float = 0.03) -> np.ndarray:
-        """[T]: at each frame of a plan [T, state_dim], the cube the arm works on: the next one to move
-        (from that frame on, the first to get `shift` away from where it is at that frame), else the last
-        one that did, else the one nearest the effector. A cube jostled by less than `shift` (the one under
-        a cube that is lifted off it) is not the one the arm works on."""
+    def active_cubes(self, plan: np.ndarray, shift: float = 0.03, carried: float = 0.005) -> np.ndarray:
+        """[T]: at each frame of a plan [T, state_dim], the cube the arm works on: the one it carries (the
+        fastest cube moving over `carried` metres to the next frame: a cube on its last centimetres down
+        is still in the gripper), else the next one to move (from that frame on, the first to get `shift`
+        away from where it is at that frame), else the last one that did, else the one nearest the
+        effector. A cube jostled by less than `shift` (the one under a cube that is lifted off it) is not
+        the one the arm works on."""
         plan = np.asarray(plan, dtype=np.float64)
         cubes = self.state_cubes(plan)                                                       # [T, n, 3]
         t = len(plan)
+        step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)                               # [T - 1, n]
         active = np.full(t, -1)
         for k in range(t):
+            if k < t - 1 and step[k].max() > carried:
+                active[k] = int(step[k].argmax())
+                continue
             away = np.linalg.norm(cubes[k:] - cubes[k], axis=-1) > shift                    # [T - k, n]
             first = np.where(away.any(axis=0), away.argmax(axis=0), t)
             if first.min() < t:

@@ -40,13 +40,15 @@ class OnlineComposer(Planner):
         totals = {"expansions": 0, "sampler_calls": 0, "samples": 0, "search_seconds": 0.0, "nodes": 0,
                   "plan_steps": 0}
         plans: list[np.ndarray] = []
+        objective: dict[str, float] = {}            # the objectives' own counts (a plan cache's), summed
+        memory = self.knowledge.memory()            # what the episode's searches share (a plan cache)
         searches = 0
         while True:
             # a history token's frames and the state they end at, as the replanning loop stitches
             history = np.array(episode.states[-(self.sampler.frame_stack + 1):]) if searches else None
             if self.retry:                  # a search plans the steps the episode has left
                 spec = replace(spec, full_horizon=episode.steps_left)
-            tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history)
+            tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history, memory=memory)
             tree.grow(self.sampler, rng)
             result = tree.result()
             plan = result.plan if result.success else tree.plan(tree.best_node())
@@ -61,9 +63,11 @@ class OnlineComposer(Planner):
                                ("samples", result.samples), ("search_seconds", result.seconds),
                                ("nodes", result.nodes), ("plan_steps", len(plan) - 1)):
                 totals[key] += value
+            for key, value in tree.objective.stats().items():
+                objective[key] = objective.get(key, 0) + value
             if not self.retry or episode.done or followed.steps == 0:
                 break                # (a search that found no move still lets the arm settle: steps pass)
         stats = {"search_success": result.success, "reason": result.reason, **totals,
                  "search_seconds": round(totals["search_seconds"], 3), "searches": searches,
-                 **tree.objective.stats()}
+                 **objective}
         return Solution(stats, SearchTrace(tuple(plans)))

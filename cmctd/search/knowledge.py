@@ -71,8 +71,14 @@ class WorldKnowledge(Protocol):
         """What results files record about it."""
         ...
 
-    def objective(self, spec) -> "Objective":
-        """What a search tree with `spec` searches toward."""
+    def objective(self, spec, memory=None) -> "Objective":
+        """What a search tree with `spec` searches toward; `memory`: what `memory()` made for the episode
+        the search serves (what its objectives keep from one search to the next)."""
+        ...
+
+    def memory(self):
+        """A new episode's store that its searches' objectives share (the cube worlds' plan cache), or
+        None."""
         ...
 
     def shortcut(self, plan: np.ndarray) -> np.ndarray:

@@ -128,14 +128,15 @@ class SearchResult:
 class SearchTree:
     """A tree rooted at `origin` (optionally with a history of frames that led there); what it knows of
     the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`,
-    which makes the tree's `Objective` from the spec."""
+    which makes the tree's `Objective` from the spec (and `memory`, what an episode's searches share:
+    `WorldKnowledge.memory`)."""
 
-    def __init__(self, knowledge: WorldKnowledge, origin, spec: SearchSpec, *, history=None):
+    def __init__(self, knowledge: WorldKnowledge, origin, spec: SearchSpec, *, history=None, memory=None):
         self.knowledge = knowledge
         self.spec = spec
         if spec.progress not in PROGRESS:
             raise ValueError(f"unknown progress measure {spec.progress!r}; choose one of: {', '.join(PROGRESS)}")
-        self.objective = knowledge.objective(spec)
+        self.objective = knowledge.objective(spec, memory)
         self.distance = self.objective.distance
         dim = self.objective.dim
         origin = np.asarray(origin, dtype=np.float64).reshape(1, dim)

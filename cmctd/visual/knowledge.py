@@ -109,9 +109,12 @@ class VisualKnowledge:
         """The plan to execute: as planned (the inverse dynamics follows its latents)."""
         return np.asarray(plan, dtype=np.float64)
 
-    def objective(self, spec) -> TargetObjective:
+    def memory(self) -> None:
+        return None
+
+    def objective(self, spec, memory=None) -> TargetObjective:
         """The target: the goal frame's state; progress through the estimated free space (`spec.progress
-        == "free"`) or in a straight line, on estimated positions."""
+        == "free"`) or in a straight line, on estimated positions (nothing kept across searches)."""
         target = np.asarray(spec.target, dtype=np.float64)[:2]
         distance = (self.positions.distance(target, spec.tolerance) if spec.progress == "free"
                     else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))

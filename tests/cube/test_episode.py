@@ -82,19 +82,26 @@ def test_a_plan_that_puts_a_cube_where_the_real_one_is_not_is_abandoned():
 
 def test_the_moves_from_or_onto_a_stack_are_the_ones_marked_for_the_stack_controller():
     """`stack_moves`: a run of frames on one cube is a stack move when the cube rests above the table
-    where the run begins (taken off a stack) or where it ends (put on one)."""
+    where the run begins (taken off a stack) or where it comes to rest after it (put on one), also when
+    the run ends before the cube is let go."""
     from cmctd.cube.episode import stack_moves
 
     t = 30
     cubes = np.zeros((t, 2, 3))
     cubes[..., 2] = 0.02
-    cubes[:10, 0, 2] = 0.06                          # cube 0 starts on cube 1 and is put on the table
-    cubes[20:, 1, 2] = 0.06                          # cube 1 is then put on cube 0
+    cubes[:5, 0, 2] = 0.06                           # cube 0 starts on cube 1 and is put on the table
+    cubes[5:10, 0, 2] = np.linspace(0.08, 0.03, 5)
     active = np.r_[np.zeros(10, int), np.ones(10, int), np.zeros(10, int)]
     on_stack = stack_moves(cubes, active)
     assert on_stack[:10].all() and not on_stack[10:20].any() and not on_stack[20:].any()
-    active = np.r_[np.zeros(10, int), np.ones(20, int)]
-    assert stack_moves(cubes, active)[10:].all()     # the run on cube 1 ends with it on the stack
+    onto = cubes.copy()                              # cube 1 then goes onto cube 0; its run ends mid-descent
+    onto[10:25, 1, 2] = np.linspace(0.03, 0.07, 15)
+    onto[25:, 1, 2] = 0.06
+    active = np.r_[np.zeros(10, int), np.ones(15, int), np.zeros(5, int)]
+    assert stack_moves(onto, active)[10:25].all() and not stack_moves(onto, active)[25:].any()
+    table = onto.copy()                              # the same, put down on the table: no stack move
+    table[25:, 1, 2] = 0.02
+    assert not stack_moves(table, active)[10:].any()
 
 
 class _CountingController(_StillController):

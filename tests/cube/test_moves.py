@@ -141,6 +141,12 @@ def test_active_cubes_name_the_cube_the_arm_works_on():
     plan[5, 7:10] = [0.5, 0.0, 0.02]
     plan[1:, 7:10] = [0.503, 0.0, 0.02]       # cube 1 jostled by 3 mm first (the cube under a lifted one)
     assert DOUBLE.active_cubes(plan).tolist() == [0, 0, 0, 0, 0, 0]
+    down = np.zeros((6, 10))                  # cube 0's last 3 cm down, 1 cm a frame, then cube 1 moves
+    down[:, 4:7] = [0.4, 0.0, 0.02]
+    down[:4, 6] = [0.05, 0.04, 0.03, 0.02]
+    down[:, 7:10] = [0.5, 0.0, 0.02]
+    down[5, 7:10] = [0.6, 0.0, 0.02]
+    assert DOUBLE.active_cubes(down).tolist() == [0, 0, 0, 1, 1, 1]      # still in the gripper till it rests
 
 
 class _Poison:
@@ -278,3 +284,26 @@ def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm
     moved = elsewhere.copy()
     moved[4:7] = [0.40, -0.1, 0.02]                                       # cube 0 is 5 cm away: another move
     assert objective.recall(moved[None]) is None
+
+
+def test_the_searches_of_one_episode_share_its_plan_cache_and_count_their_own_use():
+    """A search after a failed move (a new objective from the same episode's memory) recalls a move the
+    first search stored; each search's statistics count its own hits; a search with no memory, or with
+    the cache off, starts empty."""
+    goal = np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]])
+    knowledge = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE)
+    spec = SearchSpec(target=tuple(np.ravel(goal)), guidance=(1.0,), tolerance=0.04)
+    memory = knowledge.memory()
+    first = knowledge.objective(spec, memory)
+    state = np.r_[0.4, 0.0, 0.2, 0.0, 0.35, -0.1, 0.02, 0.5, -0.1, 0.02]
+    move = _carry(np.array([0.35, -0.1, 0.02]), np.array([0.35, 0.1, 0.02]))
+    request = _request(first, state, 0, goal[0], move[None])
+    plans = first.world_plans(move[None], request)
+    first.remember(plans, request, first.score(plans, request))
+    assert first.stats() == {"cache_hits": 0, "cache_stored": 1}
+    second = knowledge.objective(spec, memory)
+    assert second.recall(state[None]) is not None
+    assert second.stats() == {"cache_hits": 1, "cache_stored": 0} and memory.hits == 1
+    assert knowledge.objective(spec).recall(state[None]) is None
+    off = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=False)
+    assert off.memory() is None and off.objective(spec, off.memory()).recall(state[None]) is None
