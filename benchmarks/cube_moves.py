@@ -11,7 +11,8 @@ asks the move objective (`cmctd.cube.moves.MoveObjective`) for `--candidates` pl
 oracle's cube to where the oracle put it. Per candidate: the effector held within 1 cm of the cube for
 at least 5 steps before the lift, put down within 2 cm of the target, valid (every plausibility test);
 then the best candidate is followed and the real cube's distance to the target measured (within 2 cm:
-placed). The oracle reads the env's privileged state; the planner and the controller do not.
+placed). Where the candidates go: the share that lift the cube at all, that put it down, and how far
+from the target those put it (median). The oracle reads the env's privileged state; the planner and the controller do not.
 """
 
 from __future__ import annotations
@@ -77,12 +78,17 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
                                       request)
         scores = objective.score(plans, request)
         held = np.array([held_before_lift(p, dims) for p in plans])
+        lifted = fast(plans[:, :, None, dims])[:, :, 0].any(axis=1)
+        down = objective.placements(plans, request.cube)                  # where the cube is first put down
+        off = np.linalg.norm(plans[rows, np.maximum(down, 0)][:, dims] - target, axis=-1)[down >= 0]
         end = scores.end
         there = np.linalg.norm(plans[rows, end][:, dims] - target, axis=-1) <= PLACED
         row = {"task": task, "seed": seed, "move": index, "cube": cube, "candidates": candidates,
                "held_pct": float(100 * held.mean()), "placed_pct": float(100 * (there & (scores.end >= 0)).mean()),
                "valid_pct": float(100 * scores.valid.mean()),
-               "all_three_pct": float(100 * (held & there & scores.valid).mean())}
+               "all_three_pct": float(100 * (held & there & scores.valid).mean()),
+               "lifted_pct": float(100 * lifted.mean()), "put_down_pct": float(100 * (down >= 0).mean()),
+               "put_down_off_m": round(float(np.median(off)), 4) if len(off) else None}
         if scores.valid.any():
             best = int(np.argmax(scores.ranking_key()))
             episode.follow(scores.kept(plans, best))
@@ -120,13 +126,18 @@ def main() -> None:
         rows += mine
         summary.append({"env": env_name, "moves": len(mine),
                         **{k: round(float(np.mean([r[k] for r in mine])), 1)
-                           for k in ("held_pct", "placed_pct", "valid_pct", "all_three_pct")},
+                           for k in ("held_pct", "placed_pct", "valid_pct", "all_three_pct", "lifted_pct",
+                                     "put_down_pct")},
+                        "put_down_off_m": round(float(np.median([r["put_down_off_m"] for r in mine
+                                                                 if r["put_down_off_m"] is not None] or [np.nan])), 3),
                         "tracked_placed_pct": round(100 * float(np.mean([r["tracked_placed"] for r in mine])), 1),
                         "seconds": round(time.perf_counter() - t0, 1)})
-    print(f"{'world':<16} {'moves':>5} {'held':>6} {'placed':>7} {'valid':>6} {'all 3':>6} {'tracked':>8}")
+    print(f"{'world':<16} {'moves':>5} {'held':>6} {'placed':>7} {'valid':>6} {'all 3':>6} {'tracked':>8} "
+          f"{'lifted':>7} {'put down':>9} {'off (m)':>8}")
     for s in summary:
         print(f"{s['env']:<16} {s['moves']:>5} {s['held_pct']:>5.1f}% {s['placed_pct']:>6.1f}% {s['valid_pct']:>5.1f}% "
-              f"{s['all_three_pct']:>5.1f}% {s['tracked_placed_pct']:>7.1f}%")
+              f"{s['all_three_pct']:>5.1f}% {s['tracked_placed_pct']:>7.1f}% {s['lifted_pct']:>6.1f}% "
+              f"{s['put_down_pct']:>8.1f}% {s['put_down_off_m']:>8.3f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"command": "python benchmarks/cube_moves.py " + " ".join(sys.argv[1:]),
                                     "summary": summary, "moves": rows}, indent=1))

@@ -374,7 +374,7 @@ class MoveObjective:
         parts.append(release)
         return np.concatenate(parts)
 
-    def _placements(self, plans: np.ndarray, cube: np.ndarray) -> np.ndarray:
+    def placements(self, plans: np.ndarray, cube: np.ndarray) -> np.ndarray:
         """[B]: where each world plan's moved cube is first put down (`move_ends`)."""
         cubes = self.cubes_of(plans)                                             # [B, T, n, 3]
         rows = np.arange(len(plans))
@@ -389,7 +389,7 @@ class MoveObjective:
         plans = np.asarray(plans, dtype=np.float64)
         b, t, _ = plans.shape
         cube = self.moved_cube(plans)
-        placed = self._placements(plans, cube)
+        placed = self.placements(plans, cube)
         cubes = self.cubes_of(plans)
         if isinstance(request, MoveRequest) and len(plans) == len(request):      # else a recalled move
             there = np.linalg.norm(cubes[np.arange(b), np.maximum(placed, 0), cube] - request.goal, axis=-1)
