@@ -53,7 +53,8 @@ def add_parser(sub) -> None:
                         "stack's heights look like the table's)")
     p.add_argument("--shares-of", default=None, metavar="CUBE_ENV",
                    help="--env cube-single: train on every cube's share of this multi-cube world's play data (the "
-                        "arm and one cube at a time: stacks and unstacking included): the move search's stack "
+                        "arm and one cube at a time: stacks and unstacking included); --env cube-double: each cube "
+                        "with its nearest neighbour: the move search's stack "
                         "controller (default out: CMCTD_HOME/checkpoints/cube-stack-controller.pt); judged by "
                         "benchmarks/cube_tracking.py")
     p.add_argument("--navigate-only", action="store_true",
@@ -108,14 +109,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_shares(args: argparse.Namespace, world, source) -> int:
-    """A one-cube controller trained on every cube's share of `source`'s play data
-    (`CubeWorld.one_cube_obs`: the arm's proprioception and cube i, for each i); by default written where
-    the move search looks for its stack controller (`cube-stack-controller.pt`). Its judge is the oracle's
+    """A cube-wise controller trained on every cube's share of `source`'s play data: cube-single's
+    (`CubeWorld.one_cube_obs`: the arm's proprioception and cube i, for each i) or cube-double's
+    (`CubeWorld.pair_obs`: and, at each step, the cube nearest cube i); by default written where the
+    move search looks for its stack controller (`cube-stack-controller.pt`). Its judge is the oracle's
     moves tracked cube-wise (`benchmarks/cube_tracking.py`): the source world's states cannot be
-    restored in the one-cube env that `evaluate_controller` runs."""
-    if world.cubes != 1 or source.cubes < 2:
-        raise UserError(f"--shares-of trains cube-single's controller on a multi-cube world's data: "
-                        f"use --env cube-single --shares-of cube-double|cube-triple|cube-quadruple")
+    restored in the smaller env that `evaluate_controller` runs."""
+    if world.cubes not in (1, 2) or source.cubes <= world.cubes:
+        raise UserError(f"--shares-of trains a cube-wise controller on a world with more cubes: use --env "
+                        f"cube-single --shares-of cube-double|cube-triple|cube-quadruple, or --env cube-double "
+                        f"--shares-of cube-triple|cube-quadruple")
     if args.evaluate is not None:
         raise UserError("--shares-of trains a controller; judge one with benchmarks/cube_tracking.py --controller")
     out = output_file(args.out or cache_dir() / "checkpoints" / f"{STACK_CONTROLLER}.pt")
@@ -124,8 +127,9 @@ def run_shares(args: argparse.Namespace, world, source) -> int:
     for p in (path, val_path(path)):
         d = play_data.load_play(p, source)
         obs, acts = play_data.episodes(d, "observations"), play_data.episodes(d, "actions")
-        parts += [np.concatenate([source.one_cube_obs(obs, i) for i in range(source.cubes)]),
-                  np.concatenate([acts] * source.cubes)]
+        views = [source.one_cube_obs(obs, i) if world.cubes == 1 else source.pair_obs(obs, i, source.nearest_cube(obs, i))
+                 for i in range(source.cubes)]
+        parts += [np.concatenate(views), np.concatenate([acts] * source.cubes)]
     _train(args, world, out, tuple(parts), f" --shares-of {source.name}" + (" --arm-frame" if args.arm_frame else ""),
            data=[source.name], arm_frame=args.arm_frame)
     print(f"judge it: python benchmarks/cube_tracking.py --env cube-triple,cube-quadruple --controller {out}")

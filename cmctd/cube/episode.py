@@ -97,7 +97,8 @@ class SubgoalTracking:
     then for `SETTLE_STEPS` more steps, in one). Done after the plan, when the env terminates, or when a
     cube the plan carries is lost or one it has put down is misplaced (`LOST_STEPS`, `MISPLACED`: what is
     left of the plan no longer fits; `episode.stop_misplaced` False keeps following after a misplacement,
-    as a benchmark that has no planner to plan again does). A one-cube controller runs cube-wise; with
+    as a benchmark that has no planner to plan again does). A controller of fewer cubes than the world's
+    runs cube-wise (`CubeWorld.cube_view`: the cube worked on, and its nearest neighbour); with
     the episode's `stack_controller`, the moves from or onto a stack (`stack_moves`) run on it.)"""
 
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
@@ -112,8 +113,9 @@ class SubgoalTracking:
         self.settled = (np.linalg.norm(cubes - cubes[-1], axis=-1) <= CARRIED)[::-1].cumprod(axis=0)[::-1] > 0
         self.missing = np.zeros(world.cubes, dtype=int)
         self.misplaced = np.zeros(world.cubes, dtype=int)
-        # a one-cube controller (the move planner's, cube-wise) sees the arm and the cube it works on
-        self.cubewise = episode.controller.world.cubes == 1 and world.cubes > 1
+        # a one-cube controller (the move planner's, cube-wise) sees the arm and the cube it works on; a
+        # two-cube one also that cube's nearest neighbour
+        self.cubewise = episode.controller.world.cubes < world.cubes
         self.active = world.active_cubes(plan) if self.cubewise else None
         self.on_stack = (stack_moves(cubes, self.active) if self.cubewise and episode.stack_controller is not None
                          else None)
@@ -125,10 +127,9 @@ class SubgoalTracking:
         controller = ep.controller
         if self.cubewise:
             frame = min(self.taken, len(self.plan) - 1)
-            i = int(self.active[frame])
-            ob, goal = ep.world.one_cube_obs(ob, i), ep.world.one_cube_state(goal, i)
             if self.on_stack is not None and self.on_stack[frame]:
                 controller = ep.stack_controller
+            ob, goal = ep.world.cube_view(ob, goal, int(self.active[frame]), controller.world.cubes)
         return np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:

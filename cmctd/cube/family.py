@@ -12,7 +12,7 @@ from cmctd.artifacts import val_path
 from cmctd.cube import data as play_data
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
 from cmctd.cube.files import MOVES, REPLAN_SAMPLES, load_cube_setup
-from cmctd.cube.moves import MOVE_DIM, move_windows, workspace_of
+from cmctd.cube.moves import MOVE_DIM, MOVED, move_windows, workspace_of
 from cmctd.diffusion.model import shipped_checkpoint
 from cmctd.cube.reward import GOAL_TOLERANCE
 from cmctd.cube.knowledge import CUBE_GUIDANCE, data_speed
@@ -157,7 +157,8 @@ class CubeFamily:
         """The move planner's training set (`cmctd.cube.moves`): one-move windows of every cube's share of
         the play data (the effector, the gripper and that cube, `CubeWorld.one_cube_state`; each window
         holds one lift of that cube, `move_windows`: stacks and unstacking included), the data's top speed
-        and its workspace beside the network. (Whole episodes, where the arm works on another cube two
+        and its workspace beside the network. The network is conditioned on where the window's cube ends
+        (`NetConfig.goal_dims`): a move's target. (Whole episodes, where the arm works on another cube two
         thirds of the time on cube-triple, made a model that put its cube down in 12 of 60 candidates.)"""
         horizon = _horizon(options)
         one = load_cube_world("cube-single")
@@ -170,7 +171,8 @@ class CubeFamily:
                                 f"to learn a move from; it is too small to train on")
             cubes = w.cube_positions(obs) if cubes is None else cubes
         net_config = NetConfig(d_model=d_model, layers=layers, state_dim=MOVE_DIM, grid_dim=0,
-                               plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD, offsets=one.offset_pairs)
+                               plan_tokens=horizon // 10, fourier_period=CUBE_PERIOD, offsets=one.offset_pairs,
+                               goal_dims=tuple(range(MOVED.start, MOVED.stop)))
         info = {"speed": data_speed(data["train"], one), "workspace": workspace_of(cubes).to_dict(),
                 "moves_from": w.name}
         return TrainingSet(MOVES, data, net_config, f"--env {w.name} --moves --horizon {horizon}",

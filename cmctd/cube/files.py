@@ -27,6 +27,9 @@ REPLAN_SAMPLES = 6
 #: (double 88 % against 100 %): docs/results.md.
 MOVES = "cube-moves"
 ONE_CUBE = "cube-single"
+#: A cube-wise controller may also be a cube-double one trained on pairs (a cube and its nearest
+#: neighbour, `CubeWorld.cube_view`): `train-controller --env cube-double --shares-of ...`.
+PAIR = "cube-double"
 STACK_CONTROLLER = "cube-stack-controller"
 STACK_CONTROLLER_COMMAND = "cmctd-cluster train-controller --env cube-single --shares-of cube-triple --arm-frame"
 
@@ -65,14 +68,15 @@ def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path |
 
 
 def _controller(world: CubeWorld, path: Path | None, built: Path, name: str | None = None,
-                command: str | None = None) -> GoalController:
+                command: str | None = None, cube_wise: bool = False) -> GoalController:
     """`world`'s controller `name` (default `WORLD-controller`): the one named by `path`, else the one
-    built under `built`, else the shipped one."""
+    built under `built`, else the shipped one. `cube_wise` (the move search's): one of cube-single or
+    cube-double, run cube-wise (`CubeWorld.cube_view`)."""
     name = name or f"{world.name}-controller"
     command = command or f"cmctd-cluster train-controller --env {world.name}"
     found = find_artifact(path, built / f"{name}.pt", shipped_checkpoint(name),
                           f"no controller {name} for {world.name}: train one with `{command}`")
-    return load_controller(found, world)
+    return load_controller(found, (world, load_cube_world(PAIR)) if cube_wise else world)
 
 
 def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controller: Path | None, hold: bool,
@@ -87,6 +91,6 @@ def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controll
     one = load_cube_world(ONE_CUBE)
     stacks = None if str(stack_controller) == "none" else _controller(
         one, None if stack_controller is None else Path(stack_controller), built, STACK_CONTROLLER,
-        STACK_CONTROLLER_COMMAND)
+        STACK_CONTROLLER_COMMAND, cube_wise=True)
     return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
-                     _controller(one, controller, built), stacks)
+                     _controller(one, controller, built, cube_wise=True), stacks)

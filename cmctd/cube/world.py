@@ -143,6 +143,40 @@ class CubeWorld:
         states = np.asarray(states)
         return np.concatenate([states[..., :4], states[..., self.cube_dims(i)]], axis=-1)
 
+    def nearest_cube(self, obs: np.ndarray, i: int) -> np.ndarray:
+        """[...]: for observations [..., obs_dim], the cube nearest cube `i` (other than it)."""
+        cubes = self.cube_positions(obs)
+        gap = np.linalg.norm(cubes - cubes[..., i: i + 1, :], axis=-1)
+        gap[..., i] = np.inf
+        return gap.argmin(axis=-1)
+
+    def pair_obs(self, obs: np.ndarray, i: int, j: np.ndarray) -> np.ndarray:
+        """Observations [..., obs_dim] as a two-cube world's [..., 37]: the arm's proprioception, cube `i`,
+        then cube `j` [...] (per observation: its nearest neighbour, `nearest_cube`). What a cube-wise
+        controller that also sees the cube it might knock is given."""
+        obs = np.asarray(obs)
+        blocks = obs[..., PROPRIO_DIMS:].reshape(obs.shape[:-1] + (self.cubes, CUBE_DIMS))
+        other = np.take_along_axis(blocks, np.asarray(j)[..., None, None], axis=-2)[..., 0, :]
+        return np.concatenate([obs[..., :PROPRIO_DIMS], obs[..., self.cube_obs(i)], other], axis=-1)
+
+    def pair_state(self, states: np.ndarray, i: int, j: np.ndarray) -> np.ndarray:
+        """Planned states [..., state_dim] as a two-cube world's [..., 10]: effector, gripper, cube `i`,
+        cube `j` [...]."""
+        states = np.asarray(states)
+        other = np.take_along_axis(self.state_cubes(states), np.asarray(j)[..., None, None], axis=-2)[..., 0, :]
+        return np.concatenate([states[..., :4], states[..., self.cube_dims(i)], other.astype(states.dtype)], axis=-1)
+
+    def cube_view(self, obs: np.ndarray, states: np.ndarray, i: int, cubes: int) -> tuple[np.ndarray, np.ndarray]:
+        """(observation, planned state) of this world as a `cubes`-cube controller working on cube `i`
+        sees them: cube-single's (the arm and cube `i`) or cube-double's (and the cube nearest cube `i`
+        in `obs`, held where `states` has it)."""
+        if cubes == 1:
+            return self.one_cube_obs(obs, i), self.one_cube_state(states, i)
+        if cubes == 2:
+            j = self.nearest_cube(obs, i)
+            return self.pair_obs(obs, i, j), self.pair_state(states, i, j)
+        raise ValueError(f"a cube-wise controller sees one or two cubes, not {cubes}")
+
     def active_cubes(self, plan: np.ndarray, shift: float = 0.03, carried: float = 0.005) -> np.ndarray:
         """[T]: at each frame of a plan [T, state_dim], the cube the arm works on: the one it carries (the
         fastest cube moving over `carried` metres to the next frame: a cube on its last centimetres down

@@ -62,6 +62,8 @@ class NetConfig:
     offsets: tuple[tuple[int, int], ...] = ()
     #: longest Fourier period of the offset features (world units)
     offset_period: float = 0.4
+    #: dims of the plan's last frame the network is conditioned on (the goal; () for none)
+    goal_dims: tuple[int, ...] = ()
 
     @property
     def horizon(self) -> int:
@@ -78,10 +80,23 @@ class NetConfig:
         Fourier features."""
         return len(self.offsets) * 3 * (1 + 2 * self.fourier)
 
+    @property
+    def goal_features(self) -> int:
+        """Numbers of the goal input (`goal_dims`): its offset from s0 scaled by 1 / `offset_period` and
+        its Fourier features, and the Fourier features of its absolute position."""
+        return len(self.goal_dims) * (1 + 4 * self.fourier)
+
     def extends(self, other: "NetConfig") -> bool:
-        """Whether this network is `other` with offset features added (a warm start copies `other`'s
-        weights and gives the new inputs zero weights, so it starts as the same function)."""
-        return not other.offsets and bool(self.offsets) and replace(self, offsets=(), offset_period=other.offset_period) == other
+        """Whether this network is `other` with offset features or a goal input added (a warm start copies
+        `other`'s weights and gives the new inputs zero weights, so it starts as the same function)."""
+        if self == other:
+            return False
+        bare = self
+        if bare.offsets and not other.offsets:
+            bare = replace(bare, offsets=(), offset_period=other.offset_period)
+        if bare.goal_dims and not other.goal_dims:
+            bare = replace(bare, goal_dims=())
+        return bare == other
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -90,7 +105,8 @@ class NetConfig:
     def from_dict(cls, raw: dict) -> "NetConfig":
         """The config a checkpoint's JSON stores (lists back to tuples; fields added since default)."""
         return cls(**{**raw, "extent": tuple(raw["extent"]),
-                      "offsets": tuple(tuple(int(i) for i in pair) for pair in raw.get("offsets", ()))})
+                      "offsets": tuple(tuple(int(i) for i in pair) for pair in raw.get("offsets", ())),
+                      "goal_dims": tuple(int(i) for i in raw.get("goal_dims", ()))})
 
 
 def level_embedding(levels: torch.Tensor, dim: int) -> torch.Tensor:
@@ -110,7 +126,8 @@ def fourier_features(xy: torch.Tensor, count: int, period: float) -> torch.Tenso
 
 class Denoiser(nn.Module):
     """x0-prediction transformer: (noisy tokens [B, N, Dk], levels [B, N], start [B, D], world frames
-    [B, N, k, D] implied by the noisy tokens) -> x0 [B, N, Dk]."""
+    [B, N, k, D] implied by the noisy tokens, with `goal_dims` the goal [B, len(goal_dims)]) -> x0
+    [B, N, Dk]."""
 
     def __init__(self, config: NetConfig):
         super().__init__()
@@ -131,6 +148,10 @@ class Denoiser(nn.Module):
         self.pos = nn.Parameter(torch.zeros(config.tokens, d))
         self.level = nn.Sequential(nn.Linear(d, d), nn.SiLU(), nn.Linear(d, d))
         self.start = nn.Sequential(nn.Linear(dim, d), nn.SiLU(), nn.Linear(d, d))
+        if config.goal_dims:
+            self.goal = nn.Sequential(nn.Linear(config.goal_features, d), nn.SiLU(), nn.Linear(d, d))
+            nn.init.zeros_(self.goal[2].weight)           # starts as the network without a goal input
+            nn.init.zeros_(self.goal[2].bias)
         layer = nn.TransformerEncoderLayer(d, config.heads, config.ffn, config.dropout, activation="gelu",
                                            batch_first=True, norm_first=True)
         self.body = nn.TransformerEncoder(layer, config.layers, enable_nested_tensor=False)
@@ -156,20 +177,33 @@ class Denoiser(nn.Module):
         feats = torch.cat([rel / period, fourier_features(rel, self.config.fourier, period)], dim=-1)
         return feats.flatten(-3)
 
+    def goal_input(self, goal: torch.Tensor, world: torch.Tensor) -> torch.Tensor:
+        """The goal's features [B, d_model] (`NetConfig.goal_features`), its offset taken from s0 (the last
+        frame of the history token in `world`)."""
+        c = self.config
+        dims = list(c.goal_dims)
+        rel = goal - world[:, 0, -1, dims]
+        feats = torch.cat([rel / c.offset_period, fourier_features(rel, c.fourier, c.offset_period),
+                           fourier_features(goal, c.fourier, c.fourier_period)], dim=-1)
+        return self.goal(feats)
+
     def load_extended(self, state: dict, old: NetConfig) -> None:
         """Load the weights of network `old`, which this one `extends`: the new offset inputs get zero
-        weights, so the output is unchanged until training uses them."""
+        weights and a new goal input a zero output layer, so the output is unchanged until training uses
+        them."""
         if not self.config.extends(old):
             raise ValueError(f"network {self.config} does not extend {old}")
-        state = dict(state)
-        weight = state["inp.weight"]
-        grown = torch.zeros_like(self.inp.weight)
-        grown[:, :weight.shape[1]] = weight          # the offset inputs come after all the old ones
-        state["inp.weight"] = grown
-        self.load_state_dict(state)
+        merged = self.state_dict()
+        for key, value in state.items():
+            if key == "inp.weight":
+                grown = torch.zeros_like(self.inp.weight)
+                grown[:, :value.shape[1]] = value     # the offset inputs come after all the old ones
+                value = grown
+            merged[key] = value
+        self.load_state_dict(merged)
 
     def forward(self, x: torch.Tensor, levels: torch.Tensor, start: torch.Tensor,
-                world: torch.Tensor) -> torch.Tensor:
+                world: torch.Tensor, goal: torch.Tensor | None = None) -> torch.Tensor:
         feats = [x, fourier_features(world, self.config.fourier, self.config.fourier_period).flatten(-2)]
         if self.config.grid_dim:
             feats.append(self.map_features(world[..., :2]))
@@ -177,4 +211,8 @@ class Denoiser(nn.Module):
             feats.append(self.offset_features(world))
         h = self.inp(torch.cat(feats, dim=-1)) + self.pos + self.level(level_embedding(levels, self.config.d_model))
         h = h + self.start(start).unsqueeze(1)
+        if self.config.goal_dims:
+            if goal is None:
+                raise ValueError("this network is goal-conditioned: it needs the goal of every row")
+            h = h + self.goal_input(goal, world).unsqueeze(1)
         return self.out(self.norm(self.body(h)))

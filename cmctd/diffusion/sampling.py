@@ -55,6 +55,8 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     hist_tok = torch.where(has_hist.view(-1, 1), hist.reshape(b, -1), noise[:, 0])
     hist_level = torch.where(has_hist, 0, NUM_LEVELS - 1).view(-1, 1)
     targets = torch.as_tensor(request.targets, dtype=torch.float32)
+    # a goal-conditioned network is told the target's numbers it was trained on (the rows' targets)
+    goal = targets[:, list(c.goal_dims)] if c.goal_dims else None
     kinds = torch.as_tensor(request.kinds, dtype=torch.long)
     mask = None if request.mask is None else torch.as_tensor(request.mask, dtype=torch.float32)
     push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL / len(schedule.levels)).view(-1, 1, 1)
@@ -77,7 +79,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         tokens = torch.cat([hist_tok.unsqueeze(1), x], dim=1)
         lv = torch.cat([hist_level, torch.full((b, c.plan_tokens), level, dtype=torch.long)], dim=1)
         start_in, world = norm.net_inputs(tokens, starts, c.frame_stack)
-        x0 = model.net(tokens, lv, start_in, world)[:, 1:]
+        x0 = model.net(tokens, lv, start_in, world, goal)[:, 1:]
         if guided or request.hold is not None:
             frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
             if guided:

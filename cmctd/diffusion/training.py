@@ -6,7 +6,8 @@ level half of the time and draw one each otherwise (Diffusion Forcing); the hist
 time (stitching), fully noised 30 % (a root plan with no past) and at a random level 30 %. Windows whose
 s0 lies in the first frames have no full history and always get the noised one. A fraction
 `TrainConfig.first_frame` of the windows starts at an episode's first state (a reset): where every cube
-evaluation task starts, and otherwise one window in ~800 of a 1001-step episode. The loss is the MSE of
+evaluation task starts, and otherwise one window in ~800 of a 1001-step episode. A goal-conditioned network
+(`NetConfig.goal_dims`) is given those numbers of the window's last frame. The loss is the MSE of
 the predicted clean plan tokens. AdamW with warm-up and cosine decay; the saved weights are an EMA.
 A run saves its state as it goes (`training_state`) and the same run started again goes on from it.
 """
@@ -93,7 +94,7 @@ def _levels(rng: torch.Generator, n: int, config: NetConfig, full_history: torch
 
 def init_mismatch(init: NetConfig, net: NetConfig) -> str | None:
     """Why a model with network `init` cannot start a training of network `net` (None: it can: the same
-    network, or `net` is `init` with offset features added)."""
+    network, or `net` is `init` with offset features or a goal input added)."""
     if init == net or net.extends(init):
         return None
     return (f"the initial model has another network ({init.layers} layers, width {init.d_model}, "
@@ -143,11 +144,13 @@ class Trainer:
         x_t = add_noise(x0, noise, levels, self.abar)
         start, world = self.norm.net_inputs(x_t, torch.as_tensor(s0, dtype=torch.float32),
                                             self.net_config.frame_stack)
-        return x_t, levels, start, world, x0
+        goal = (torch.as_tensor(frames[:, -1, list(self.net_config.goal_dims)], dtype=torch.float32)
+                if self.net_config.goal_dims else None)
+        return x_t, levels, start, world, goal, x0
 
     def _loss(self, net: Denoiser, batch) -> torch.Tensor:
-        x_t, levels, start, world, x0 = batch
-        pred = net(x_t, levels, start, world)
+        x_t, levels, start, world, goal, x0 = batch
+        pred = net(x_t, levels, start, world, goal)
         return ((pred[:, 1:] - x0[:, 1:]) ** 2).mean()
 
     def lr_at(self, step: int) -> float:

@@ -196,8 +196,10 @@ def save_controller(c: GoalController, path: Path) -> str:
 
 
 def load_controller(path: Path, world: Any) -> GoalController:
-    """Read a controller checkpoint for `world`; a missing, damaged or foreign file is one `UserError`."""
-    payload = read_payload(path, f"train one with `cmctd-cluster train-controller --env {world.name}`")
+    """Read a controller checkpoint for `world` (or for one of the worlds of a tuple: the one it was trained
+    on); a missing, damaged or foreign file is one `UserError`."""
+    worlds = tuple(world) if isinstance(world, (tuple, list)) else (world,)
+    payload = read_payload(path, f"train one with `cmctd-cluster train-controller --env {worlds[0].name}`")
     try:
         if payload.get("format") not in FORMATS:
             raise UserError(f"checkpoint {path} is not a controller")
@@ -214,8 +216,10 @@ def load_controller(path: Path, world: Any) -> GoalController:
         raise UserError(f"cannot read controller {path} ({type(e).__name__}); it is damaged") from None
     if _hash(payload) != recorded:
         raise UserError(f"controller {path} fails its content hash; it is damaged")
-    if payload["world"] != world.name:
-        raise UserError(f"controller {path} was trained on {payload['world']!r}, not {world.name!r}")
+    world = next((w for w in worlds if w.name == payload["world"]), None)
+    if world is None:
+        raise UserError(f"controller {path} was trained on {payload['world']!r}, not "
+                        f"{' or '.join(repr(w.name) for w in worlds)}")
     net.eval()
     return GoalController(world, config, net, norm, json.loads(payload["info"]), recorded)
 

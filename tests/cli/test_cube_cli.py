@@ -160,6 +160,28 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
     assert len(err) == 2 and "not the move planner" in err[0] and "--whole-plans" in err[0]
 
 
+def test_a_two_cube_controller_trains_on_every_cube_with_its_nearest_neighbour(tmp_path):
+    """`train-controller --env cube-double --shares-of cube-triple`: each cube of each episode, with the
+    cube nearest it at each step, is one two-cube episode; the file is a cube-double controller that the
+    move search loads as its stack controller."""
+    from cmctd.cluster.cli import main
+    from cmctd.cube import data as play_data
+    from cmctd.cube.files import load_cube_setup
+    from cmctd.cube.world import load_cube_world
+
+    triple = load_cube_world("cube-triple")
+    data = play_data.play_episodes(triple, seed=0, split="val", first=0, count=1)
+    path = tmp_path / f"{triple.dataset_name}.npz"
+    dataset_file.save_dataset(path, data, triple.name)
+    dataset_file.save_dataset(val_path(path), data, triple.name)
+    out = tmp_path / "pairs.pt"
+    assert main(["train-controller", "--env", "cube-double", "--shares-of", "cube-triple", "--dataset", str(path),
+                 "--steps", "3", "--batch", "16", "--threads", "1", "--arm-frame", "--out", str(out)]) == 0
+    setup = load_cube_setup("cube-quadruple", stack_controller=out)
+    assert setup.stack_controller.world.name == "cube-double" and setup.stack_controller.config.arm_frame
+    assert setup.stack_controller.info["episodes"] == 3 and setup.controller.world.name == "cube-single"
+
+
 def test_a_one_cube_controller_trains_on_every_cubes_share_of_a_multi_cube_world(tmp_path, capsys):
     """`train-controller --env cube-single --shares-of cube-double`: each cube of each episode is one
     one-cube episode (the arm and that cube), so the controller trains on twice the episodes; it is a
@@ -182,7 +204,7 @@ def test_a_one_cube_controller_trains_on_every_cubes_share_of_a_multi_cube_world
     assert controller.config.arm_frame and controller.info["data"] == ["cube-double"]
     assert controller.info["episodes"] == 2 and controller.info["command"].endswith("--shares-of cube-double --arm-frame")
     capsys.readouterr()
-    assert main(["train-controller", "--env", "cube-double", "--shares-of", "cube-triple"]) == 2
-    assert main(["train-controller", "--env", "cube-single", "--shares-of", "cube-single"]) == 2
+    assert main(["train-controller", "--env", "cube-triple", "--shares-of", "cube-quadruple"]) == 2
+    assert main(["train-controller", "--env", "cube-double", "--shares-of", "cube-double"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("--shares-of" in line for line in err)

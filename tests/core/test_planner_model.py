@@ -223,3 +223,48 @@ def test_shipped_checkpoints_load(maze):
     plans = sample(model, [load_world(maze).geometry.ij_to_xy((1, 1))], [0.0, 0.0], 1.0,
                    rng=np.random.default_rng(0), steps=4)
     assert plans.shape == (1, 101, 2) and np.isfinite(plans).all()
+
+
+def test_a_goal_conditioned_network_is_told_its_windows_last_frame_and_the_requests_target():
+    """`goal_dims` (the cube move planner): training gives the network those numbers of the window's last
+    frame, sampling the request's target; a warm start from the network without it is the same function."""
+    from dataclasses import replace
+
+    from cmctd.diffusion.model import Normalizer, PlannerModel
+    from cmctd.diffusion.network import Denoiser, NetConfig
+    from cmctd.diffusion.request import make_request
+    from cmctd.diffusion.sampling import denoise, draw_noise
+    from cmctd.diffusion.training import TrainConfig, Trainer, init_mismatch
+
+    plain = NetConfig(state_dim=7, grid_dim=0, fourier_period=1.0, plan_tokens=3, layers=1, d_model=32, ffn=64)
+    config = replace(plain, goal_dims=(4, 5, 6))
+    assert config.extends(plain) and not plain.extends(config) and init_mismatch(plain, config) is None
+    old = Denoiser(plain).eval()
+    net = Denoiser(config)
+    net.load_extended(old.state_dict(), plain)
+    x = torch.randn(2, config.tokens, config.frame_stack * 7)
+    levels, start = torch.randint(0, 100, (2, config.tokens)), torch.randn(2, 7)
+    frames = torch.rand(2, config.tokens, config.frame_stack, 7)
+    with torch.no_grad():
+        assert torch.allclose(net.eval()(x, levels, start, frames, torch.rand(2, 3)), old(x, levels, start, frames))
+    with pytest.raises(ValueError, match="goal-conditioned"):
+        net(x, levels, start, frames)
+
+    episodes = np.cumsum(np.random.default_rng(0).normal(0, 0.01, (4, 60, 7)), axis=1)
+    trainer = Trainer(episodes[:3], episodes[3:], config, TrainConfig(steps=2, batch=4, val_batch=4, threads=1), "t")
+    rng = np.random.default_rng(3)
+    drawn, _, _ = trainer.sampler.draw(np.random.default_rng(3), 4)
+    *_, goal, _ = trainer._batch(trainer.sampler, rng, torch.Generator().manual_seed(0), 4)
+    assert torch.allclose(goal, torch.as_tensor(drawn[:, -1, 4:7], dtype=torch.float32))
+
+    torch.nn.init.normal_(net.goal[2].weight)                 # a network that reads its goal
+    model = PlannerModel(net.eval(), Normalizer(np.zeros(7), np.ones(7), np.full(7, 0.01)), "t")
+    starts = np.zeros((2, 7))
+    targets = starts.copy()
+    targets[1, 4:7] = 0.2                                     # two rows, two targets, no guidance
+    request = make_request(starts, targets, 0.0, "goal", dim=7)
+    noise = draw_noise(model, 1, np.random.default_rng(0)).repeat(2, 1, 1)
+    plans = denoise(model, request, noise, steps=4)
+    assert not np.allclose(plans[0], plans[1])
+    same = denoise(model, make_request(starts, np.repeat(targets[:1], 2, axis=0), 0.0, "goal", dim=7), noise, steps=4)
+    assert np.allclose(same[0], same[1])

@@ -135,3 +135,46 @@ def test_a_stack_move_runs_on_the_stack_controller_and_a_table_move_on_the_table
         assert stack.calls > 0 and table.calls == calls
     finally:
         ep.close()
+
+
+class _SeeingController(_StillController):
+    """Records what it is shown."""
+
+    def __init__(self, world):
+        super().__init__(world)
+        self.seen = []
+
+    def act(self, obs, goal_states, steps=None):
+        self.seen.append((np.array(obs[0]), np.array(goal_states[0])))
+        return super().act(obs, goal_states, steps)
+
+
+def test_a_two_cube_stack_controller_sees_the_moved_cube_and_its_nearest_neighbour():
+    """A cube-double controller run cube-wise in cube-triple (`CubeWorld.cube_view`) is shown the arm, the
+    cube the plan moves and the cube nearest it, and is asked to hold that neighbour where the plan does."""
+    from cmctd.cube.episode import CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world("cube-triple")
+    table, stack = _CountingController(load_cube_world("cube-single")), _SeeingController(load_cube_world("cube-double"))
+    ep = CubeEpisode(world, 2, table, seed=0, stack_controller=stack)
+    try:
+        ep.stop_misplaced = False
+        start = ep.start_state
+        cubes = world.state_cubes(start)
+        near = world.nearest_cube(ep.ob, 0)
+        gaps = np.linalg.norm(cubes - cubes[0], axis=-1)
+        assert near == int(np.argsort(gaps)[1])
+        plan = np.repeat(start[None], 21, axis=0)    # cube 0 planned onto its nearest neighbour
+        onto = cubes[near] + [0.0, 0.0, 0.04]
+        plan[:, world.cube_dims(0)] += np.linspace(0, 1, 21)[:, None] * (onto - cubes[0])
+        first = np.array(ep.ob)
+        ep.follow(plan)
+        obs, goal = stack.seen[0]
+        assert obs.shape == (37,) and goal.shape == (10,)
+        assert np.allclose(goal[4:7], plan[10, world.cube_dims(0)])     # the subgoal 10 frames ahead
+        assert np.allclose(goal[7:10], cubes[near])                     # the neighbour held in place
+        assert np.array_equal(obs[:19], first[:19]) and np.array_equal(obs[19:28], first[world.cube_obs(0)])
+        assert np.array_equal(obs[28:], first[world.cube_obs(int(near))])
+    finally:
+        ep.close()
