@@ -3,7 +3,8 @@ oracle passes through on each task, how good are the move planner's candidates f
 move, and does the best one, tracked from the real state, put the cube where it should go?
 
     python benchmarks/cube_moves.py [--env cube-double,cube-triple,cube-quadruple] [--tasks 1-5]
-                                    [--seeds 0-1] [--candidates 30] [--out runs/bench/cube_moves.json]
+                                    [--seeds 0-1] [--candidates 30] [--checkpoint MOVES.pt] [--guidance-set 1,2,4]
+                                    [--stack-controller C.pt] [--out runs/bench/cube_moves.json]
 
 For every move of the oracle's move-by-move solution (`cube_tracking.oracle_moves`) a fresh episode
 tracks the oracle's earlier moves with the shipped move controller, then, from the real state reached,
@@ -56,7 +57,7 @@ def held_before_lift(plan: np.ndarray, dims: slice) -> bool:
 
 
 def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], index: int, candidates: int,
-               rng: np.random.Generator) -> dict:
+               rng: np.random.Generator, settings: PlannerSettings = PlannerSettings()) -> dict:
     world = setup.world
     episode = CubeEpisode(world, task, setup.extras["controller"], seed=seed,
                           stack_controller=setup.extras.get("stack_controller"))
@@ -69,7 +70,7 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
         dims = world.cube_dims(cube)
         target = oracle[-1, dims].copy()        # where the oracle put it, at its resting height (table or stack)
         target[2] = TABLE_Z + CUBE_SIZE * max(0, round((target[2] - TABLE_Z) / CUBE_SIZE))
-        spec = replace(search_spec(setup, PlannerSettings()), target=tuple(map(float, episode.target)))
+        spec = replace(search_spec(setup, settings), target=tuple(map(float, episode.target)))
         objective = setup.knowledge.objective(spec)
         history = np.asarray(episode.states[-(server.frame_stack + 1):])
         request = objective.move_request(history, [Move(cube, tuple(map(float, target)), True)], candidates)
@@ -107,11 +108,17 @@ def main() -> None:
     ap.add_argument("--tasks", type=int_list, default=[1, 2, 3, 4, 5])
     ap.add_argument("--seeds", type=int_list, default=[0, 1])
     ap.add_argument("--candidates", type=int, default=30)
+    ap.add_argument("--checkpoint", type=Path, default=None, help="move planner (default: the shipped one)")
+    ap.add_argument("--stack-controller", type=Path, default=None, help="stack controller (default: the shipped one)")
+    ap.add_argument("--guidance-set", type=lambda t: tuple(float(x) for x in t.split(",")), default=None,
+                    help="guidance scales, comma-separated (default: the cube worlds' set)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench/cube_moves.json"))
     args = ap.parse_args()
     rows, summary = [], []
+    settings = PlannerSettings(checkpoint=args.checkpoint, guidance_set=args.guidance_set)
     for env_name in args.env.split(","):
-        setup = FAMILY.load(env_name, PlannerSettings(), {})
+        setup = FAMILY.load(env_name, settings,
+                            {"stack_controller": args.stack_controller})
         server = ModelServer(setup.model)
         t0 = time.perf_counter()
         mine = []
@@ -120,7 +127,7 @@ def main() -> None:
                 moves, _, _ = oracle_moves(setup.world, task, seed, 0.0)
                 rng = np.random.default_rng(seed)
                 for index in range(len(moves)):
-                    row = {"env": env_name, **check_move(setup, server, task, seed, moves, index, args.candidates, rng)}
+                    row = {"env": env_name, **check_move(setup, server, task, seed, moves, index, args.candidates, rng, settings)}
                     mine.append(row)
                     print(json.dumps(row), flush=True)
         rows += mine

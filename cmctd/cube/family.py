@@ -49,8 +49,10 @@ class CubeFamily:
         WorldOption("--stack-controller", "stack_controller", "cube worlds: the move search's controller for "
                     "moves from or onto a stack (default: the one train-controller --shares-of wrote, else the "
                     "shipped one; 'none': cube-single's controller for every move, the ablation)", path=True),
-        WorldOption("--no-plan-cache", "no_plan_cache", "cube worlds, ablation: sample every move instead of "
-                    "reusing moves the search solved before"),
+        WorldOption("--plan-cache", "plan_cache", "cube worlds: reuse the moves the episode's searches solved "
+                    "before instead of sampling them again (the paper's plan cache; off by default since the "
+                    "move planner is conditioned on its target: the same planning time, and 92 against 100 %% "
+                    "on cube-quadruple, docs/results.md)"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
         WorldOption("--whole-plans", "whole_plans", "cube worlds, ablation: search plans of the whole "
@@ -72,7 +74,7 @@ class CubeFamily:
 
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),
-                                hold=not options.get("no_hold"), plan_cache=not options.get("no_plan_cache"),
+                                hold=not options.get("no_hold"), plan_cache=bool(options.get("plan_cache")),
                                 moves=not options.get("whole_plans"), stack_controller=options.get("stack_controller"))
         defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=GOAL_TOLERANCE, shortcut=False, retry=True,
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],

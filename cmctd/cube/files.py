@@ -46,7 +46,7 @@ class CubeSetup:
 
 
 def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
-                    hold: bool = True, plan_cache: bool = True, moves: bool = True,
+                    hold: bool = True, plan_cache: bool = False, moves: bool = True,
                     stack_controller: Path | str | None = None) -> CubeSetup:
     """The env's planner, knowledge (`hold`: sample under the hold rule; `plan_cache`: searches reuse
     solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by

@@ -40,21 +40,22 @@ class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
     (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
     hold rule (`hold_rule`; off is the ablation); plan_cache: whether the searches of an episode reuse the
-    one-cube moves they solved before (`cmctd.cube.plan_cache`; off is the ablation); key: a content hash
+    one-cube moves they solved before (`cmctd.cube.plan_cache`, the paper's; off by default since the
+    move planner is conditioned on its target, which solved as many runs without it in the same time); key: a content hash
     (workers cache by it)."""
 
     world: CubeWorld
     speed: float
     rules: CubeRules = CubeRules()
     hold: bool = True
-    plan_cache: bool = True
+    plan_cache: bool = False
     mode: str = "data"
     key: str = ""
     source: str = ""
     workspace: "Workspace | None" = None
 
     @classmethod
-    def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = True) -> "CubeKnowledge":
+    def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = False) -> "CubeKnowledge":
         """What the planner checkpoint `model` learned (the data's top speed; a move planner's workspace)."""
         speed = float(model.info["speed"])
         key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
@@ -97,7 +98,7 @@ class CubeKnowledge:
     def describe(self) -> dict:
         return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
                 "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold,
-                "search": "moves" if self.moves else "plans",
+                "plan_cache": self.plan_cache, "search": "moves" if self.moves else "plans",
                 **({"workspace": self.workspace.to_dict()} if self.workspace is not None else {})}
 
     def executed_steps(self, plan: np.ndarray, planned: int) -> int:

@@ -83,7 +83,7 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     files = ["--checkpoint", str(planner), "--controller", str(controller), "--whole-plans"]
     out = tmp_path / "eval"
     assert main(["eval", "--env", world.name, "--planner", "online,replan,df", "--tasks", "2", "--seeds", "0",
-                 "--budget", "2", "--samples", "6", "--max-steps", "30", "--out", str(out), *files]) == 0
+                 "--budget", "2", "--samples", "6", "--max-steps", "30", "--plan-cache", "--out", str(out), *files]) == 0
     text = capsys.readouterr().out
     assert "cube-single" in text and "online" in text and "df" in text
     results = json.loads((out / "results.json").read_text())
@@ -91,7 +91,7 @@ def test_cube_eval_and_plan_commands_run_end_to_end(single, tmp_path, capsys):
     assert all(0 <= s["success_pct"] <= 100 for s in results["summaries"])
     assert [r["query"] for r in results["runs"]] == ["task2"] * 3
     assert all(0 < r["steps"] <= 30 and isinstance(r["success"], bool) for r in results["runs"])
-    assert "cache_hits" in results["runs"][0]["stats"]
+    assert "cache_hits" in results["runs"][0]["stats"] and results["knowledge_detail"]["plan_cache"]
     assert results["command"].startswith("cmctd-cluster eval --env cube-single") and results["knowledge_detail"]["hold"]
     assert results["planner_checkpoint"] == load_checkpoint(planner).content_hash
     from importlib.metadata import version
@@ -137,6 +137,7 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
                  "--out", str(moves)]) == 0
     model = load_checkpoint(moves, "cube-moves")
     assert model.config.state_dim == 7 and model.info["moves_from"] == "cube-single"
+    assert model.config.goal_dims == (4, 5, 6)                    # told where its cube is to go
     assert set(model.info["workspace"]) == {"low", "high", "table_z"} and model.info["speed"] > 0
     assert main(["train", "--env", world.name, "--moves", "--dataset", str(path), "--steps", "2", *tiny,
                  "--init", str(moves), "--out", str(tmp_path / "again.pt")]) == 0
@@ -149,6 +150,7 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
                  "--controller", str(controller), "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
     assert results["knowledge_detail"]["search"] == "moves"
+    assert not results["knowledge_detail"]["plan_cache"]          # the cache is off unless --plan-cache
     assert [r["planner"] for r in results["runs"]] == ["online", "replan", "df"]
     assert all(r["world"] == "cube-double" and 0 < r["steps"] <= 30 for r in results["runs"])
     assert main(["train", "--env", world.name, "--dataset", str(path), "--steps", "2", *tiny, "--out", str(whole)]) == 0

@@ -14,7 +14,7 @@ DOUBLE = load_cube_world("cube-double")
 
 
 def _objective(goal, world=DOUBLE, speed=0.025):
-    knowledge = CubeKnowledge(world, speed, workspace=SPACE)
+    knowledge = CubeKnowledge(world, speed, workspace=SPACE, plan_cache=True)
     spec = SearchSpec(target=tuple(np.ravel(goal)), guidance=(1.0, 2.0, 4.0), tolerance=0.04)
     return knowledge.objective(spec)
 
@@ -291,7 +291,7 @@ def test_the_searches_of_one_episode_share_its_plan_cache_and_count_their_own_us
     first search stored; each search's statistics count its own hits; a search with no memory, or with
     the cache off, starts empty."""
     goal = np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]])
-    knowledge = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE)
+    knowledge = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=True)
     spec = SearchSpec(target=tuple(np.ravel(goal)), guidance=(1.0,), tolerance=0.04)
     memory = knowledge.memory()
     first = knowledge.objective(spec, memory)

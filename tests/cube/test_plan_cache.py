@@ -72,7 +72,7 @@ def test_the_objective_stores_successful_moves_and_recalls_them_shifted(move):
 
 def test_the_other_cubes_are_held_where_they_are():
     world = load_cube_world("cube-double")
-    knowledge = CubeKnowledge(world, 0.03)
+    knowledge = CubeKnowledge(world, 0.03, plan_cache=True)
     start = np.r_[0.4, 0.0, 0.2, 0.5, 0.40, 0.10, 0.02, 0.40, -0.10, 0.02]
     plan = np.repeat(start[None], 21, axis=0)
     plan[:, 4:7] += np.linspace(0, 1, 21)[:, None] * np.r_[0.10, 0.0, 0.0]      # cube 0 carried 10 cm,
