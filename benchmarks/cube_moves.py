@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from cube_tracking import oracle_moves  # noqa: E402
 
-from cmctd.cluster.commands.options import int_list  # noqa: E402
+from cmctd.cluster.commands.options import float_list, int_list  # noqa: E402
 
 from cmctd.cube.episode import CubeEpisode  # noqa: E402
 from cmctd.cube.family import FAMILY  # noqa: E402
@@ -110,7 +110,7 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=30)
     ap.add_argument("--checkpoint", type=Path, default=None, help="move planner (default: the shipped one)")
     ap.add_argument("--stack-controller", type=Path, default=None, help="stack controller (default: the shipped one)")
-    ap.add_argument("--guidance-set", type=lambda t: tuple(float(x) for x in t.split(",")), default=None,
+    ap.add_argument("--guidance-set", type=float_list, default=None,
                     help="guidance scales, comma-separated (default: the cube worlds' set)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench/cube_moves.json"))
     args = ap.parse_args()

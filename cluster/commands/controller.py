@@ -110,8 +110,8 @@ def run(args: argparse.Namespace) -> int:
 
 def run_shares(args: argparse.Namespace, world, source) -> int:
     """A cube-wise controller trained on every cube's share of `source`'s play data: cube-single's
-    (`CubeWorld.one_cube_obs`: the arm's proprioception and cube i, for each i) or cube-double's
-    (`CubeWorld.pair_obs`: and, at each step, the cube nearest cube i); by default written where the
+    (the arm's proprioception and cube i, for each i) or cube-double's (and, at each step, the cube
+    nearest cube i): `CubeWorld.cube_view`, as execution shows them; by default written where the
     move search looks for its stack controller (`cube-stack-controller.pt`). Its judge is the oracle's
     moves tracked cube-wise (`benchmarks/cube_tracking.py`): the source world's states cannot be
     restored in the smaller env that `evaluate_controller` runs."""
@@ -127,8 +127,7 @@ def run_shares(args: argparse.Namespace, world, source) -> int:
     for p in (path, val_path(path)):
         d = play_data.load_play(p, source)
         obs, acts = play_data.episodes(d, "observations"), play_data.episodes(d, "actions")
-        views = [source.one_cube_obs(obs, i) if world.cubes == 1 else source.pair_obs(obs, i, source.nearest_cube(obs, i))
-                 for i in range(source.cubes)]
+        views = [source.cube_view(obs, None, i, world.cubes)[0] for i in range(source.cubes)]
         parts += [np.concatenate(views), np.concatenate([acts] * source.cubes)]
     _train(args, world, out, tuple(parts), f" --shares-of {source.name}" + (" --arm-frame" if args.arm_frame else ""),
            data=[source.name], arm_frame=args.arm_frame)

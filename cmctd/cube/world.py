@@ -166,15 +166,16 @@ class CubeWorld:
         other = np.take_along_axis(self.state_cubes(states), np.asarray(j)[..., None, None], axis=-2)[..., 0, :]
         return np.concatenate([states[..., :4], states[..., self.cube_dims(i)], other.astype(states.dtype)], axis=-1)
 
-    def cube_view(self, obs: np.ndarray, states: np.ndarray, i: int, cubes: int) -> tuple[np.ndarray, np.ndarray]:
+    def cube_view(self, obs: np.ndarray, states: np.ndarray | None, i: int,
+                  cubes: int) -> tuple[np.ndarray, np.ndarray | None]:
         """(observation, planned state) of this world as a `cubes`-cube controller working on cube `i`
         sees them: cube-single's (the arm and cube `i`) or cube-double's (and the cube nearest cube `i`
-        in `obs`, held where `states` has it)."""
+        in `obs`, held where `states` has it); None for the state when `states` is None (training data)."""
         if cubes == 1:
-            return self.one_cube_obs(obs, i), self.one_cube_state(states, i)
+            return self.one_cube_obs(obs, i), None if states is None else self.one_cube_state(states, i)
         if cubes == 2:
             j = self.nearest_cube(obs, i)
-            return self.pair_obs(obs, i, j), self.pair_state(states, i, j)
+            return self.pair_obs(obs, i, j), None if states is None else self.pair_state(states, i, j)
         raise ValueError(f"a cube-wise controller sees one or two cubes, not {cubes}")
 
     def active_cubes(self, plan: np.ndarray, shift: float = 0.03, carried: float = 0.005) -> np.ndarray:

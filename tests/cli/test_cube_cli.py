@@ -162,20 +162,27 @@ def test_the_move_planner_and_controller_train_and_run_every_cube_world(single, 
     assert len(err) == 2 and "not the move planner" in err[0] and "--whole-plans" in err[0]
 
 
+def _one_episode_dataset(tmp_path, name: str):
+    """A play dataset of one episode of cube world `name` (the same one as its validation split); its path."""
+    from cmctd.cube import data as play_data
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world(name)
+    data = play_data.play_episodes(world, seed=0, split="val", first=0, count=1)
+    path = tmp_path / f"{world.dataset_name}.npz"
+    dataset_file.save_dataset(path, data, world.name)
+    dataset_file.save_dataset(val_path(path), data, world.name)
+    return path
+
+
 def test_a_two_cube_controller_trains_on_every_cube_with_its_nearest_neighbour(tmp_path):
     """`train-controller --env cube-double --shares-of cube-triple`: each cube of each episode, with the
     cube nearest it at each step, is one two-cube episode; the file is a cube-double controller that the
     move search loads as its stack controller."""
     from cmctd.cluster.cli import main
-    from cmctd.cube import data as play_data
     from cmctd.cube.files import load_cube_setup
-    from cmctd.cube.world import load_cube_world
 
-    triple = load_cube_world("cube-triple")
-    data = play_data.play_episodes(triple, seed=0, split="val", first=0, count=1)
-    path = tmp_path / f"{triple.dataset_name}.npz"
-    dataset_file.save_dataset(path, data, triple.name)
-    dataset_file.save_dataset(val_path(path), data, triple.name)
+    path = _one_episode_dataset(tmp_path, "cube-triple")
     out = tmp_path / "pairs.pt"
     assert main(["train-controller", "--env", "cube-double", "--shares-of", "cube-triple", "--dataset", str(path),
                  "--steps", "3", "--batch", "16", "--threads", "1", "--arm-frame", "--out", str(out)]) == 0
@@ -190,15 +197,10 @@ def test_a_one_cube_controller_trains_on_every_cubes_share_of_a_multi_cube_world
     cube-single controller the move search can run cube-wise. Anything but cube-single from a multi-cube
     world is one line."""
     from cmctd.cluster.cli import main
-    from cmctd.cube import data as play_data
     from cmctd.cube.world import load_cube_world
     from cmctd.planning.goal_controller import load_controller
 
-    double = load_cube_world("cube-double")
-    data = play_data.play_episodes(double, seed=0, split="val", first=0, count=1)
-    path = tmp_path / f"{double.dataset_name}.npz"
-    dataset_file.save_dataset(path, data, double.name)
-    dataset_file.save_dataset(val_path(path), data, double.name)
+    path = _one_episode_dataset(tmp_path, "cube-double")
     out = tmp_path / "shares.pt"
     assert main(["train-controller", "--env", "cube-single", "--shares-of", "cube-double", "--dataset", str(path),
                  "--steps", "3", "--batch", "16", "--threads", "1", "--arm-frame", "--out", str(out)]) == 0
