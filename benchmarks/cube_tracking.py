@@ -34,13 +34,14 @@ from cmctd.cube.episode import CubeEpisode
 from cmctd.cube.family import FAMILY
 from cmctd.cube.moves import clear, in_the_way, movable
 from cmctd.cube.reward import CUBE_SIZE as SIZE
-from cmctd.cube.reward import TABLE_Z
 from cmctd.cube.reward import GOAL_TOLERANCE as SUCCESS
+from cmctd.cube.reward import TABLE_Z
 from cmctd.cube.world import CubeWorld, quiet_reset
 from cmctd.planning.settings import PlannerSettings
 
-#: Env steps an oracle move may take before it is cut off, and the most moves a task may need.
+#: Env steps an oracle move may take before it is cut off; moves a task may take, per cube.
 MOVE_STEPS = 400
+MOVES_PER_CUBE = 3
 #: A temporary spot keeps this far (xy, metres) from every goal and every cube.
 CLEAR = 0.08
 
@@ -97,16 +98,20 @@ def next_move(cubes: np.ndarray, goals: np.ndarray, rng: np.random.Generator, bo
 
 class MoveOracle:
     """OGBench's `CubePlanOracle` in an env of its own, reset like the task's, planning one move at a time
-    (`next_move`) from the state it is in, or from a state copied into it (`plan_from`)."""
+    (`next_move`) from the state it is in, or from a state copied into it (`plan_from`). The oracle draws
+    its keyframes from numpy's global generator: it is seeded with `seed` until `close`, which puts the
+    generator back as it was."""
 
     def __init__(self, world: CubeWorld, task: int, seed: int, noise: float):
         from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
 
+        self._saved = np.random.get_state()
+        np.random.seed(seed)
         self.world = world
         self.env = world.make_env(max_episode_steps=100_000)
         self.ob, self.info = quiet_reset(self.env, seed=seed, options=dict(task_id=task))
         self.oracle = CubePlanOracle(env=self.env, noise=noise, noise_smoothing=0.5)
-        self.goals, self.rng, self.seed = goals_of(self.env, world.cubes), np.random.default_rng(seed), seed
+        self.goals, self.rng = goals_of(self.env, world.cubes), np.random.default_rng(seed)
         self.steps, self.success = 0, False
 
     def plan_from(self, env) -> None:
@@ -138,24 +143,22 @@ class MoveOracle:
 
     def close(self) -> None:
         self.env.close()
+        np.random.set_state(self._saved)
 
 
 def oracle_moves(world: CubeWorld, task: int, seed: int, noise: float) -> tuple[list[np.ndarray], bool, int]:
     """The oracle's moves on (task, seed), each a planned-state sequence [T, D] from where the move
     starts; whether the oracle solved the task and its env steps."""
-    saved = np.random.get_state()            # the oracle draws its keyframes from numpy's global generator
-    np.random.seed(seed)
     oracle = MoveOracle(world, task, seed, noise)
     try:
         moves = []
-        for _ in range(3 * world.cubes):
+        for _ in range(MOVES_PER_CUBE * world.cubes):
             plan = oracle.move()
             if plan is None:
                 break
             moves.append(plan)
         return moves, oracle.success, oracle.steps
     finally:
-        np.random.set_state(saved)
         oracle.close()
 
 
@@ -179,13 +182,11 @@ def track_replanned(world: CubeWorld, task: int, seed: int, controller, noise: f
                     stack_controller=None) -> tuple[int, bool, int]:
     """As a move search runs: each move planned by the oracle from the real state the controller left
     (copied into the oracle's env), then tracked, while steps remain. (moves, tracked, steps)."""
-    saved = np.random.get_state()
-    np.random.seed(seed)
     oracle = MoveOracle(world, task, seed, noise)
     episode = CubeEpisode(world, task, controller, seed=seed, stack_controller=stack_controller)
     try:
         moves = 0
-        while not episode.done and moves < 3 * world.cubes:
+        while not episode.done and moves < MOVES_PER_CUBE * world.cubes:
             oracle.plan_from(episode.env)
             plan = oracle.move()
             if plan is None:
@@ -194,7 +195,6 @@ def track_replanned(world: CubeWorld, task: int, seed: int, controller, noise: f
             moves += 1
         return moves, episode.success, episode.steps
     finally:
-        np.random.set_state(saved)
         oracle.close()
         episode.close()
 
