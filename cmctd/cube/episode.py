@@ -37,6 +37,19 @@ HELD = 0.04
 #: cube the next must go on) or a cube the arm knocked. The rest of the plan assumed it was right, so
 #: the plan is abandoned too.
 MISPLACED = 0.01
+#: Where the plan's gripper at the subgoal is open wider than the real one by over `REOPEN` (of the
+#: opening's 0-1 range), the gripper is commanded straight to the plan's opening: a grasp that closed on
+#: nothing is opened again (the play data hardly ever opens a closed gripper, so the learned controller
+#: does not).
+REOPEN = 0.2
+#: Gripper events: where the plan's gripper opening changes by over `GRIP_EVENT` a step (a grasp begins
+#: closing, a release begins opening). The subgoal does not reach past the next event until the effector
+#: is within `ARRIVE` metres of the planned one there, and the plan waits there for at most `WAIT` steps:
+#: the controller, shown a subgoal whose gripper is already open, opens it early (traced: a cube carried
+#: onto a stack let go 4 cm above its spot, bounced off and fell to the table).
+GRIP_EVENT = 0.02
+ARRIVE = 0.01
+WAIT = 30
 
 
 def check_tasks(tasks: list[int]) -> list[int]:
@@ -92,19 +105,26 @@ def stack_moves(cubes: np.ndarray, active: np.ndarray) -> np.ndarray:
 
 
 class SubgoalTracking:
-    """At env step k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
+    """At frame k of the plan the controller drives toward the planned state `SUBGOAL_STEPS` ahead,
     to be there in that many steps (the last one once the plan runs out, in the steps the plan has left;
     then for `SETTLE_STEPS` more steps, in one). Done after the plan, when the env terminates, or when a
     cube the plan carries is lost or one it has put down is misplaced (`LOST_STEPS`, `MISPLACED`: what is
     left of the plan no longer fits; `episode.stop_misplaced` False keeps following after a misplacement,
-    as a benchmark that has no planner to plan again does). A controller of fewer cubes than the world's
+    as a benchmark that has no planner to plan again does). Two rules on the gripper: the subgoal stops
+    at the next grasp or release until the effector is there (the frame waits, `ARRIVE`, `WAIT`), and a
+    gripper closed where the plan has it open is opened (`REOPEN`). A controller of fewer cubes than the world's
     runs cube-wise (`CubeWorld.cube_view`: the cube worked on, and its nearest neighbour); with
     the episode's `stack_controller`, the moves from or onto a stack (`stack_moves`) run on it.)"""
 
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, plan
         self.limit = len(plan) - 1 + SETTLE_STEPS
-        self.taken = 0
+        self.taken = 0                        # env steps so far
+        self.frame = 0                        # the plan's frame the tracking is at (held at a gripper event)
+        change = np.r_[np.abs(np.diff(plan[:, 3])) > GRIP_EVENT, False]          # plan[:, 3]: the gripper
+        self.events = np.flatnonzero(change & ~np.r_[False, change[:-1]])      # the first frame of each change
+        self.waited = np.zeros(len(self.events), dtype=int)
+        self.limit += WAIT * len(self.events)
         world = episode.world
         cubes = world.state_cubes(plan)                                                       # [T, n, 3]
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
@@ -122,15 +142,35 @@ class SubgoalTracking:
 
     def action(self) -> np.ndarray:
         ep = self.episode
-        ahead, togo = subgoal(self.taken, len(self.plan), SUBGOAL_STEPS)
+        ahead, togo = subgoal(self.frame, len(self.plan), SUBGOAL_STEPS)
+        event = self.next_event()
+        if event is not None and ahead > self.events[event]:
+            ahead = int(self.events[event])
+            togo = max(1, ahead - self.frame)
         ob, goal = ep.ob, self.plan[ahead]
         controller = ep.controller
         if self.cubewise:
-            frame = min(self.taken, len(self.plan) - 1)
+            frame = min(self.frame, len(self.plan) - 1)
             if self.on_stack is not None and self.on_stack[frame]:
                 controller = ep.stack_controller
             ob, goal = ep.world.cube_view(ob, goal, int(self.active[frame]), controller.world.cubes)
-        return np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
+        action = np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
+        grip, wanted = ep.world.plan_states(ep.ob)[3], self.plan[ahead, 3]
+        if wanted < grip - REOPEN:
+            action[4] = min(action[4], wanted - grip)
+        return action
+
+    def next_event(self) -> int | None:
+        """The index of the next gripper event within the subgoal's reach whose planned effector the real
+        one has not reached (nor waited `WAIT` steps for), else None."""
+        for k, e in enumerate(self.events):
+            if e < self.frame:
+                continue
+            if e > self.frame + SUBGOAL_STEPS or self.waited[k] >= WAIT:
+                return None
+            far = np.linalg.norm(self.episode.world.plan_states(self.episode.ob)[:3] - self.plan[e, :3]) > ARRIVE
+            return k if far else None
+        return None
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode
@@ -138,13 +178,20 @@ class SubgoalTracking:
         state = ep.world.plan_states(ob)
         ep.states.append(state)
         self.taken += 1
-        carried = self.carried[min(self.taken, len(self.plan) - 1)]
-        frame = min(self.taken, len(self.plan) - 1)
+        event = self.next_event()
+        if event is not None and self.frame >= self.events[event]:
+            self.waited[event] += 1
+        else:
+            self.frame += 1
+        carried = self.carried[min(self.frame, len(self.plan) - 1)]
+        frame = min(self.frame, len(self.plan) - 1)
         real, planned, before = ep.world.state_cubes([state, self.plan[frame], ep.states[-2]])      # [n, 3] each
         away = np.linalg.norm(real - state[:3], axis=-1) > HELD
         self.missing = np.where(carried & away, self.missing + 1, 0)
         off = (np.linalg.norm(real - planned, axis=-1) > MISPLACED) & (np.linalg.norm(real - before, axis=-1) <= CARRIED)
         self.misplaced = np.where(self.settled[frame] & off & ep.stop_misplaced, self.misplaced + 1, 0)
+        if self.frame >= len(self.plan) - 1 + SETTLE_STEPS:
+            return True
         lost = bool((self.missing >= LOST_STEPS).any() or (self.misplaced >= LOST_STEPS).any())
         if lost:
             ep.off_plan += 1

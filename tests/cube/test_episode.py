@@ -178,3 +178,70 @@ def test_a_two_cube_stack_controller_sees_the_moved_cube_and_its_nearest_neighbo
         assert np.array_equal(obs[28:], first[world.cube_obs(int(near))])
     finally:
         ep.close()
+
+
+class _ReachingController(_SeeingController):
+    """Moves the effector toward the goal's; the gripper: `grip` (0: left alone, 1: closing)."""
+
+    def __init__(self, world, grip: float = 0.0):
+        super().__init__(world)
+        self.grip = grip
+
+    def act(self, obs, goal_states, steps=None):
+        super().act(obs, goal_states, steps)
+        a = np.zeros((1, 5))
+        a[0, :3] = np.clip(10 * (goal_states[0][:3] - self.world.plan_states(obs[0])[:3]), -1, 1)
+        a[0, 4] = self.grip
+        return a
+
+
+def test_the_tracking_waits_for_the_effector_before_the_gripper_closes_or_opens(monkeypatch):
+    """A plan whose gripper starts closing at frame 20 with its effector out of the arm's reach: the
+    subgoal stops at frame 20's state (gripper still open) and the plan waits there `WAIT` steps before
+    it goes on; with the planned effector where the arm can hold it, nothing waits. (This test's
+    reaching controller sags 1.3 cm under its target, so it counts as arrived within 3 cm.)"""
+    from cmctd.cube import episode
+    from cmctd.cube.episode import SETTLE_STEPS, WAIT, CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    monkeypatch.setattr(episode, "ARRIVE", 0.03)
+    world = load_cube_world("cube-single")
+    seeing = _ReachingController(world)
+    ep = CubeEpisode(world, 1, seeing, seed=0)
+    try:
+        ep.stop_misplaced = False
+        here = np.repeat(ep.start_state[None], 61, axis=0)
+        here[20:, 3] = np.clip(here[20, 3] + np.linspace(0, 1, 41) * 10, 0, 1)
+        assert ep.follow(here).steps == 60 + SETTLE_STEPS
+        away = here.copy()
+        away[:, 0] += 0.5
+        seeing.seen.clear()
+        assert ep.follow(away).steps == 60 + SETTLE_STEPS + WAIT
+        goals = np.array([g for _, g in seeing.seen])
+        assert np.allclose(goals[10: 20 + WAIT], away[20]) and goals[20 + WAIT + 1, 3] > away[20, 3]
+    finally:
+        ep.close()
+
+
+@pytest.mark.parametrize("reopen", [True, False])
+def test_a_gripper_the_controller_keeps_closed_opens_where_the_plan_has_it_open(monkeypatch, reopen):
+    """A controller that keeps closing the gripper, on a plan whose gripper stays open (a grasp closed on
+    nothing, and the next move begins open): the gripper is commanded open to the plan's opening whenever
+    it is `REOPEN` more closed; with the rule off it closes."""
+    from cmctd.cube import episode
+    from cmctd.cube.episode import REOPEN, CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    if not reopen:
+        monkeypatch.setattr(episode, "REOPEN", 9.0)
+    world = load_cube_world("cube-single")
+    ep = CubeEpisode(world, 1, _ReachingController(world, grip=1.0), seed=0)
+    try:
+        ep.stop_misplaced = False
+        plan = np.repeat(ep.start_state[None], 41, axis=0)
+        plan[:, 3] = 0.0
+        ep.follow(plan)
+        last = np.array(ep.states)[-20:, 3]              # closed by up to 0.34 a step, opened again
+        assert (last.mean() <= REOPEN + 0.15) if reopen else (last.min() > 0.6)
+    finally:
+        ep.close()
