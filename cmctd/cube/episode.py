@@ -64,12 +64,13 @@ class CubeEpisode(Episode):
     env observed; plans [T, state_dim] are tracked by the learned controller (`SubgoalTracking`)."""
 
     def __init__(self, world: CubeWorld, task_id: int, controller: GoalController, *, max_steps: int | None = None,
-                 seed: int = 0, stack_controller: GoalController | None = None):
+                 seed: int = 0, stack_controller: GoalController | None = None, gripper_rules: bool = True):
         check_tasks([task_id])
         self.world = world
         self.task_id = task_id
         self.controller = controller
         self.stack_controller = stack_controller      # a one-cube controller's moves from or onto a stack
+        self.gripper_rules = gripper_rules            # `ARRIVE` / `WAIT` and `REOPEN` (off: the ablation)
         self.max_steps = max_steps or STEP_LIMITS[world.cubes]
         self.env = world.make_env(max_episode_steps=self.max_steps + 1)
         ob, info = quiet_reset(self.env, seed=seed, options=dict(task_id=task_id))
@@ -124,7 +125,8 @@ class SubgoalTracking:
         change = np.r_[np.abs(np.diff(plan[:, 3])) > GRIP_EVENT, False]          # plan[:, 3]: the gripper
         self.events = np.flatnonzero(change & ~np.r_[False, change[:-1]])      # the first frame of each change
         self.waited = np.zeros(len(self.events), dtype=int)
-        self.limit += WAIT * len(self.events)
+        self.wait = WAIT if episode.gripper_rules else 0
+        self.limit += self.wait * len(self.events)
         world = episode.world
         cubes = world.state_cubes(plan)                                                       # [T, n, 3]
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
@@ -156,7 +158,7 @@ class SubgoalTracking:
             ob, goal = ep.world.cube_view(ob, goal, int(self.active[frame]), controller.world.cubes)
         action = np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
         grip, wanted = ep.world.plan_states(ep.ob)[3], self.plan[ahead, 3]
-        if wanted < grip - REOPEN:
+        if ep.gripper_rules and wanted < grip - REOPEN:
             action[4] = min(action[4], wanted - grip)
         return action
 
@@ -166,7 +168,7 @@ class SubgoalTracking:
         for k, e in enumerate(self.events):
             if e < self.frame:
                 continue
-            if e > self.frame + SUBGOAL_STEPS or self.waited[k] >= WAIT:
+            if e > self.frame + SUBGOAL_STEPS or self.waited[k] >= self.wait:
                 return None
             far = np.linalg.norm(self.episode.world.plan_states(self.episode.ob)[:3] - self.plan[e, :3]) > ARRIVE
             return k if far else None

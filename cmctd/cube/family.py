@@ -55,6 +55,9 @@ class CubeFamily:
                     "on cube-quadruple, docs/results.md)"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
+        WorldOption("--no-gripper-rules", "no_gripper_rules", "cube worlds, ablation: track plans without "
+                    "waiting for the effector at a grasp or release and without opening a gripper the plan has "
+                    "open (the execution before 2026-12-21's rules)"),
         WorldOption("--whole-plans", "whole_plans", "cube worlds, ablation: search plans of the whole "
                     "configuration with the world's own planner instead of one-cube moves (the design before "
                     "the move search)"),
@@ -82,9 +85,11 @@ class CubeFamily:
         stacks = files.stack_controller
         about = {"planner_checkpoint": files.model.content_hash, "knowledge_detail": files.knowledge.describe(),
                  "controller_checkpoint": files.controller.content_hash,
-                 "stack_controller_checkpoint": stacks.content_hash if stacks is not None else None}
+                 "stack_controller_checkpoint": stacks.content_hash if stacks is not None else None,
+                 "gripper_rules": not options.get("no_gripper_rules")}
         return Setup(self, world, files.world, files.model, files.knowledge, defaults, about=about,
-                     extras={"controller": files.controller, "stack_controller": files.stack_controller})
+                     extras={"controller": files.controller, "stack_controller": files.stack_controller,
+                             "gripper_rules": not options.get("no_gripper_rules")})
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[int]:
         for flag, given in (("--start-cell/--goal-cell", spec.start_cell or spec.goal_cell),
@@ -98,7 +103,8 @@ class CubeFamily:
 
     def episode(self, setup: Setup, item: int, seed: int, *, max_steps: int | None, noisy: bool) -> CubeEpisode:
         return CubeEpisode(setup.world, item, setup.extras["controller"], max_steps=max_steps, seed=seed,
-                           stack_controller=setup.extras.get("stack_controller"))
+                           stack_controller=setup.extras.get("stack_controller"),
+                           gripper_rules=setup.extras.get("gripper_rules", True))
 
     def physical_min(self, setup: Setup, episode: CubeEpisode) -> int:
         return 0                        # no reference: the oracle's steps are not a physical minimum

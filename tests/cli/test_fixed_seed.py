@@ -2,7 +2,8 @@
 world-family refactor (commit 58efb9f, `tests/data/fixed_seed_runs.*`): the same seed must still give
 the same plans and the same executed path (to `TOLERANCE`: bit for bit until a MuJoCo release moved the
 last digits), the same steps and the same search statistics (the cube runs with
-`--whole-plans`: the planners of that commit, the move search being the default since issue 26)."""
+`--whole-plans --no-gripper-rules`: the planners and the execution of that commit, the move search and
+the tracking's gripper rules being the defaults since issue 26)."""
 
 import json
 from pathlib import Path

@@ -224,7 +224,7 @@ def test_the_tracking_waits_for_the_effector_before_the_gripper_closes_or_opens(
 
 
 @pytest.mark.parametrize("reopen", [True, False])
-def test_a_gripper_the_controller_keeps_closed_opens_where_the_plan_has_it_open(monkeypatch, reopen):
+def test_a_gripper_the_controller_keeps_closed_opens_where_the_plan_has_it_open(reopen):
     """A controller that keeps closing the gripper, on a plan whose gripper stays open (a grasp closed on
     nothing, and the next move begins open): the gripper is commanded open to the plan's opening whenever
     it is `REOPEN` more closed; with the rule off it closes."""
@@ -232,10 +232,8 @@ def test_a_gripper_the_controller_keeps_closed_opens_where_the_plan_has_it_open(
     from cmctd.cube.episode import REOPEN, CubeEpisode
     from cmctd.cube.world import load_cube_world
 
-    if not reopen:
-        monkeypatch.setattr(episode, "REOPEN", 9.0)
     world = load_cube_world("cube-single")
-    ep = CubeEpisode(world, 1, _ReachingController(world, grip=1.0), seed=0)
+    ep = CubeEpisode(world, 1, _ReachingController(world, grip=1.0), seed=0, gripper_rules=reopen)
     try:
         ep.stop_misplaced = False
         plan = np.repeat(ep.start_state[None], 41, axis=0)
