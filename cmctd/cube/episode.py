@@ -120,7 +120,6 @@ class SubgoalTracking:
     def __init__(self, episode: CubeEpisode, plan: np.ndarray):
         self.episode, self.plan = episode, plan
         self.limit = len(plan) - 1 + SETTLE_STEPS
-        self.taken = 0                        # env steps so far
         self.frame = 0                        # the plan's frame the tracking is at (held at a gripper event)
         change = np.r_[np.abs(np.diff(plan[:, 3])) > GRIP_EVENT, False]          # plan[:, 3]: the gripper
         self.events = np.flatnonzero(change & ~np.r_[False, change[:-1]])      # the first frame of each change
@@ -157,7 +156,7 @@ class SubgoalTracking:
                 controller = ep.stack_controller
             ob, goal = ep.world.cube_view(ob, goal, int(self.active[frame]), controller.world.cubes)
         action = np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
-        grip, wanted = ep.world.plan_states(ep.ob)[3], self.plan[ahead, 3]
+        grip, wanted = ep.states[-1][3], self.plan[ahead, 3]            # the gripper's opening, real and planned
         if ep.gripper_rules and wanted < grip - REOPEN:
             action[4] = min(action[4], wanted - grip)
         return action
@@ -170,7 +169,7 @@ class SubgoalTracking:
                 continue
             if e > self.frame + SUBGOAL_STEPS or self.waited[k] >= self.wait:
                 return None
-            far = np.linalg.norm(self.episode.world.plan_states(self.episode.ob)[:3] - self.plan[e, :3]) > ARRIVE
+            far = np.linalg.norm(self.episode.states[-1][:3] - self.plan[e, :3]) > ARRIVE    # states[-1]: the real one
             return k if far else None
         return None
 
@@ -179,14 +178,13 @@ class SubgoalTracking:
         ep.ob = ob
         state = ep.world.plan_states(ob)
         ep.states.append(state)
-        self.taken += 1
         event = self.next_event()
         if event is not None and self.frame >= self.events[event]:
             self.waited[event] += 1
         else:
             self.frame += 1
-        carried = self.carried[min(self.frame, len(self.plan) - 1)]
         frame = min(self.frame, len(self.plan) - 1)
+        carried = self.carried[frame]
         real, planned, before = ep.world.state_cubes([state, self.plan[frame], ep.states[-2]])      # [n, 3] each
         away = np.linalg.norm(real - state[:3], axis=-1) > HELD
         self.missing = np.where(carried & away, self.missing + 1, 0)

@@ -83,13 +83,14 @@ class CubeFamily:
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],
                                    progress="straight")
         stacks = files.stack_controller
+        rules = not options.get("no_gripper_rules")
         about = {"planner_checkpoint": files.model.content_hash, "knowledge_detail": files.knowledge.describe(),
                  "controller_checkpoint": files.controller.content_hash,
                  "stack_controller_checkpoint": stacks.content_hash if stacks is not None else None,
-                 "gripper_rules": not options.get("no_gripper_rules")}
+                 "gripper_rules": rules}
         return Setup(self, world, files.world, files.model, files.knowledge, defaults, about=about,
                      extras={"controller": files.controller, "stack_controller": files.stack_controller,
-                             "gripper_rules": not options.get("no_gripper_rules")})
+                             "gripper_rules": rules})
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[int]:
         for flag, given in (("--start-cell/--goal-cell", spec.start_cell or spec.goal_cell),
