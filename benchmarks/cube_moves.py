@@ -11,8 +11,8 @@ tracks the oracle's earlier moves with the shipped move controller, then, from t
 asks the move objective (`cmctd.cube.moves.MoveObjective`) for `--candidates` plans moving the
 oracle's cube to where the oracle put it. Per candidate: the effector held within 1 cm of the cube for
 at least 5 steps before the lift, put down within 2 cm of the target, valid (every plausibility test);
-then the best candidate is followed and the real cube's distance to the target measured (within 2 cm:
-placed). Where the candidates go: the share that lift the cube at all, that put it down, and how far
+then the best candidate is followed to its end (past the env's success, which fires while the task's last
+cube is still in the gripper) and the real cube's distance to the target measured (within 2 cm: placed). Where the candidates go: the share that lift the cube at all, that put it down, and how far
 from the target those put it (median). The oracle reads the env's privileged state; the planner and the controller do not.
 """
 
@@ -92,7 +92,7 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
                "put_down_off_m": round(float(np.median(off)), 4) if len(off) else None}
         if scores.valid.any():
             best = int(np.argmax(scores.ranking_key()))
-            episode.follow(scores.kept(plans, best))
+            episode.follow(scores.kept(plans, best), through_success=True)
             error = float(np.linalg.norm(episode.states[-1][dims] - target))
             row.update(tracked=True, tracked_error_m=round(error, 4), tracked_placed=error <= PLACED)
         else:

@@ -50,6 +50,12 @@ REOPEN = 0.2
 GRIP_EVENT = 0.02
 ARRIVE = 0.01
 WAIT = 30
+#: A carried cube is aimed, not the effector: where a cube is within `HELD` of the effector with the
+#: gripper at least `GRIPPING` closed both in the plan's frame and in the real state, the effector's
+#: target is shifted by how differently the real gripper holds it (traced: the real grip
+#: holds a cube up to 2.8 cm off the fingers' centre, the plan holds it at the centre, and the cube was
+#: put down that far off its spot).
+GRIPPING = 0.3
 
 
 def check_tasks(tasks: list[int]) -> list[int]:
@@ -148,7 +154,8 @@ class SubgoalTracking:
         if event is not None and ahead > self.events[event]:
             ahead = int(self.events[event])
             togo = max(1, ahead - self.frame)
-        ob, goal = ep.ob, self.plan[ahead]
+        ob, goal = ep.ob, self.plan[ahead].copy()
+        goal[:3] = self.aim(ahead)
         controller = ep.controller
         if self.cubewise:
             frame = min(self.frame, len(self.plan) - 1)
@@ -169,9 +176,25 @@ class SubgoalTracking:
                 continue
             if e > self.frame + SUBGOAL_STEPS or self.waited[k] >= self.wait:
                 return None
-            far = np.linalg.norm(self.episode.states[-1][:3] - self.plan[e, :3]) > ARRIVE    # states[-1]: the real one
+            far = np.linalg.norm(self.episode.states[-1][:3] - self.aim(e)) > ARRIVE    # states[-1]: the real one
             return k if far else None
         return None
+
+    def aim(self, k: int) -> np.ndarray:
+        """Where the effector should be at the plan's frame `k`: the planned effector, shifted while a cube
+        is in the gripper both there (on its way: `CUBE_SIZE` or more from where the plan starts it) and in
+        the real state by the planned grip's offset less the real one's, so that the carried cube, not the
+        effector, goes where the plan has it (with the rules on)."""
+        planned, state = self.plan[k], self.episode.states[-1]
+        if not self.episode.gripper_rules or planned[3] < GRIPPING or state[3] < GRIPPING:
+            return planned[:3]
+        cubes, real, first = self.episode.world.state_cubes(np.stack([planned, state, self.plan[0]]))   # [n, 3] each
+        held = ((np.linalg.norm(cubes - planned[:3], axis=-1) <= HELD) & (np.linalg.norm(cubes - first, axis=-1) >= CUBE_SIZE)
+                & (np.linalg.norm(real - state[:3], axis=-1) <= HELD))
+        if not held.any():
+            return planned[:3]
+        i = int(np.flatnonzero(held)[0])
+        return planned[:3] + (cubes[i] - planned[:3]) - (real[i] - state[:3])
 
     def observe(self, ob: np.ndarray, terminated: bool) -> bool:
         ep = self.episode

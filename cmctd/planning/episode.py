@@ -67,11 +67,13 @@ class Episode:
         """The family's hook: how `plan` [T, D] is tracked from the current state."""
         raise NotImplementedError
 
-    def follow(self, plan: np.ndarray, max_steps: int | None = None, tracking: Tracking | None = None) -> FollowResult:
+    def follow(self, plan: np.ndarray, max_steps: int | None = None, tracking: Tracking | None = None,
+               through_success: bool = False) -> FollowResult:
         """Track `plan` [T, D] from the current state for at most `max_steps` env steps. Stops at success,
         at the episode limit, at the tracking's own limit, or when the tracking says the plan is done.
         `tracking`: how the plan is tracked, if not by the family's `track` (a scripted expert driving
-        along it)."""
+        along it). `through_success`: do not stop at success (an evaluator reading where the whole plan
+        leaves things: the env's flag, and its termination, fire with a carried cube still 3 cm above its spot)."""
         t0 = time.perf_counter()
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
@@ -80,12 +82,12 @@ class Episode:
         if tracking.limit is not None:
             budget = min(budget, tracking.limit)
         taken = 0
-        while taken < budget and not self.success:
+        while taken < budget and (through_success or not self.success):
             ob, _, terminated, _, info = self.env.step(tracking.action())
             taken += 1
             self.steps += 1
             self.success = bool(info.get("success", 0.0))
-            if tracking.observe(ob, terminated):
+            if tracking.observe(ob, terminated and not through_success):
                 break
         self.exec_time += time.perf_counter() - t0
         return FollowResult(taken, self.success)

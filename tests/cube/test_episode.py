@@ -243,3 +243,34 @@ def test_a_gripper_the_controller_keeps_closed_opens_where_the_plan_has_it_open(
         assert (last.mean() <= REOPEN + 0.15) if reopen else (last.min() > 0.6)
     finally:
         ep.close()
+
+
+@pytest.mark.parametrize("rules", [True, False])
+def test_a_carried_cube_is_aimed_where_the_plan_has_it_not_the_effector(rules):
+    """A plan that carries the cube 10 cm with it centred in the gripper, and a real grip that holds the
+    cube 2.5 cm off centre: mid-carry the effector's target is shifted by that offset, so that the cube
+    lands on the planned spot. Not where the cube still stands at its start (the grasp), not where the
+    real cube has left the gripper, not with the real gripper open, and not with the rules off."""
+    from cmctd.cube.episode import CubeEpisode, SubgoalTracking
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world("cube-single")
+    ep = CubeEpisode(world, 1, _ReachingController(world), seed=0, gripper_rules=rules)
+    try:
+        cube = world.cube_dims(0)
+        plan = np.repeat(ep.start_state[None], 31, axis=0)
+        plan[:, :3] = plan[:, cube] = plan[0, cube] + np.linspace(0, 1, 31)[:, None] * [0.1, 0.0, 0.0]
+        plan[:, 3] = 0.6
+        tracking = SubgoalTracking(ep, plan)
+        grip = np.array([0.0, 0.025, 0.0])
+        real = plan[20].copy()
+        real[cube] = plan[20, :3] + grip
+        ep.states.append(real)
+        assert np.allclose(tracking.aim(20), plan[20, :3] - grip if rules else plan[20, :3])
+        assert np.allclose(tracking.aim(0), plan[0, :3])                   # the cube at its start
+        real[3] = 0.0
+        assert np.allclose(tracking.aim(20), plan[20, :3])                # the real gripper open
+        real[3], real[cube] = 0.6, plan[20, :3] + [0.0, 0.1, 0.0]
+        assert np.allclose(tracking.aim(20), plan[20, :3])                # the cube out of the gripper
+    finally:
+        ep.close()

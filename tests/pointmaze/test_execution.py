@@ -54,6 +54,10 @@ def test_oracle_reaches_goal_and_episode_limit_holds(medium):
     ep.follow(oracle_plan(medium.geometry, ep.start_xy, ep.goal_xy))
     assert ep.success and ep.steps < 1000
     assert np.linalg.norm(ep.xy - ep.goal_xy) <= 1.0
+    there = ep.steps
+    out_and_back = oracle_plan(medium.geometry, ep.xy, ep.start_xy)       # an evaluator's reading goes on past success
+    ep.follow(out_and_back, max_steps=40, through_success=True)
+    assert ep.steps == there + 40 and not ep.success
 
 
 def test_shortcut_drops_detours_but_keeps_the_route(medium):
