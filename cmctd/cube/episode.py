@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from cmctd.cube.reward import CUBE_SIZE, TABLE_Z
-from cmctd.cube.world import CubeWorld, quiet_reset
+from cmctd.cube.moves import GRIPPING
+from cmctd.cube.world import ACTION_GRIP, STATE_GRIP, CubeWorld, quiet_reset
 from cmctd.planning.goal_controller import GoalController, subgoal
 from cmctd.errors import UserError
 from cmctd.planning.episode import Episode
@@ -51,11 +52,10 @@ GRIP_EVENT = 0.02
 ARRIVE = 0.01
 WAIT = 30
 #: A carried cube is aimed, not the effector: where a cube is within `HELD` of the effector with the
-#: gripper at least `GRIPPING` closed both in the plan's frame and in the real state, the effector's
-#: target is shifted by how differently the real gripper holds it (traced: the real grip
-#: holds a cube up to 2.8 cm off the fingers' centre, the plan holds it at the centre, and the cube was
-#: put down that far off its spot).
-GRIPPING = 0.3
+#: gripper at least `GRIPPING` (the move planner's) closed both in the plan's frame and in the real
+#: state, the effector's target is shifted by how differently the real gripper holds it (traced: the
+#: real grip holds a cube up to 2.8 cm off the fingers' centre, the plan holds it at the centre, and the
+#: cube was put down that far off its spot).
 
 
 def check_tasks(tasks: list[int]) -> list[int]:
@@ -127,7 +127,7 @@ class SubgoalTracking:
         self.episode, self.plan = episode, plan
         self.limit = len(plan) - 1 + SETTLE_STEPS
         self.frame = 0                        # the plan's frame the tracking is at (held at a gripper event)
-        change = np.r_[np.abs(np.diff(plan[:, 3])) > GRIP_EVENT, False]          # plan[:, 3]: the gripper
+        change = np.r_[np.abs(np.diff(plan[:, STATE_GRIP])) > GRIP_EVENT, False]
         self.events = np.flatnonzero(change & ~np.r_[False, change[:-1]])      # the first frame of each change
         self.waited = np.zeros(len(self.events), dtype=int)
         self.wait = WAIT if episode.gripper_rules else 0
@@ -163,9 +163,9 @@ class SubgoalTracking:
                 controller = ep.stack_controller
             ob, goal = ep.world.cube_view(ob, goal, int(self.active[frame]), controller.world.cubes)
         action = np.clip(controller.act(ob[None], goal[None], togo)[0], -1.0, 1.0)
-        grip, wanted = ep.states[-1][3], self.plan[ahead, 3]            # the gripper's opening, real and planned
+        grip, wanted = ep.states[-1][STATE_GRIP], self.plan[ahead, STATE_GRIP]       # real and planned
         if ep.gripper_rules and wanted < grip - REOPEN:
-            action[4] = min(action[4], wanted - grip)
+            action[ACTION_GRIP] = min(action[ACTION_GRIP], wanted - grip)
         return action
 
     def next_event(self) -> int | None:
@@ -186,7 +186,7 @@ class SubgoalTracking:
         the real state by the planned grip's offset less the real one's, so that the carried cube, not the
         effector, goes where the plan has it (with the rules on)."""
         planned, state = self.plan[k], self.episode.states[-1]
-        if not self.episode.gripper_rules or planned[3] < GRIPPING or state[3] < GRIPPING:
+        if not self.episode.gripper_rules or planned[STATE_GRIP] < GRIPPING or state[STATE_GRIP] < GRIPPING:
             return planned[:3]
         cubes, real, first = self.episode.world.state_cubes(np.stack([planned, state, self.plan[0]]))   # [n, 3] each
         held = ((np.linalg.norm(cubes - planned[:3], axis=-1) <= HELD) & (np.linalg.norm(cubes - first, axis=-1) >= CUBE_SIZE)
@@ -213,9 +213,7 @@ class SubgoalTracking:
         self.missing = np.where(carried & away, self.missing + 1, 0)
         off = (np.linalg.norm(real - planned, axis=-1) > MISPLACED) & (np.linalg.norm(real - before, axis=-1) <= CARRIED)
         self.misplaced = np.where(self.settled[frame] & off & ep.stop_misplaced, self.misplaced + 1, 0)
-        if self.frame >= len(self.plan) - 1 + SETTLE_STEPS:
-            return True
         lost = bool((self.missing >= LOST_STEPS).any() or (self.misplaced >= LOST_STEPS).any())
         if lost:
             ep.off_plan += 1
-        return bool(terminated) or lost
+        return bool(terminated) or lost or self.frame >= len(self.plan) - 1 + SETTLE_STEPS

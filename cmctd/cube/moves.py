@@ -24,7 +24,7 @@ import numpy as np
 
 from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.reward import CUBE_SIZE, LIFT, CubeRules, fast, implausible, lifted, stands_on, supported
-from cmctd.cube.world import CubeWorld
+from cmctd.cube.world import STATE_GRIP, CubeWorld
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
 from cmctd.search.reward import PlanScores
 
@@ -337,7 +337,7 @@ class MoveObjective:
             return plan
         frame = plan[0].copy()
         speed = self.knowledge.speed
-        in_hand = (np.linalg.norm(frame[:3] - start) <= IN_HAND and frame[3] >= GRIPPING
+        in_hand = (np.linalg.norm(frame[:3] - start) <= IN_HAND and frame[STATE_GRIP] >= GRIPPING
                    and not supported(cubes[:1], self.rules)[0, cube])
         if in_hand:                                 # a move that begins with the cube up in the gripper
             lift = 0
@@ -350,12 +350,12 @@ class MoveObjective:
             if n > 0:
                 seg = np.repeat(frame[None], n, axis=0)
                 seg[:, :3] = a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a)
-                seg[:, 3] = GRIPPER_OPEN
+                seg[:, STATE_GRIP] = GRIPPER_OPEN
                 parts.append(seg)
-        closed = float(np.median(plan[lift: placed + 1, 3]))
+        closed = float(np.median(plan[lift: placed + 1, STATE_GRIP]))
         close = np.repeat(frame[None], GRASP_CLOSE, axis=0)
         close[:, :3] = start
-        close[:, 3] = np.linspace(GRIPPER_OPEN, closed, GRASP_CLOSE + 1)[1:]
+        close[:, STATE_GRIP] = np.linspace(GRIPPER_OPEN, closed, GRASP_CLOSE + 1)[1:]
         if not in_hand:
             parts.append(close)
         carry = plan[lift: placed + 1].copy()
@@ -368,8 +368,8 @@ class MoveObjective:
         parts.append(np.stack([np.interp(at, arc, carry[:, k]) for k in range(carry.shape[1])], axis=-1))
         last = parts[-1][-1].copy()
         release = np.repeat(last[None], RELEASE_OPEN + RELEASE_LIFT, axis=0)
-        release[:RELEASE_OPEN, 3] = np.linspace(last[3], GRIPPER_OPEN, RELEASE_OPEN + 1)[1:]
-        release[RELEASE_OPEN:, 3] = GRIPPER_OPEN
+        release[:RELEASE_OPEN, STATE_GRIP] = np.linspace(last[STATE_GRIP], GRIPPER_OPEN, RELEASE_OPEN + 1)[1:]
+        release[RELEASE_OPEN:, STATE_GRIP] = GRIPPER_OPEN
         release[RELEASE_OPEN:, 2] = last[2] + np.linspace(0.0, CLEARANCE, RELEASE_LIFT + 1)[1:]
         parts.append(release)
         return np.concatenate(parts)

@@ -31,6 +31,10 @@ GRIP = slice(15, 19)
 GRIPPER_OPENING = 17
 #: OGBench's observation scaling of the gripper opening (0 open .. 1 closed, times 3).
 GRIPPER_SCALE = 3.0
+#: Where a planned state has the gripper's opening (after the effector's xyz; 0 open, about 0.3-0.8 closed on a cube).
+STATE_GRIP = 3
+#: Where OGBench's 5-number arm action (dx, dy, dz, yaw, gripper) has the gripper's command.
+ACTION_GRIP = 4
 
 #: Play-data stacking probability per episode, drawn uniformly from this range (OGBench's play protocol).
 STACK_PROBABILITY = {1: (0.0, 0.0), 2: (0.0, 0.25), 3: (0.05, 0.35), 4: (0.1, 0.5)}
