@@ -83,7 +83,8 @@ class GraphComposer(Planner):
         trace = SearchTrace(tuple(explored), points, tuple((points[e.a], points[e.b]) for e in result.edges))
         stats = {"search_success": result.success, "reason": result.reason, "trees": result.trees,
                  "dead_trees": result.dead_trees, "edges": len(result.edges), "rounds": result.rounds,
-                 "path": result.path, "expected_steps": result.executed_steps, **totals,
+                 "path": result.path, "expected_steps": result.executed_steps,
+                 "first_fit_steps": result.first_fit_steps, "finish_round": self.settings.finish_round, **totals,
                  "search_seconds": round(totals["search_seconds"], 3)}
         if self.retry:
             stats["searches"] = searches

@@ -150,6 +150,9 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                         f"batches and, when the search stops early, more rounds computed and never read)")
     g.add_argument("--epsilon", type=float, default=SearchSettings.epsilon,
                    help=f"connection distance to another origin (default {SearchSettings.epsilon})")
+    g.add_argument("--first-fit", action="store_true",
+                   help="stop at the first stitched plan that fits the length limit (the paper's rule; default: "
+                        "read the rest of that round's tree reports and keep the shortest plan that fits)")
 
 
     g = p.add_argument_group("preplan composer")
@@ -165,8 +168,9 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
 def runtime_from_args(args: argparse.Namespace) -> RuntimeOptions:
     if not args.epsilon > 0:
         raise UserError(f"--epsilon must be positive, got {args.epsilon}")
-    dc = SearchSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon)
-    query = SearchSettings(iterations=args.query_iterations, per_call=1, epsilon=args.epsilon)
+    finish = not args.first_fit
+    dc = SearchSettings(iterations=args.tree_iterations, per_call=args.per_call, epsilon=args.epsilon, finish_round=finish)
+    query = SearchSettings(iterations=args.query_iterations, per_call=1, epsilon=args.epsilon, finish_round=finish)
     return RuntimeOptions(backend=args.backend, address=args.address, dc=dc, graph=args.graph,
                           neighbours=args.neighbours, query=query, lookahead=args.lookahead)
 

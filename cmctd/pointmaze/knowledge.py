@@ -134,12 +134,14 @@ class Knowledge:
 
 
     def executed_steps(self, plan: np.ndarray, planned: int) -> int:
-        """Env steps the body takes to carry out `plan` [T, D] of `planned` steps: those, or with a `pace`
-        the length of its shortcut route (xy) over the pace (the raw plan in paper mode, which has no
-        shortcut)."""
+        """Env steps the body takes to carry out `plan` [T, D] of `planned` steps as a composer executes
+        it: its shortcut's steps (the point tracks the shortcut, re-timed at top speed), or with a `pace`
+        the length of its shortcut route (xy) over the pace; `planned` in paper mode (no shortcut)."""
         plan = np.asarray(plan, dtype=np.float64)
-        if self.pace <= 0 or len(plan) < 2:
+        if len(plan) < 2 or (self.pace <= 0 and self.free is None):
             return planned
+        if self.pace <= 0:
+            return len(self.shortcut(plan)) - 1
         route = self.shortcut(plan)[:, :2]
         return int(np.ceil(np.linalg.norm(np.diff(route, axis=0), axis=1).sum() / self.pace))
 

@@ -3,7 +3,8 @@ world-family refactor (commit 58efb9f, `tests/data/fixed_seed_runs.*`): the same
 the same plans and the same executed path (to `TOLERANCE`: bit for bit until a MuJoCo release moved the
 last digits), the same steps and the same search statistics (the cube runs with
 `--whole-plans --no-gripper-rules`: the planners and the execution of that commit, the move search and
-the tracking's gripper rules being the defaults since issue 26)."""
+the tracking's gripper rules being the defaults since issue 26; the graph composers' runs with
+`--first-fit`, the paper's stop at the first plan that fits, the default until issue 29 item 5)."""
 
 import json
 from pathlib import Path

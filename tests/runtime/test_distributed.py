@@ -97,10 +97,11 @@ def test_canonical_reports_keep_only_the_next_rounds_started():
 
 
 def test_length_limit_counts_the_steps_the_agent_will_take():
-    """A body slower than its plans (the ant's pace): a stitched plan that fits L in plan steps but not
-    in the steps its route takes at that pace does not end the search, nor counts as a success."""
+    """The point executes the stitched plan's shortcut at top speed, so its steps are the shortcut's. A
+    body slower than its plans (the ant's pace): a stitched plan that fits L in plan steps but not in the
+    steps its route takes at that pace does not end the search, nor counts as a success."""
     plain = run_search(s_job(seed=1), LocalTrees(LineSampler()), run_id=1)
-    assert plain.success and plain.executed_steps == plain.plan_steps
+    assert plain.success and plain.executed_steps == len(KNOWLEDGE.shortcut(plain.plan)) - 1 < plain.plan_steps
     route = KNOWLEDGE.shortcut(plain.plan)
     length = float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
     pace = length / 2000                                    # the route takes 2000 steps at this pace
@@ -109,3 +110,51 @@ def test_length_limit_counts_the_steps_the_agent_will_take():
     assert not found.success and found.reason == "too long"
     assert found.plan_steps <= 1000 < found.executed_steps
     assert replace(KNOWLEDGE, pace=pace).executed_steps(plain.plan, 1) == int(np.ceil(length / pace))
+
+
+class _ScriptedTrees:
+    """A tree pool whose reports are given plans: tree 0 (at the start) reaches the goal the long way in
+    round 0; tree 1 (at the midpoint) reports the short way in round 0 (it passes the start, and the
+    crossing connects backwards too); round 1 has nothing."""
+
+    lookahead = 0
+
+    def __init__(self, plans):
+        self.plans = plans
+        self.asked: list[tuple[int, int]] = []
+
+    def submit(self, index, job, round_, iterations, run_id):
+        return index, round_
+
+    def result(self, handle, index, round_):
+        from cmctd.runtime.tree_worker import TreeReport
+
+        self.asked.append((index, round_))
+        return TreeReport(index, round_, self.plans.get((index, round_), []), done=False)
+
+    def stop(self, run_id):
+        pass
+
+
+def _line(a, b, steps):
+    return np.linspace(a, b, steps + 1)
+
+
+def test_the_rest_of_the_round_is_read_and_the_shortest_fitting_plan_kept():
+    """The first plan that fits is about 400 steps the long way; a later report of the same round gives
+    about 100 the short way: kept by default, not with the paper's first fit; the next round is not read."""
+    from cmctd.runtime.graph_search import GraphSearchJob
+
+    start, middle, goal = np.array([0.0, 0.0]), np.array([5.0, 0.0]), np.array([10.0, 0.0])
+    detour = np.concatenate([_line(start, [0.0, 20.0], 200), _line([0.0, 20.0], goal, 200)[1:]])
+    plans = {(0, 0): [detour], (1, 0): [_line(middle, start, 50), _line(middle, goal, 50)]}
+    points = np.stack([start, middle, goal])
+    for finish in (True, False):
+        job = GraphSearchJob("scripted", points, 0, 2, [None, None], [0, 1],
+                             SearchSettings(iterations=4, per_call=2, finish_round=finish))
+        trees = _ScriptedTrees(plans)
+        found = run_search(job, trees, run_id=1)
+        assert found.success and found.first_fit_steps > 380           # plans are cut where they come within ε
+        assert found.executed_steps < 100 if finish else found.executed_steps == found.first_fit_steps
+        assert found.path == ([0, 1, 2] if finish else [0, 2])
+        assert trees.asked == ([(0, 0), (1, 0)] if finish else [(0, 0)])
