@@ -76,7 +76,7 @@ class CubeEpisode(Episode):
         self.task_id = task_id
         self.controller = controller
         self.stack_controller = stack_controller      # a one-cube controller's moves from or onto a stack
-        self.gripper_rules = gripper_rules            # `ARRIVE` / `WAIT` and `REOPEN` (off: the ablation)
+        self.gripper_rules = gripper_rules            # `ARRIVE` / `WAIT`, `REOPEN` and the aim (off: the ablation)
         self.max_steps = max_steps or STEP_LIMITS[world.cubes]
         self.env = world.make_env(max_episode_steps=self.max_steps + 1)
         ob, info = quiet_reset(self.env, seed=seed, options=dict(task_id=task_id))
@@ -134,6 +134,7 @@ class SubgoalTracking:
         self.limit += self.wait * len(self.events)
         world = episode.world
         cubes = world.state_cubes(plan)                                                       # [T, n, 3]
+        self.first_cubes = cubes[0]                           # where the plan starts each cube (`aim`)
         step = np.linalg.norm(np.diff(cubes, axis=0), axis=-1)
         self.carried = np.concatenate([step, np.zeros((1, world.cubes))], axis=0) > CARRIED   # [T, n]
         # [T, n]: the plan leaves the cube where it is from this frame to its end
@@ -188,8 +189,9 @@ class SubgoalTracking:
         planned, state = self.plan[k], self.episode.states[-1]
         if not self.episode.gripper_rules or planned[STATE_GRIP] < GRIPPING or state[STATE_GRIP] < GRIPPING:
             return planned[:3]
-        cubes, real, first = self.episode.world.state_cubes(np.stack([planned, state, self.plan[0]]))   # [n, 3] each
-        held = ((np.linalg.norm(cubes - planned[:3], axis=-1) <= HELD) & (np.linalg.norm(cubes - first, axis=-1) >= CUBE_SIZE)
+        cubes, real = self.episode.world.state_cubes(np.stack([planned, state]))              # [n, 3] each
+        held = ((np.linalg.norm(cubes - planned[:3], axis=-1) <= HELD)
+                & (np.linalg.norm(cubes - self.first_cubes, axis=-1) >= CUBE_SIZE)
                 & (np.linalg.norm(real - state[:3], axis=-1) <= HELD))
         if not held.any():
             return planned[:3]

@@ -56,8 +56,8 @@ class CubeFamily:
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
         WorldOption("--no-gripper-rules", "no_gripper_rules", "cube worlds, ablation: track plans without "
-                    "waiting for the effector at a grasp or release and without opening a gripper the plan has "
-                    "open (the execution before 2026-12-21's rules)"),
+                    "waiting for the effector at a grasp or release, without opening a gripper the plan has "
+                    "open and without aiming the carried cube (the execution before 2026-12-21's rules)"),
         WorldOption("--whole-plans", "whole_plans", "cube worlds, ablation: search plans of the whole "
                     "configuration with the world's own planner instead of one-cube moves (the design before "
                     "the move search)"),
