@@ -4,7 +4,7 @@ move, and does the best one, tracked from the real state, put the cube where it 
 
     python benchmarks/cube_moves.py [--env cube-double,cube-triple,cube-quadruple] [--tasks 1-5]
                                     [--seeds 0-1] [--candidates 30] [--checkpoint MOVES.pt] [--guidance-set 1,2,4]
-                                    [--stack-controller C.pt] [--out runs/bench/cube_moves.json]
+                                    [--stack-controller C.pt] [--no-place] [--out runs/bench/cube_moves.json]
 
 For every move of the oracle's move-by-move solution (`cube_tracking.oracle_moves`) a fresh episode
 tracks the oracle's earlier moves with the shipped move controller, then, from the real state reached,
@@ -112,13 +112,14 @@ def main() -> None:
     ap.add_argument("--stack-controller", type=Path, default=None, help="stack controller (default: the shipped one)")
     ap.add_argument("--guidance-set", type=float_list, default=None,
                     help="guidance scales, comma-separated (default: the cube worlds' set)")
+    ap.add_argument("--no-place", action="store_true", help="sample without the place rule (the ablation)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench/cube_moves.json"))
     args = ap.parse_args()
     rows, summary = [], []
     settings = PlannerSettings(checkpoint=args.checkpoint, guidance_set=args.guidance_set)
     for env_name in args.env.split(","):
         setup = FAMILY.load(env_name, settings,
-                            {"stack_controller": args.stack_controller})
+                            {"stack_controller": args.stack_controller, "no_place": args.no_place})
         server = ModelServer(setup.model)
         t0 = time.perf_counter()
         mine = []

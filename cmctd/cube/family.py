@@ -55,6 +55,8 @@ class CubeFamily:
                     "on cube-quadruple, docs/results.md)"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
+        WorldOption("--no-place", "no_place", "cube worlds, ablation: sample one-cube moves without drawing "
+                    "the cube's first put-down onto the move's target (the move planner before 2026-12-21)"),
         WorldOption("--no-gripper-rules", "no_gripper_rules", "cube worlds, ablation: track plans without "
                     "waiting for the effector at a grasp or release, without opening a gripper the plan has "
                     "open and without aiming the carried cube (the execution before 2026-12-21's rules)"),
@@ -78,6 +80,7 @@ class CubeFamily:
     def load(self, world: str, settings: PlannerSettings, options: Mapping[str, Any]) -> Setup:
         files = load_cube_setup(world, settings.checkpoint, options.get("controller"),
                                 hold=not options.get("no_hold"), plan_cache=bool(options.get("plan_cache")),
+                                place=not options.get("no_place"),
                                 moves=not options.get("whole_plans"), stack_controller=options.get("stack_controller"))
         defaults = PlannerDefaults(guidance=CUBE_GUIDANCE, tolerance=GOAL_TOLERANCE, shortcut=False, retry=True,
                                    replan_samples=REPLAN_SAMPLES, horizon=STEP_LIMITS[files.world.cubes],

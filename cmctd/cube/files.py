@@ -47,16 +47,16 @@ class CubeSetup:
 
 def load_cube_setup(env: str, checkpoint: Path | None = None, controller: Path | None = None,
                     hold: bool = True, plan_cache: bool = False, moves: bool = True,
-                    stack_controller: Path | str | None = None) -> CubeSetup:
-    """The env's planner, knowledge (`hold`: sample under the hold rule; `plan_cache`: searches reuse
-    solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by
+                    stack_controller: Path | str | None = None, place: bool = True) -> CubeSetup:
+    """The env's planner, knowledge (`hold`: sample under the hold rule; `place`: moves under the place
+    rule; `plan_cache`: searches reuse solved moves) and controller. With `moves` (the default) the planner is the move planner, shared by
     every cube world, searched move by move (`cmctd.cube.moves`), and the controllers cube-single's and
     the stack controller (`stack_controller`: a path, or "none" for cube-single's alone), applied
     cube-wise; else the world's own planner of whole configurations and its controller."""
     world = load_cube_world(env)
     built = cache_dir() / "checkpoints"
     if moves:
-        return _move_setup(world, built, checkpoint, controller, hold, plan_cache, stack_controller)
+        return _move_setup(world, built, checkpoint, controller, hold, plan_cache, stack_controller, place)
     model_path = find_artifact(checkpoint, built / f"{world.name}.pt", shipped_checkpoint(world.name),
                                f"no planner for {world.name}: train one with `cmctd-cluster train --env {world.name}`")
     model = load_checkpoint(model_path, world.name)
@@ -80,7 +80,7 @@ def _controller(world: CubeWorld, path: Path | None, built: Path, name: str | No
 
 
 def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controller: Path | None, hold: bool,
-                plan_cache: bool, stack_controller: Path | str | None) -> CubeSetup:
+                plan_cache: bool, stack_controller: Path | str | None, place: bool) -> CubeSetup:
     model_path = find_artifact(checkpoint, built / f"{MOVES}.pt", shipped_checkpoint(MOVES),
                                f"no move planner: train one with `cmctd-cluster train --env cube-triple --moves`")
     model = load_checkpoint(model_path)
@@ -92,5 +92,5 @@ def _move_setup(world: CubeWorld, built: Path, checkpoint: Path | None, controll
     stacks = None if str(stack_controller) == "none" else _controller(
         one, None if stack_controller is None else Path(stack_controller), built, STACK_CONTROLLER,
         STACK_CONTROLLER_COMMAND, cube_wise=True)
-    return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache),
+    return CubeSetup(world, model, CubeKnowledge.from_model(world, model, hold, plan_cache, place),
                      _controller(one, controller, built, cube_wise=True), stacks)

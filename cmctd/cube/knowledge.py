@@ -23,7 +23,7 @@ from cmctd.cube.reward import LIFT, CubeRules, implausible, lifted
 from cmctd.pointmaze.knowledge import content_key
 from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.moves import MoveObjective, Workspace
-from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
+from cmctd.diffusion.request import GUIDE_TOTAL, Hold, Place, SampleRequest, make_request
 from cmctd.search.reward import PlanScores
 
 #: The paper's object-wise guidance set.
@@ -39,7 +39,8 @@ WARP_SLACK = 1.25
 class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
     (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
-    hold rule (`hold_rule`; off is the ablation); plan_cache: whether the searches of an episode reuse the
+    hold rule (`hold_rule`; off is the ablation); place: whether one-cube moves are sampled under the
+    place rule (`place_rule`; off is the ablation); plan_cache: whether the searches of an episode reuse the
     one-cube moves they solved before (`cmctd.cube.plan_cache`, the paper's; off by default since the
     move planner is conditioned on its target, which solved as many runs without it in the same time); key: a content hash
     (workers cache by it)."""
@@ -49,20 +50,22 @@ class CubeKnowledge:
     rules: CubeRules = CubeRules()
     hold: bool = True
     plan_cache: bool = False
+    place: bool = True
     mode: str = "data"
     key: str = ""
     source: str = ""
     workspace: "Workspace | None" = None
 
     @classmethod
-    def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = False) -> "CubeKnowledge":
+    def from_model(cls, world: CubeWorld, model, hold: bool = True, plan_cache: bool = False,
+                   place: bool = True) -> "CubeKnowledge":
         """What the planner checkpoint `model` learned (the data's top speed; a move planner's workspace)."""
         speed = float(model.info["speed"])
-        key = content_key("cube-knowledge", world.name, speed, hold, model.content_hash)
+        key = content_key("cube-knowledge", world.name, speed, hold, place, model.content_hash)
         space = model.info.get("workspace")
         workspace = None if space is None else Workspace(tuple(space["low"]), tuple(space["high"]),
                                                          float(space["table_z"]))
-        return cls(world, speed, hold=hold, plan_cache=plan_cache, key=key,
+        return cls(world, speed, hold=hold, plan_cache=plan_cache, place=place, key=key,
                    source=f"planner checkpoint {model.content_hash[:12]}", workspace=workspace)
 
     @property
@@ -95,10 +98,19 @@ class CubeKnowledge:
         cubes = tuple(self.world.cube_dims(i).start for i in range(self.world.cubes))
         return Hold(holder=0, objects=cubes, slide=self.rules.slide)
 
+    def place_rule(self, obj: int) -> Place | None:
+        """A one-cube move puts its cube down on the move's target and leaves it there: where the cube
+        (first index `obj` of a move state's xyz) first rests after its lift is drawn onto the target
+        (`cmctd.diffusion.guidance.place_projection`), with the reward's lift and rest thresholds. None
+        when `place` is off."""
+        if not self.place:
+            return None
+        return Place(obj=obj, lift=LIFT, slide=self.rules.slide, rest=self.rules.rest)
+
     def describe(self) -> dict:
         return {"mode": self.mode, "label": self.label, "privileged": False, "source": self.source,
                 "key": self.key, "speed": round(self.speed, 6), "warp": round(self.warp, 6), "hold": self.hold,
-                "plan_cache": self.plan_cache, "search": "moves" if self.moves else "plans",
+                "place": self.place, "plan_cache": self.plan_cache, "search": "moves" if self.moves else "plans",
                 **({"workspace": self.workspace.to_dict()} if self.workspace is not None else {})}
 
     def executed_steps(self, plan: np.ndarray, planned: int) -> int:

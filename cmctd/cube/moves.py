@@ -287,7 +287,7 @@ class MoveObjective:
         base = make_request(starts, targets, scales, "goal", history=hist, has_history=np.full(n, len(history) > 1),
                             limit=None, dim=MOVE_DIM, mask=mask,
                             hold=Hold(holder=0, objects=(MOVED.start,), slide=self.rules.slide)
-                            if self.knowledge.hold else None)
+                            if self.knowledge.hold else None, place=self.knowledge.place_rule(MOVED.start))
         return MoveRequest(**{f: getattr(base, f) for f in base.__dataclass_fields__}, state=state, cube=cube, goal=goal)
 
     def world_plans(self, plans: np.ndarray, request: MoveRequest) -> np.ndarray:

@@ -12,6 +12,9 @@ positions drift apart as they are summed along a plan (the cube-single planner's
 4 cm from the effector, where the data's stay within 1.4 cm 99 % of the time), and a controller that
 tracks such an effector never grasps. Drawing the effector onto each moving cube at every DDIM step lets
 the network plan the approach and the grasp around it.
+
+The place projection (our addition, for a planner that moves one object to a target) draws the moved
+object's first resting place onto its target in the same predicted clean plan, and keeps it there.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from cmctd.diffusion.request import GOAL, Hold
+from cmctd.diffusion.request import GOAL, Hold, Place
 
 SOFTMIN_TEMPERATURE = 1.0
 
@@ -65,4 +68,32 @@ def hold_projection(frames: torch.Tensor, starts: torch.Tensor, hold: Hold) -> t
         shift = F.conv1d(F.pad(shift.transpose(1, 2), (r, r), mode="replicate"), kernel, groups=3).transpose(1, 2)
     out = frames.clone()
     out[..., hold.holder:hold.holder + 3] = holder[:, 1:] + shift[:, 1:]                 # the start stays
+    return out
+
+
+def place_projection(frames: torch.Tensor, starts: torch.Tensor, targets: torch.Tensor, place: Place) -> torch.Tensor:
+    """World frames [B, T, D] after `starts` [B, D] with the object's first resting place after its lift
+    drawn onto `targets` [B, D] (its xyz there) and held to the end, as `place` says (`Place`)."""
+    full = torch.cat([starts.unsqueeze(1), frames], dim=1)                               # [B, T + 1, D]
+    xyz = full[..., place.obj:place.obj + 3]
+    goal = targets[:, place.obj:place.obj + 3]
+    step = (xyz[:, 1:] - xyz[:, :-1]).norm(dim=-1)                                       # [B, T]
+    travel = torch.cat([torch.zeros_like(step[:, :1]),
+                        (step * ((step - place.slide) / place.slide).clamp(0.0, 1.0)).cumsum(dim=1)], dim=1)
+    z = xyz[..., 2]
+    speed = torch.zeros_like(z)
+    speed[:, 1:-1] = (xyz[:, 2:] - xyz[:, :-2]).norm(dim=-1) / 2                         # central difference
+    risen = (z - z[:, :1] >= place.lift).cummax(dim=1).values
+    placed = risen & (speed < place.slide) & (z <= goal[:, 2:3] + place.rest)
+    placed[:, 0] = False
+    last_move = (travel >= travel[:, -1:] * 0.999).float().argmax(dim=1)                 # where it last moves
+    down = torch.where(placed.any(dim=1), placed.float().argmax(dim=1), last_move)       # [B]
+    at = torch.gather(xyz, 1, down.view(-1, 1, 1).expand(-1, 1, 3))                       # [B, 1, 3]
+    run = torch.gather(travel, 1, down.view(-1, 1))                                      # [B, 1]
+    after = torch.arange(full.shape[1], device=frames.device).view(1, -1) > down.view(-1, 1)
+    held = torch.where(after.unsqueeze(-1), at, xyz)
+    shifted = held + (travel / run.clamp_min(1e-9)).clamp(max=1.0).unsqueeze(-1) * (goal.unsqueeze(1) - at)
+    carried = (run.squeeze(-1) > place.lift) & (travel[:, -1] > place.lift)
+    out = frames.clone()
+    out[..., place.obj:place.obj + 3] = torch.where(carried.view(-1, 1, 1), shifted, xyz)[:, 1:]
     return out

@@ -57,13 +57,32 @@ class Hold:
 
 
 @dataclass(frozen=True)
+class Place:
+    """The place rule of a planner that moves one object to a target (the cube move planner), applied to
+    every predicted clean plan while it is denoised (`cmctd.diffusion.guidance.place_projection`): where
+    the object first comes to rest after its lift, at most `rest` above the target's height (else where
+    it last moves), is drawn onto the target, the offset faded in along the path it travelled (slow
+    drift not counted), and the object stays there to the plan's end. Plans whose object travels under
+    `lift` before that are left alone. Why: a sampled put-down lands within 2 cm of its target in half
+    the carries and a resting object drifts as its planned increments sum; told where the object goes,
+    the network plans the grasp and the carry around it, as Diffuser plans around an inpainted goal.
+    obj: the first index of the object's xyz in a state; lift: how far above its start it must rise
+    before it can be placed (world units); slide: the per-step speed under which it is at rest."""
+
+    obj: int
+    lift: float
+    slide: float
+    rest: float
+
+
+@dataclass(frozen=True)
 class SampleRequest:
     """One batch of rows to sample. Shapes: starts, targets [B, D]; scales [B]; history [B, k, D] world
     frames ending at the start (or None); `has_history` [B] says which rows' history is real; `limits`
     [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
     planner's knowledge sets it from the dataset, `cmctd.pointmaze.knowledge`); `mask` [B, D] which numbers of a
     state guidance pulls on (None: all; object-wise guidance pulls one cube's position only); `hold` the
-    world's hold rule (None: none), one for the whole request."""
+    world's hold rule and `place` the place rule (None: none), one each for the whole request."""
 
     starts: np.ndarray
     targets: np.ndarray
@@ -74,13 +93,15 @@ class SampleRequest:
     limits: np.ndarray | None = None
     mask: np.ndarray | None = None
     hold: Hold | None = None
+    place: Place | None = None
 
     def __len__(self) -> int:
         return len(self.starts)
 
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
-                 limit: float | None = None, dim: int = 2, mask=None, hold: Hold | None = None) -> SampleRequest:
+                 limit: float | None = None, dim: int = 2, mask=None, hold: Hold | None = None,
+                 place: Place | None = None) -> SampleRequest:
     """Check and normalise the arguments of one request of `dim`-number states (broadcasting a scalar
     scale or kind); `limit` is the per-axis step bound of every row (None: no projection)."""
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, dim)
@@ -96,7 +117,7 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
     limits = np.full(b, np.inf if limit is None else float(limit))
     if mask is not None:
         mask = np.broadcast_to(np.asarray(mask, dtype=np.float64), (b, dim)).copy()
-    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask, hold)
+    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask, hold, place)
 
 
 def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None,
@@ -116,10 +137,11 @@ def candidates_request(history, target, guidance, n: int, kind="goal", limit: fl
 def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest:
     """One request holding the rows of several (a model server's shared batch). Histories are cut or
     padded at the front to `frames` frames (the model reads only the last k + 1). Always a fresh copy
-    (arrays that arrive through Ray are read-only). The requests must share one hold rule (one world)."""
-    holds = {r.hold for r in requests}
-    if len(holds) > 1:
-        raise ValueError(f"requests of one batch have different hold rules: {holds}")
+    (arrays that arrive through Ray are read-only). The requests must share one hold and one place rule
+    (one world)."""
+    holds, places = {r.hold for r in requests}, {r.place for r in requests}
+    if len(holds) > 1 or len(places) > 1:
+        raise ValueError(f"requests of one batch have different hold or place rules: {holds}, {places}")
     hist, has = [], []
     for r in requests:
         if r.history is None:
@@ -137,7 +159,7 @@ def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest
     return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
                          np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
                          np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]),
-                         masks, holds.pop() if holds else None)
+                         masks, holds.pop() if holds else None, places.pop() if places else None)
 
 
 def row_limits(request: SampleRequest) -> np.ndarray:

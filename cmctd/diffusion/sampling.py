@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from cmctd.diffusion.guidance import ascent_direction, hold_projection
+from cmctd.diffusion.guidance import ascent_direction, hold_projection, place_projection
 from cmctd.diffusion.model import PlannerModel
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS, GUIDE_TOTAL, SampleRequest, make_request, row_limits
 from cmctd.diffusion.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
@@ -80,10 +80,12 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         lv = torch.cat([hist_level, torch.full((b, c.plan_tokens), level, dtype=torch.long)], dim=1)
         start_in, world = norm.net_inputs(tokens, starts, c.frame_stack)
         x0 = model.net(tokens, lv, start_in, world, goal)[:, 1:]
-        if guided or request.hold is not None:
+        if guided or request.hold is not None or request.place is not None:
             frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
             if guided:
                 frames = frames + push * ramp * ascent_direction(frames, targets, kinds, mask)
+            if request.place is not None:
+                frames = place_projection(frames, starts, targets, request.place)
             if request.hold is not None:
                 frames = hold_projection(frames, starts, request.hold)
             x0 = norm.encode(torch.cat([starts.unsqueeze(1), frames], dim=1)).reshape(b, c.plan_tokens, -1)
