@@ -2,14 +2,17 @@
 family's worlds, built from a world's `Setup` and the shared settings (`PlannerSettings`).
 
 `online` (the Online Composer), `replan` (MCTD-Replan-style closed loop: best-of-N over the guidance
-set, replanned every `execute` steps) and `df` (Diffusion Forcing: one guided plan at a time, executed
-whole) are shared; a family may add its own (`Family.planner`: PointMaze's scripted oracle). The graph
+set, replanned every `execute` steps), `df` (Diffusion Forcing: one guided plan at a time, executed
+whole), `mctd` (MCTD: one tree over a single plan of the model's horizon, searched subplan by subplan,
+executed) and `mctd-replan` (that search again every `execute` steps) are shared; a family may add its own (`Family.planner`: PointMaze's scripted oracle). The graph
 composers (`distributed`, `preplan`) need a back end and are built in `cmctd.cluster.composers`. Which
 names a world takes is its family's `planners`; the defaults that differ per family (guidance set,
 tolerance, shortcut, retry, replan samples, horizon, progress rule) are its `PlannerDefaults`.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 from cmctd.diffusion.model_server import ModelServer
 from cmctd.errors import UserError
@@ -22,6 +25,8 @@ from cmctd.search.tree import SearchSpec
 
 #: Guidance of the Diffusion Forcing baseline (the paper's).
 DF_GUIDANCE = 2.0
+#: MCTD's subplans per plan: a node of its tree keeps one fifth of a sampled plan.
+MCTD_SUBPLANS = 5
 #: The graph composers: built over a back end (`cmctd.cluster.composers`).
 GRAPH_COMPOSERS = ("distributed", "preplan")
 
@@ -44,6 +49,15 @@ def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
                       ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=d.progress or s.progress)
 
 
+def mctd_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
+    """MCTD's search (the baseline C-MCTD composes beyond): the same tree over one plan of the model's
+    horizon, each node one of `MCTD_SUBPLANS` subplans of it, sampled over the guidance set and
+    completed by jumpy rollouts; nothing stitched past the horizon."""
+    horizon = setup.model.horizon
+    return replace(search_spec(setup, s), full_horizon=horizon, max_concat=MCTD_SUBPLANS,
+                   subplan=horizon // MCTD_SUBPLANS)
+
+
 def shortcut(setup: Setup, s: PlannerSettings) -> bool:
     """Whether executed plans are shortcut: the family's default, unless `--no-shortcut`."""
     return setup.defaults.shortcut and s.shortcut
@@ -59,6 +73,10 @@ def make_planner(name: str, setup: Setup, settings: PlannerSettings = PlannerSet
     if name == "online":
         return OnlineComposer(ModelServer(setup.model), search_spec(setup, s), setup.knowledge,
                               shortcut=shortcut(setup, s), retry=d.retry)
+    if name in ("mctd", "mctd-replan"):
+        return OnlineComposer(ModelServer(setup.model), mctd_spec(setup, s), setup.knowledge,
+                              shortcut=shortcut(setup, s), execute=s.execute if name == "mctd-replan" else None,
+                              name=name)
     if name == "replan":
         return ReplanPlanner(setup.model, setup.knowledge, samples=s.samples or d.replan_samples, steps=s.ddim_steps,
                              execute=s.execute, scales=tuple(s.guidance_set or d.guidance),

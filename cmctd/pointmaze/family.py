@@ -54,7 +54,7 @@ EDGE_LIMITS = {"medium": (20, 2), "large": (20, 2), "giant": (10, 1)}
 class PointMazeFamily:
     name = "pointmaze"
     reference = "physical minimum"
-    planners = ("oracle", "replan", "online", "distributed", "preplan")
+    planners = ("oracle", "replan", "df", "mctd", "mctd-replan", "online", "distributed", "preplan")
     plan_default = "distributed"
     eval_default = "oracle"
     options = (

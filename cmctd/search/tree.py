@@ -56,6 +56,9 @@ class SearchSpec:
     'free' = distance through the free space the planner knows (`Knowledge.distance`; our addition: a
     plan that turns away from the target to go round a wall is progress; in the paper mode, which knows
     no free space, the straight line), 'straight' = straight-line distance (MCTD's).
+    subplan: steps a node keeps of each plan it samples, the rest discarded (0: the whole plan, as the
+    composers stitch; MCTD's search over one plan of `full_horizon` steps keeps subplans of
+    `full_horizon / max_concat`: `cmctd.planning.registry.mctd_spec`).
     Whether plans are executed as planned, so that `full_horizon` bounds what is expanded and what
     counts as arriving, is the objective's (`Objective.bounded`).
     """
@@ -80,6 +83,7 @@ class SearchSpec:
     progress_reward: float = 1.0
     progress: str = "free"
     uct_c: float = UCT_C
+    subplan: int = 0
 
 
 @dataclass(eq=False)
@@ -224,6 +228,9 @@ class SearchTree:
                 continue
             segment = scores.kept(plans, best)
             reached = bool(scores.arrival[best] >= 0)
+            if spec.subplan and len(segment) - 1 > spec.subplan:
+                segment = segment[: spec.subplan + 1]             # MCTD: the subplan, the rest discarded
+                reached = reached and int(scores.arrival[best]) <= spec.subplan
             if reached and self.objective.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
                 reached = False            # arrives after the episode's last step: a plan like any other
             if reached:
@@ -264,7 +271,7 @@ class SearchTree:
                 if scores.arrival[best] >= 0:
                     used = r.used + int(scores.arrival[best])
                     depth = self.nodes[r.index].depth + len(r.plans) + 1
-                    if spec.adopt_rollouts and depth <= spec.max_concat:
+                    if spec.adopt_rollouts and depth <= spec.max_concat and used <= spec.full_horizon:
                         self._adopt(r.index, r.plans + [plans[best][: scores.arrival[best] + 1]])
                     rewards[r.slot] = max(0.0, (spec.full_horizon - used) / spec.full_horizon)
                     continue

@@ -173,3 +173,23 @@ def test_a_kept_plan_does_not_hold_its_batch():
     for end in (None, np.full(30, 9)):
         kept = PlanScores(z, z > 0, z, z, z, end=end).kept(plans, 3)
         assert not np.shares_memory(kept, plans) and len(kept) == (50 if end is None else 10)
+
+
+def test_mctd_subplans_keep_part_of_each_plan_and_stay_within_one_plan():
+    """MCTD's tree (`subplan`): a node keeps the first `subplan` steps of its sampled plan, a rollout that
+    arrives past the one plan's horizon is no goal, and a target within it is reached through subplans."""
+    g = MazeGeometry("corridor", CORRIDOR)
+    sampler = LineSampler()                                   # 20-step plans, 0.2 per step
+    far = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), subplan=5, max_concat=4, full_horizon=20,
+                                                        budget=40))
+    far.grow(sampler, np.random.default_rng(0))
+    assert len(far.nodes) > 1 and all(len(n.segment) == 6 for n in far.nodes[1:])
+    assert not far.result().success                           # 12 away: 60 steps, past the 20-step plan
+    near = SearchTree(from_geometry(g), (0.0, 0.0), spec((3.0, 0.0), subplan=5, max_concat=4, full_horizon=20,
+                                                         budget=40))
+    near.grow(sampler, np.random.default_rng(0))
+    result = near.result()
+    assert result.success and len(result.plan) - 1 <= 20
+    whole = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), max_concat=4, budget=40))
+    whole.grow(sampler, np.random.default_rng(0))
+    assert whole.result().success                             # the composers' tree stitches whole plans

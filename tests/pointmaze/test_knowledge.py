@@ -235,7 +235,7 @@ def medium_query(medium):
     return task_query(medium, 3)
 
 
-@pytest.mark.parametrize("name", ["online", "replan"])
+@pytest.mark.parametrize("name", ["online", "replan", "df", "mctd", "mctd-replan"])
 def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
     from cmctd.planning.registry import make_planner
     from cmctd.planning.settings import PlannerSettings
