@@ -60,7 +60,7 @@ class SearchSpec:
     composers stitch; MCTD's search over one plan of `full_horizon` steps keeps subplans of
     `full_horizon / max_concat`: `cmctd.planning.registry.mctd_spec`).
     Whether plans are executed as planned, so that `full_horizon` bounds what is expanded and what
-    counts as arriving, is the objective's (`Objective.bounded`).
+    counts as arriving, is the objective's (`Objective.bounded`); with `subplan` it always does.
     """
 
     target: tuple[float, ...]
@@ -153,6 +153,12 @@ class SearchTree:
         self.goal_node: int | None = 0 if self.nodes[0].reached else None
         self.dead_end = False
 
+    @property
+    def bounded(self) -> bool:
+        """Whether `full_horizon` bounds what is expanded and what counts as arriving: the objective's
+        say, and always for MCTD's one plan (`subplan`)."""
+        return self.objective.bounded or bool(self.spec.subplan)
+
     # ---- plans ---------------------------------------------------------------------------
     def plan(self, index: int) -> np.ndarray:
         """The full stitched plan of node `index`: root frames, then each segment without its first frame."""
@@ -179,7 +185,7 @@ class SearchTree:
         node = self.nodes[index]
         return (len(node.children) < self.spec.children and node.attempts < self.spec.children + RETRIES
                 and node.depth < self.spec.max_concat and not node.reached
-                and not (self.objective.bounded and self.steps_of(index) >= self.spec.full_horizon))
+                and not (self.bounded and self.steps_of(index) >= self.spec.full_horizon))
 
     def select(self) -> int | None:
         """Descend from the root by UCT until a node with room for a child; None if nothing is left."""
@@ -231,7 +237,7 @@ class SearchTree:
             if spec.subplan and len(segment) - 1 > spec.subplan:
                 segment = segment[: spec.subplan + 1]             # MCTD: the subplan, the rest discarded
                 reached = reached and int(scores.arrival[best]) <= spec.subplan
-            if reached and self.objective.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
+            if reached and self.bounded and self.steps_of(index) + int(scores.arrival[best]) > spec.full_horizon:
                 reached = False            # arrives after the episode's last step: a plan like any other
             if reached:
                 segment = segment[: scores.arrival[best] + 1]
@@ -271,7 +277,8 @@ class SearchTree:
                 if scores.arrival[best] >= 0:
                     used = r.used + int(scores.arrival[best])
                     depth = self.nodes[r.index].depth + len(r.plans) + 1
-                    if spec.adopt_rollouts and depth <= spec.max_concat and used <= spec.full_horizon:
+                    # (MCTD's one plan ends at its horizon; the composers' trees adopt as they always did)
+                    if spec.adopt_rollouts and depth <= spec.max_concat and (used <= spec.full_horizon or not spec.subplan):
                         self._adopt(r.index, r.plans + [plans[best][: scores.arrival[best] + 1]])
                     rewards[r.slot] = max(0.0, (spec.full_horizon - used) / spec.full_horizon)
                     continue
