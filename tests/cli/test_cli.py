@@ -40,7 +40,7 @@ def test_eval_writes_png_for_custom_cells(tmp_path, capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["eval", "--maze", "huge"], "unknown world"),
     (["eval", "--env", "humanoidmaze-giant"], "unknown world 'humanoidmaze-giant'; choose one of: pointmaze-medium"),
-    (["eval", "--env", "pointmaze-medium,cube-single", "--planner", "df"], "unknown planner 'df' for pointmaze-medium"),
+    (["eval", "--env", "pointmaze-medium,cube-single", "--planner", "mctd"], "unknown planner 'mctd' for cube-single"),
     (["plan", "--env", "cube-single", "--vision", "v.pt"], "--vision is for visual worlds"),
     (["plan", "--env", "pointmaze-medium", "--controller", "c.pt"], "--controller is for cube worlds"),
     (["plan", "--env", "pointmaze-medium,pointmaze-large"], "name one world, not 2"),
