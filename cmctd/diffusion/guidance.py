@@ -93,7 +93,7 @@ def place_projection(frames: torch.Tensor, starts: torch.Tensor, targets: torch.
     after = torch.arange(full.shape[1], device=frames.device).view(1, -1) > down.view(-1, 1)
     held = torch.where(after.unsqueeze(-1), at, xyz)
     shifted = held + (travel / run.clamp_min(1e-9)).clamp(max=1.0).unsqueeze(-1) * (goal.unsqueeze(1) - at)
-    carried = (run.squeeze(-1) > place.lift) & (travel[:, -1] > place.lift)
+    carried = run.squeeze(-1) > place.lift              # (travel never falls, so the whole run is longer)
     out = frames.clone()
     out[..., place.obj:place.obj + 3] = torch.where(carried.view(-1, 1, 1), shifted, xyz)[:, 1:]
     return out

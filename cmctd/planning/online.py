@@ -60,7 +60,7 @@ class OnlineComposer(Planner):
                 plan = plan[len(history) - 1:]                   # from the current state on
             if self.shortcut:
                 plan = self.knowledge.shortcut(plan)
-            followed = episode.follow(plan) if self.execute is None else episode.follow(plan, max_steps=self.execute)
+            followed = episode.follow(plan, max_steps=self.execute)
             searches += 1
             plans += tree.plans()
             for key, value in (("expansions", result.expansions), ("sampler_calls", result.sampler_calls),

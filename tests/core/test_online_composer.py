@@ -46,7 +46,7 @@ class StoppingEpisode:
     def steps_left(self) -> int:
         return self.max_steps - self.steps
 
-    def follow(self, plan):
+    def follow(self, plan, max_steps=None):
         self.followed.append(plan)
         k = min(self.keep, len(plan) - 1, self.max_steps - self.steps)
         self.states += list(plan[1:1 + k])
