@@ -13,7 +13,9 @@ oracle's cube to where the oracle put it. Per candidate: the effector held withi
 at least 5 steps before the lift, put down within 2 cm of the target, valid (every plausibility test);
 then the best candidate is followed to its end (past the env's success, which fires while the task's last
 cube is still in the gripper) and the real cube's distance to the target measured (within 2 cm: placed). Where the candidates go: the share that lift the cube at all, that put it down, and how far
-from the target those put it (median). The oracle reads the env's privileged state; the planner and the controller do not.
+from the target those put it (median). The earlier moves are the oracle's recorded ones, so a cube the
+controller left off them changes the scene of every later move: `scene_off_m` is how far the real start
+is from the oracle's, and "clean" moves are those within 1 cm of it. The oracle reads the env's privileged state; the planner and the controller do not.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from cmctd.diffusion.model_server import ModelServer  # noqa: E402
 
 PLACED = 0.02
 HOLD, HOLD_STEPS = 0.01, 5
+SCENE = 0.01        # a move's start counts as the oracle's when every cube is within this of the oracle's
 
 
 def held_before_lift(plan: np.ndarray, dims: slice) -> bool:
@@ -73,6 +76,7 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
         spec = replace(search_spec(setup, settings), target=tuple(map(float, episode.target)))
         objective = setup.knowledge.objective(spec)
         history = np.asarray(episode.states[-(server.frame_stack + 1):])
+        scene_off = float(np.abs(world.state_cubes(history[-1]) - world.state_cubes(oracle[0])).max())
         request = objective.move_request(history, [Move(cube, tuple(map(float, target)), True)], candidates)
         rows = np.arange(candidates)
         plans = objective.world_plans(sample_one(server, request, int(rng.integers(2**63 - 1)), spec.ddim_steps),
@@ -89,7 +93,8 @@ def check_move(setup, server, task: int, seed: int, moves: list[np.ndarray], ind
                "valid_pct": float(100 * scores.valid.mean()),
                "all_three_pct": float(100 * (held & there & scores.valid).mean()),
                "lifted_pct": float(100 * lifted.mean()), "put_down_pct": float(100 * (down >= 0).mean()),
-               "put_down_off_m": round(float(np.median(off)), 4) if len(off) else None}
+               "put_down_off_m": round(float(np.median(off)), 4) if len(off) else None,
+               "scene_off_m": round(scene_off, 4)}
         if scores.valid.any():
             best = int(np.argmax(scores.ranking_key()))
             episode.follow(scores.kept(plans, best), through_success=True)
@@ -139,13 +144,17 @@ def main() -> None:
                         "put_down_off_m": round(float(np.median([r["put_down_off_m"] for r in mine
                                                                  if r["put_down_off_m"] is not None] or [np.nan])), 3),
                         "tracked_placed_pct": round(100 * float(np.mean([r["tracked_placed"] for r in mine])), 1),
+                        # the moves that start from the scene the oracle left (every cube within 1 cm of it)
+                        "clean_moves": sum(r["scene_off_m"] <= SCENE for r in mine),
+                        "tracked_placed_clean_pct": round(100 * float(np.mean([r["tracked_placed"] for r in mine
+                                                                               if r["scene_off_m"] <= SCENE] or [np.nan])), 1),
                         "seconds": round(time.perf_counter() - t0, 1)})
     print(f"{'world':<16} {'moves':>5} {'held':>6} {'placed':>7} {'valid':>6} {'all 3':>6} {'tracked':>8} "
-          f"{'lifted':>7} {'put down':>9} {'off (m)':>8}")
+          f"{'lifted':>7} {'put down':>9} {'off (m)':>8} {'clean: moves, tracked':>22}")
     for s in summary:
         print(f"{s['env']:<16} {s['moves']:>5} {s['held_pct']:>5.1f}% {s['placed_pct']:>6.1f}% {s['valid_pct']:>5.1f}% "
               f"{s['all_three_pct']:>5.1f}% {s['tracked_placed_pct']:>7.1f}% {s['lifted_pct']:>6.1f}% "
-              f"{s['put_down_pct']:>8.1f}% {s['put_down_off_m']:>8.3f}")
+              f"{s['put_down_pct']:>8.1f}% {s['put_down_off_m']:>8.3f} {s['clean_moves']:>13} {s['tracked_placed_clean_pct']:>7.1f}%")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"command": "python benchmarks/cube_moves.py " + " ".join(sys.argv[1:]),
                                     "summary": summary, "moves": rows}, indent=1))
