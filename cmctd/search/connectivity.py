@@ -11,6 +11,11 @@ the full-plan horizon L.
 is as feasible as forwards, the speed limit is per axis), so the same crossing also adds the edge
 j -> i with the prefix reversed (except out of a `sinks` node such as the goal). It doubles what each
 plan connects: a tree heading for the goal that passes the start links the start to that tree's origin.
+
+ε is the stitching threshold between nodes; a `sinks` node (the goal) is reached within the task's
+arrival radius (`sink_radius`, the trees' own) whatever ε. The paper's algorithm uses ε for both; with
+ε > 1 a stitched plan would then end up to ε short of the goal, where the agent stops (PointMaze medium,
+Distributed, 0 / 15 at ε = 2 and at 5), and with ε < 1 a tree that arrived would not connect.
 """
 
 from __future__ import annotations
@@ -51,23 +56,27 @@ class ConnectivityGraph:
     and plans are compared on their positions (`points`, the first two numbers: PointMaze's whole state,
     a visual world's estimated position before its latent)."""
 
-    def __init__(self, states, epsilon: float = GOAL_TOLERANCE, reversible: bool = True, sinks=()):
+    def __init__(self, states, epsilon: float = GOAL_TOLERANCE, reversible: bool = True, sinks=(),
+                 sink_radius: float = GOAL_TOLERANCE):
         states = np.asarray(states, dtype=np.float64)
         self.states = states.reshape(len(states), -1) if states.ndim > 1 else states.reshape(-1, 2)
         self.points = self.states[:, :2]
         self.epsilon = epsilon
         self.reversible = reversible
         self.sinks = set(sinks)
+        self.radius = np.full(len(self.points), float(epsilon))      # how near a plan must pass each node
+        self.radius[list(self.sinks)] = sink_radius
         self.graph = nx.DiGraph()
         self.graph.add_nodes_from(range(len(self.points)))
 
     def add_plan(self, node: int, plan: np.ndarray, only=None) -> list[int]:
         """Connect a plan grown from `node` (its first frame there) to every node it passes within ε of
-        (or only to the nodes in `only`); returns the nodes whose edge is new or got shorter."""
+        (a sink: within `sink_radius`), or only to the nodes in `only`; returns the nodes whose edge is
+        new or got shorter."""
         plan = np.asarray(plan, dtype=np.float64)
         candidates = np.arange(len(self.points)) if only is None else np.asarray(list(only), dtype=np.int64)
         dist = np.linalg.norm(plan[:, None, :2] - self.points[candidates][None], axis=-1)     # [T, C]
-        near = dist < self.epsilon
+        near = dist < self.radius[candidates][None]
         changed = []
         for c in np.flatnonzero(near.any(axis=0)):
             j = int(candidates[c])

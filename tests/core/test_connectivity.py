@@ -33,3 +33,15 @@ def test_reversible_edges_let_a_plan_through_the_start_connect_it():
     s = both.synthesize(0, 2)
     assert s.path == [0, 1, 2]
     assert np.abs(np.diff(s.plan, axis=0)).max() <= 1.0                # the stitch hops less than ε
+
+
+def test_epsilon_stitches_origins_but_the_goal_is_reached_at_the_arrival_radius():
+    """ε decides which origins a plan connects; the goal (a sink) is reached within its own radius, so a
+    wide ε does not let a stitched plan end short of the goal, and a narrow one does not lose an arrival."""
+    points = np.array([[0.0, 0.0], [4.0, 0.0], [12.0, 0.0]])
+    wide = ConnectivityGraph(points, epsilon=2.0, reversible=False, sinks={2}, sink_radius=1.0)
+    assert wide.add_plan(0, np.linspace([0.0, 1.5], [10.5, 1.5], 50)) == [1]   # 1.5 off origin 1; 1.5 off the goal
+    assert wide.synthesize(0, 2) is None
+    narrow = ConnectivityGraph(points, epsilon=0.5, reversible=False, sinks={2}, sink_radius=1.0)
+    assert narrow.add_plan(0, np.linspace([0.0, 0.8], [12.0, 0.8], 50)) == [2]  # 0.8 off both: only the goal
+    assert np.linalg.norm(narrow.synthesize(0, 2).plan[-1] - points[2]) < 1.0
