@@ -137,6 +137,7 @@ def main() -> None:
                     mine.append(row)
                     print(json.dumps(row), flush=True)
         rows += mine
+        clean = [r for r in mine if r["scene_off_m"] <= SCENE]    # from the scene the oracle left (within 1 cm)
         summary.append({"env": env_name, "moves": len(mine),
                         **{k: round(float(np.mean([r[k] for r in mine])), 1)
                            for k in ("held_pct", "placed_pct", "valid_pct", "all_three_pct", "lifted_pct",
@@ -144,10 +145,9 @@ def main() -> None:
                         "put_down_off_m": round(float(np.median([r["put_down_off_m"] for r in mine
                                                                  if r["put_down_off_m"] is not None] or [np.nan])), 3),
                         "tracked_placed_pct": round(100 * float(np.mean([r["tracked_placed"] for r in mine])), 1),
-                        # the moves that start from the scene the oracle left (every cube within 1 cm of it)
-                        "clean_moves": sum(r["scene_off_m"] <= SCENE for r in mine),
-                        "tracked_placed_clean_pct": round(100 * float(np.mean([r["tracked_placed"] for r in mine
-                                                                               if r["scene_off_m"] <= SCENE] or [np.nan])), 1),
+                        "clean_moves": len(clean),
+                        "tracked_placed_clean_pct": round(100 * float(np.mean([r["tracked_placed"] for r in clean]
+                                                                              or [np.nan])), 1),
                         "seconds": round(time.perf_counter() - t0, 1)})
     print(f"{'world':<16} {'moves':>5} {'held':>6} {'placed':>7} {'valid':>6} {'all 3':>6} {'tracked':>8} "
           f"{'lifted':>7} {'put down':>9} {'off (m)':>8} {'clean: moves, tracked':>22}")

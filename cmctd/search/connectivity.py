@@ -61,7 +61,6 @@ class ConnectivityGraph:
         states = np.asarray(states, dtype=np.float64)
         self.states = states.reshape(len(states), -1) if states.ndim > 1 else states.reshape(-1, 2)
         self.points = self.states[:, :2]
-        self.epsilon = epsilon
         self.reversible = reversible
         self.sinks = set(sinks)
         self.radius = np.full(len(self.points), float(epsilon))      # how near a plan must pass each node
