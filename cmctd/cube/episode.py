@@ -81,7 +81,10 @@ class CubeEpisode(Episode):
         self.env = world.make_env(max_episode_steps=self.max_steps + 1)
         ob, info = quiet_reset(self.env, seed=seed, options=dict(task_id=task_id))
         self.ob = ob
-        self.goal_cubes = world.cube_positions(info["goal"])                  # [cubes, 3] from the goal image
+        # [cubes, 3] from the goal image, to the micrometre: OGBench settles the goal scene with two steps of
+        # an unseeded random action, which moves its cubes by ~1e-17 m from run to run (and, through the
+        # search, the plans: a seed would not give the same plan twice)
+        self.goal_cubes = np.round(world.cube_positions(info["goal"]), 6)
         self.start_state = world.plan_states(ob)
         self.target = self.goal_cubes.reshape(-1)
         self.states: list[np.ndarray] = [self.start_state.copy()]

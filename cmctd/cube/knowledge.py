@@ -24,6 +24,7 @@ from cmctd.pointmaze.knowledge import content_key
 from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.moves import MoveObjective, Workspace
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, Place, SampleRequest, make_request
+from cmctd.search.objective import Recalled
 from cmctd.search.reward import PlanScores
 
 #: The paper's object-wise guidance set.
@@ -40,8 +41,8 @@ class CubeKnowledge:
     """world: the cube world; speed: the data's top per-step displacement of the effector and the cubes
     (metres, per axis); rules: the plausibility thresholds; hold: whether plans are sampled under the
     hold rule (`hold_rule`; off is the ablation); place: whether one-cube moves are sampled under the
-    place rule (`place_rule`; off is the ablation); plan_cache: whether the searches of an episode reuse the
-    one-cube moves they solved before (`cmctd.cube.plan_cache`, the paper's; off by default since the
+    place rule (`place_rule`; off is the ablation); plan_cache: whether a search reuses the
+    one-cube moves it solved before (`cmctd.cube.plan_cache`, the paper's; off by default since the
     move planner is conditioned on its target, which solved as many runs without it in the same time); key: a content hash
     (workers cache by it)."""
 
@@ -127,14 +128,12 @@ class CubeKnowledge:
         (`cmctd.cube.moves`), rather than a network over the whole configuration."""
         return self.workspace is not None
 
-    def memory(self) -> PlanCache | None:
-        """An episode's plan cache (shared by its searches: a search after a failed move reuses the moves
-        of the cubes still where they were), or None without the cache."""
-        return PlanCache() if self.plan_cache else None
-
-    def objective(self, spec, memory: PlanCache | None = None) -> "CubeObjective | MoveObjective":
-        """The search's goal; `memory`: the episode's plan cache (a search of its own without one)."""
-        cache = memory if memory is not None else self.memory()
+    def objective(self, spec) -> "CubeObjective | MoveObjective":
+        """The search's goal, with a plan cache of its own if the cache is on. Not the episode's: a search
+        after a move that failed in execution would recall that move while its cube still stands at its
+        start (measured, quadruple 5 tasks x seeds 0-1: an episode-wide cache re-ran one failing move 6
+        times and lost a run the search without a cache solved)."""
+        cache = PlanCache() if self.plan_cache else None
         if self.workspace is not None:
             return MoveObjective(self, spec, self.workspace, cache)
         return CubeObjective(self, spec, cache)
@@ -168,7 +167,6 @@ class CubeObjective:
     def __init__(self, knowledge: CubeKnowledge, spec, cache: PlanCache | None = None):
         self.knowledge = knowledge
         self.cache = cache
-        self._mark = cache.mark() if cache is not None else (0, 0)      # this search's counts start here
         self.world = knowledge.world
         self.spec = spec
         self.dim = self.world.state_dim
@@ -239,22 +237,26 @@ class CubeObjective:
         cubes = self.cubes_of(np.asarray(frames).reshape(-1, self.dim))
         return bool((np.linalg.norm(cubes - self.goal, axis=-1) <= self.tolerance).all(axis=-1).any())
 
-    def recall(self, history: np.ndarray) -> np.ndarray | None:
-        """A stored move from the last of `history` (of the first unsolved cube that has one), shifted
-        onto that state with every other cube held where it is; None without a cache or a match."""
-        if self.cache is None:
+    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
+        """The request's rows whose guided cube has a stored move from this state to its goal, each
+        answered by that move shifted onto the state with every other cube held where it is; the other
+        rows are still sampled. None without a cache or a match."""
+        if self.cache is None or request.mask is None:
             return None
         state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
-        for i in self.unsolved(state):
-            move = self.cache.find(i, state, self.goal[i])
-            if move is not None:
-                self.cache.hits += 1
-                plan = move.plan + (state - move.key)
-                for j in range(self.world.cubes):
+        found: dict[int, np.ndarray | None] = {}
+        rows = []
+        for mask in request.mask:
+            i = (int(np.flatnonzero(mask)[0]) - 4) // 3
+            if i not in found:
+                move = self.cache.find(i, state, self.goal[i])
+                self.cache.hits += move is not None
+                found[i] = None if move is None else move.plan + (state - move.key)
+                for j in range(self.world.cubes * (move is not None)):
                     if j != i:
-                        plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
-                return plan
-        return None
+                        found[i][:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+            rows.append(found[i])
+        return Recalled.of(request, rows)
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
         """Store every valid candidate whose guided cube ends placed at its goal (lifted on its way)."""
@@ -267,4 +269,4 @@ class CubeObjective:
                 self.cache.add(i, plans[row], self.goal[i])
 
     def stats(self) -> dict:
-        return self.cache.stats(self._mark) if self.cache is not None else {}
+        return self.cache.stats() if self.cache is not None else {}

@@ -18,7 +18,8 @@ none is left. Successful moves are cached by (cube, start, target) (`cmctd.cube.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.reward import CUBE_SIZE, LIFT, CubeRules, fast, implausible, lifted, stands_on, supported
 from cmctd.cube.world import STATE_GRIP, CubeWorld
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
+from cmctd.search.objective import Recalled
 from cmctd.search.reward import PlanScores
 
 #: The move planner's state: effector xyz, gripper opening, the moved cube's xyz.
@@ -88,6 +90,8 @@ class MoveRequest(SampleRequest):
     state: np.ndarray | None = None
     cube: np.ndarray | None = None
     goal: np.ndarray | None = None
+
+    row_fields: ClassVar[tuple[str, ...]] = SampleRequest.row_fields + ("cube", "goal")
 
 
 @dataclass(frozen=True)
@@ -236,7 +240,6 @@ class MoveObjective:
         self.spec = spec
         self.workspace = workspace
         self.cache = cache
-        self._mark = cache.mark() if cache is not None else (0, 0)      # this search's counts start here
         self.rules: CubeRules = knowledge.rules
         self.dim = self.world.state_dim
         self.goal = np.asarray(spec.target, dtype=np.float64).reshape(self.world.cubes, 3)
@@ -288,7 +291,7 @@ class MoveObjective:
                             limit=None, dim=MOVE_DIM, mask=mask,
                             hold=Hold(holder=0, objects=(MOVED.start,), slide=self.rules.slide)
                             if self.knowledge.hold else None, place=self.knowledge.place_rule(MOVED.start))
-        return MoveRequest(**{f: getattr(base, f) for f in base.__dataclass_fields__}, state=state, cube=cube, goal=goal)
+        return MoveRequest(**{f.name: getattr(base, f.name) for f in fields(base)}, state=state, cube=cube, goal=goal)
 
     def world_plans(self, plans: np.ndarray, request: MoveRequest) -> np.ndarray:
         """Move plans [B, T, 7] as world plans [B, T + `SLACK`, D]: every other cube held at the request's
@@ -417,22 +420,25 @@ class MoveObjective:
         return bool((self.distance(np.asarray(frames).reshape(-1, self.dim)) == 0).any())
 
     # ---- the plan cache -------------------------------------------------------------------------
-    def recall(self, history: np.ndarray) -> np.ndarray | None:
-        """A stored move of the first proposed move that has one (keyed by the moved cube's start and its
-        target: the other cubes and the arm may be anywhere), rebuilt from the last of `history`: its carry
-        shifted onto the cube's start, every other cube held where it stands, the approach from where
-        the arm is now and the release re-made (`retime`). The tree scores it like a sampled move, so a
-        carry that now passes through a cube is no child. None without a cache or a match."""
-        if self.cache is None:
+    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
+        """The request's rows whose move (its cube, from that cube's start, to its target) is stored, each
+        answered by the stored move rebuilt from the request's state (`replay`: the other cubes and the arm
+        may be anywhere); the other moves' rows are still sampled. The tree scores a recalled move like a
+        sampled one, so a carry that now passes through a cube is no child. None without a cache or a
+        match."""
+        if self.cache is None or not isinstance(request, MoveRequest):
             return None
-        state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
-        for move in self.moves(state):
-            dims = self.world.cube_dims(move.cube)
-            found = self.cache.find(move.cube, state[dims], np.asarray(move.target))
-            if found is not None:
-                self.cache.hits += 1
-                return self.replay(found.plan, state, move.cube, np.asarray(move.target))
-        return None
+        state = request.state
+        found: dict[tuple, np.ndarray | None] = {}
+        rows = []
+        for cube, target in zip(request.cube, request.goal):
+            move = (int(cube), tuple(np.round(target, 6)))
+            if move not in found:
+                stored = self.cache.find(move[0], state[self.world.cube_dims(move[0])], target)
+                found[move] = None if stored is None else self.replay(stored.plan, state, move[0], target)
+                self.cache.hits += stored is not None
+            rows.append(found[move])
+        return Recalled.of(request, rows)
 
     def replay(self, plan: np.ndarray, state: np.ndarray, cube: int, target: np.ndarray) -> np.ndarray:
         """A move `plan` [T, D] of `cube` made again from `state` [D]: from its lift on, shifted by the
@@ -463,4 +469,4 @@ class MoveObjective:
                 self.cache.add(i, kept, request.goal[row], key=kept[0, dims])
 
     def stats(self) -> dict:
-        return self.cache.stats(self._mark) if self.cache is not None else {}
+        return self.cache.stats() if self.cache is not None else {}

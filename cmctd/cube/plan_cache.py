@@ -3,13 +3,16 @@ moves, reused when the same move is asked for again.
 
 A move is (the cube it moves, its key, the cube's goal). A plan found by any sampling call of the search
 (an expansion's best-of-N or a fast-replanning rollout) whose guided cube ends at its goal, and which
-the objective judges valid, is stored; a later call for the same cube from a key within `epsilon` (L2)
-toward a goal within `epsilon` gets the stored plan instead of a denoising call. The key is the
+the objective judges valid, is stored; in a later call, the rows that ask for the same cube from a key
+within `epsilon` (L2) toward a goal within `epsilon` get the stored plan, only the other rows are
+denoised (a call with none left is not sent), and the best row is chosen as without the cache. The key is the
 objective's: the move search's is the moved cube's start (the paper's object-wise cache: moving a cube
 from here to there is the same move whatever the other cubes and the arm are doing, so a search that
 tries the moves in another order, or from a node where the arm rests elsewhere, reuses it; the move is
 then rebuilt from the new state and scored again there); the whole-configuration search's is the
 planned state it starts from. Every other cube is held where it is, as the reference code does.
+A cache serves one search: the next search of an episode starts after a move that may have failed in
+execution, whose cube still stands at the stored move's start.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ class CachedMove:
 
 
 class PlanCache:
-    """Successful moves of an episode's searches; `hits` and `stored` count its use (`since` per search)."""
+    """Successful moves of one search; `hits` and `stored` count its use."""
 
     def __init__(self, epsilon: float = PLAN_CACHE_EPSILON):
         self.epsilon = epsilon
@@ -56,10 +59,5 @@ class PlanCache:
             self.moves.setdefault(cube, []).append(CachedMove(cube, key.copy(), goal.copy(), plan.copy()))
             self.stored += 1
 
-    def stats(self, since: tuple[int, int] = (0, 0)) -> dict:
-        """Hits and stored moves, less those of `since` (an earlier `mark()`)."""
-        return {"cache_hits": self.hits - since[0], "cache_stored": self.stored - since[1]}
-
-    def mark(self) -> tuple[int, int]:
-        """The counts now, for a search's own `stats(since=...)`."""
-        return self.hits, self.stored
+    def stats(self) -> dict:
+        return {"cache_hits": self.hits, "cache_stored": self.stored}

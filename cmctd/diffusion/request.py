@@ -6,7 +6,8 @@ them into plans. Each row has its own start, target, guidance scale and kind, an
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -95,8 +96,22 @@ class SampleRequest:
     hold: Hold | None = None
     place: Place | None = None
 
+    #: the fields with one entry per row (`take` keeps some rows of each)
+    row_fields: ClassVar[tuple[str, ...]] = ("starts", "targets", "scales", "kinds", "history", "has_history",
+                                             "limits", "mask")
+
     def __len__(self) -> int:
         return len(self.starts)
+
+    def take(self, rows: np.ndarray) -> "SampleRequest":
+        """The same request with only `rows` ([B] bool or indices; the rows a plan cache did not answer)."""
+        index = np.arange(len(self))[rows]
+        picked = {}
+        for name in self.row_fields:
+            value = getattr(self, name)
+            if value is not None:
+                picked[name] = tuple(value[k] for k in index) if isinstance(value, tuple) else np.asarray(value)[index]
+        return replace(self, **picked)
 
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,

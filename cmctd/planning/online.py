@@ -45,14 +45,13 @@ class OnlineComposer(Planner):
                   "plan_steps": 0}
         plans: list[np.ndarray] = []
         objective: dict[str, float] = {}            # the objectives' own counts (a plan cache's), summed
-        memory = self.knowledge.memory()            # what the episode's searches share (a plan cache)
         searches = 0
         while True:
             # a history token's frames and the state they end at, as the replanning loop stitches
             history = np.array(episode.states[-(self.sampler.frame_stack + 1):]) if searches else None
             if self.retry:                  # a search plans the steps the episode has left
                 spec = replace(spec, full_horizon=episode.steps_left)
-            tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history, memory=memory)
+            tree = SearchTree(self.knowledge, episode.states[-1], spec, history=history)
             tree.grow(self.sampler, rng)
             result = tree.result()
             plan = result.plan if result.success else tree.plan(tree.best_node())

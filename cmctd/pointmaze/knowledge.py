@@ -99,17 +99,13 @@ class Knowledge:
             return lambda xy: np.linalg.norm(np.asarray(xy, dtype=np.float64) - target, axis=-1)
         return self.free.travel_distance(target, tolerance)
 
-    def objective(self, spec, memory=None):
+    def objective(self, spec):
         """What a search tree with `spec` searches toward (`cmctd.search.objective`): its target point, with
-        progress through known free space (`spec.progress == "free"`) or in a straight line. (It keeps
-        nothing across searches: `memory` is None.)"""
+        progress through known free space (`spec.progress == "free"`) or in a straight line."""
         target = np.asarray(spec.target, dtype=np.float64)
         distance = (self.distance(target, spec.tolerance) if spec.progress == "free"
                     else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))
         return TargetObjective(self, spec, distance)
-
-    def memory(self) -> None:
-        return None
 
     def steps_from(self, goal_xy, points, tolerance: float = 0.0) -> np.ndarray:
         """Fewest env steps at top speed from each of `points` [N, 2] to within `tolerance` of `goal_xy`

@@ -71,14 +71,9 @@ class WorldKnowledge(Protocol):
         """What results files record about it."""
         ...
 
-    def objective(self, spec, memory=None) -> "Objective":
-        """What a search tree with `spec` searches toward; `memory`: what `memory()` made for the episode
-        the search serves (what its objectives keep from one search to the next)."""
-        ...
-
-    def memory(self):
-        """A new episode's store that its searches' objectives share (the cube worlds' plan cache), or
-        None."""
+    def objective(self, spec) -> "Objective":
+        """What a search tree with `spec` searches toward (a new one per search: what it keeps, the cube
+        worlds' plan cache, is the search's own)."""
         ...
 
     def shortcut(self, plan: np.ndarray) -> np.ndarray:

@@ -10,12 +10,46 @@ states have the world's state dimension D (PointMaze: xy).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from cmctd.diffusion.request import SampleRequest
 from cmctd.search.reward import PlanScores
+
+
+@dataclass(frozen=True)
+class Recalled:
+    """The rows of a request that an objective answered from memory (the cube world's plan cache): one
+    world plan [T_i, D] in `plans` for each row where `answered` [B] is set, in order; the other rows are
+    still sampled, as `rest` (None: every row answered, no call). A call keeps all its rows, so the best
+    of them is chosen as it would be without the memory."""
+
+    answered: np.ndarray
+    plans: tuple[np.ndarray, ...]
+    rest: SampleRequest | None
+
+    @classmethod
+    def of(cls, request: SampleRequest, rows: list) -> "Recalled | None":
+        """From one entry per row of `request`: a recalled plan [T_i, D] or None (sample it); None when
+        no row is answered."""
+        answered = np.array([row is not None for row in rows], dtype=bool)
+        if not answered.any():
+            return None
+        return cls(answered, tuple(row for row in rows if row is not None),
+                   None if answered.all() else request.take(~answered))
+
+    def merge(self, sampled: np.ndarray | None) -> np.ndarray:
+        """All rows [B, T, D]: the answered ones and `sampled` [B - k, T', D] (plans of `rest`), in the
+        request's order, each held at its last frame to the longest one's length."""
+        rows = list(self.plans) + ([] if sampled is None else list(np.asarray(sampled)))
+        length = max(len(row) for row in rows)
+        rows = [np.concatenate([row, np.repeat(row[-1:], length - len(row), axis=0)]) for row in rows]
+        order = np.r_[np.flatnonzero(self.answered), np.flatnonzero(~self.answered)]
+        out = np.empty((len(rows), length, rows[0].shape[-1]), dtype=np.result_type(*rows))
+        out[order] = np.stack(rows)
+        return out
 
 
 class Objective(Protocol):
@@ -48,8 +82,9 @@ class Objective(Protocol):
         """Whether some frame of [T, D] is at the target."""
         ...
 
-    def recall(self, history: np.ndarray) -> np.ndarray | None:
-        """A plan [T, D] found before that answers a call from the last of `history` (None: sample)."""
+    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
+        """The rows of `request` (asked for from the last of `history`) that plans found before answer
+        (None: sample them all)."""
         ...
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:

@@ -132,15 +132,14 @@ class SearchResult:
 class SearchTree:
     """A tree rooted at `origin` (optionally with a history of frames that led there); what it knows of
     the world (plan validity, progress, the speed limit its plans are projected onto) is `knowledge`,
-    which makes the tree's `Objective` from the spec (and `memory`, what an episode's searches share:
-    `WorldKnowledge.memory`)."""
+    which makes the tree's `Objective` from the spec."""
 
-    def __init__(self, knowledge: WorldKnowledge, origin, spec: SearchSpec, *, history=None, memory=None):
+    def __init__(self, knowledge: WorldKnowledge, origin, spec: SearchSpec, *, history=None):
         self.knowledge = knowledge
         self.spec = spec
         if spec.progress not in PROGRESS:
             raise ValueError(f"unknown progress measure {spec.progress!r}; choose one of: {', '.join(PROGRESS)}")
-        self.objective = knowledge.objective(spec, memory)
+        self.objective = knowledge.objective(spec)
         self.distance = self.objective.distance
         dim = self.objective.dim
         origin = np.asarray(origin, dtype=np.float64).reshape(1, dim)
@@ -219,7 +218,7 @@ class SearchTree:
                     max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
         request = self.objective.request(history, spec.samples)
-        recalled = None if parent.recalled else self.objective.recall(history)
+        recalled = None if parent.recalled else self.objective.recall(history, request)
         parent.recalled |= recalled is not None
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1, [recalled])
         kids = []
@@ -265,7 +264,7 @@ class SearchTree:
         while active:
             requests = [self.objective.request(r.frames, spec.sim_samples) for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump,
-                                   [self.objective.recall(r.frames) for r in active])
+                                   [self.objective.recall(r.frames, q) for r, q in zip(active, requests)])
             still = []
             for r, request, plans in zip(active, requests, batches):
                 scores = self.objective.score(plans, request)
@@ -320,17 +319,19 @@ class SearchTree:
 
     def _sample(self, sampler: Sampler, requests: list, rng: np.random.Generator, steps: int,
                 jump: int, recalled: list | None = None) -> list[np.ndarray]:
-        """Candidates [B, T, D] per request: sampled, or the one plan the objective recalled for it
-        (`recalled[i]`, [T, D]). Every request draws its seed, so the rng stream (and every sampled
-        plan) is the same whatever the cache holds."""
+        """Candidates [B, T, D] per request: sampled, with the rows the objective recalled
+        (`recalled[i]`, a `Recalled`) taken from memory and only the rest sampled. Every request draws
+        its seed, so the rng stream is the same whatever the cache holds."""
         calls = [SampleCall(r, int(rng.integers(2**63 - 1)), steps, jump) for r in requests]
         recalled = list(recalled or []) + [None] * (len(calls) - len(recalled or []))
-        todo = [c for c, p in zip(calls, recalled) if p is None]
+        todo = [c if p is None else SampleCall(p.rest, c.seed, steps, jump)
+                for c, p in zip(calls, recalled) if p is None or p.rest is not None]
         self.sampler_calls += len(todo)
         self.samples += sum(len(c.request) for c in todo)
         sampled = iter([self.objective.world_plans(p, c.request)
                         for c, p in zip(todo, sampler.sample_many(todo) if todo else [])])
-        return [next(sampled) if p is None else p[None] for p in recalled]
+        return [next(sampled) if p is None else p.merge(next(sampled) if p.rest is not None else None)
+                for p in recalled]
 
     # ---- driving ---------------------------------------------------------------------------
     @property

@@ -109,10 +109,7 @@ class VisualKnowledge:
         """The plan to execute: as planned (the inverse dynamics follows its latents)."""
         return np.asarray(plan, dtype=np.float64)
 
-    def memory(self) -> None:
-        return None
-
-    def objective(self, spec, memory=None) -> TargetObjective:
+    def objective(self, spec) -> TargetObjective:
         """The target: the goal frame's state; progress through the estimated free space (`spec.progress
         == "free"`) or in a straight line, on estimated positions (nothing kept across searches)."""
         target = np.asarray(spec.target, dtype=np.float64)[:2]

@@ -193,3 +193,26 @@ def test_mctd_subplans_keep_part_of_each_plan_and_stay_within_one_plan():
     whole = SearchTree(from_geometry(g), (0.0, 0.0), spec((12.0, 0.0), max_concat=4, budget=40))
     whole.grow(sampler, np.random.default_rng(0))
     assert whole.result().success                             # the composers' tree stitches whole plans
+
+
+def test_recalled_rows_and_sampled_rows_merge_in_the_requests_order():
+    """A plan cache's answer (`Recalled`): the rows it answered keep their places among the sampled ones,
+    shorter plans held at their last frame; the rest of the request keeps exactly the other rows."""
+    from cmctd.diffusion.request import make_request
+    from cmctd.search.objective import Recalled
+
+    starts = np.arange(8.0).reshape(4, 2)
+    request = make_request(starts, starts + 1, np.array([0.1, 0.2, 0.3, 0.4]), "goal", dim=2)
+    recalled = Recalled.of(request, [np.zeros((3, 2)), None, np.ones((5, 2)), None])
+    np.testing.assert_array_equal(recalled.rest.starts, starts[[1, 3]])
+    np.testing.assert_array_equal(recalled.rest.scales, [0.2, 0.4])
+    assert recalled.rest.kinds == (request.kinds[1], request.kinds[3])
+    sampled = np.stack([np.full((4, 2), 7.0), np.full((4, 2), 9.0)])
+    merged = recalled.merge(sampled)
+    assert merged.shape == (4, 5, 2)
+    np.testing.assert_array_equal(merged[0], np.zeros((5, 2)))
+    np.testing.assert_array_equal(merged[1], np.full((5, 2), 7.0))
+    np.testing.assert_array_equal(merged[2], np.ones((5, 2)))
+    np.testing.assert_array_equal(merged[3], np.full((5, 2), 9.0))
+    assert Recalled.of(request, [None] * 4) is None
+    assert Recalled.of(request, [np.zeros((3, 2))] * 4).rest is None

@@ -274,3 +274,20 @@ def test_a_carried_cube_is_aimed_where_the_plan_has_it_not_the_effector(rules):
         assert np.allclose(tracking.aim(20), plan[20, :3])                # the cube out of the gripper
     finally:
         ep.close()
+
+
+def test_the_same_seed_gives_the_same_goal_to_the_bit():
+    """OGBench settles a task's goal scene with two steps of an unseeded random action, which moves the
+    goal cubes by ~1e-17 m from reset to reset; the episode's goal does not move (else the same seed
+    searches differently)."""
+    from cmctd.cube.episode import CubeEpisode
+    from cmctd.cube.world import load_cube_world
+
+    world = load_cube_world("cube-quadruple")
+    episodes = [CubeEpisode(world, 1, _StillController(load_cube_world("cube-single")), seed=0) for _ in range(3)]
+    try:
+        assert len({ep.target.tobytes() for ep in episodes}) == 1
+        assert len({ep.start_state.tobytes() for ep in episodes}) == 1
+    finally:
+        for ep in episodes:
+            ep.close()

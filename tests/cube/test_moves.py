@@ -1,6 +1,8 @@
 """The cube move-level search (`cmctd.cube.moves`): which moves a configuration offers, how a sampled
 move is made trackable, how moves are scored, and the search on a tiny model end to end."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -82,7 +84,7 @@ def _carry(start, end, steps=60, lift=0.1):
 
 def _request(objective, state, cube, target, plans):
     base = objective.request(state[None], len(plans))
-    fields = {f: getattr(base, f) for f in base.__dataclass_fields__}
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
     fields.update(cube=np.full(len(plans), cube), goal=np.repeat(np.asarray(target, float)[None], len(plans), 0))
     return MoveRequest(**fields)
 
@@ -274,8 +276,9 @@ def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm
     objective.remember(plans, request, scores)
     assert objective.cache.stored == 1
     elsewhere = np.r_[0.45, 0.15, 0.15, 0.0, 0.35, -0.1, 0.02, 0.5, 0.1, 0.02]   # cube 1 at its goal, arm moved
-    recalled = objective.recall(elsewhere[None])
-    assert recalled is not None and objective.cache.hits == 1
+    found = objective.recall(elsewhere[None], objective.request(elsewhere[None], 3))
+    assert found is not None and found.rest is None and objective.cache.hits == 1
+    recalled = found.plans[0]
     np.testing.assert_array_equal(recalled[0], elsewhere)
     np.testing.assert_array_equal(recalled[:, 7:10], np.repeat(elsewhere[None, 7:10], len(recalled), 0))
     again = objective.score(recalled[None], request)
@@ -283,27 +286,63 @@ def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm
     assert np.linalg.norm(recalled[again.end[0], 4:7] - goal[0]) <= MOVE_TOLERANCE
     moved = elsewhere.copy()
     moved[4:7] = [0.40, -0.1, 0.02]                                       # cube 0 is 5 cm away: another move
-    assert objective.recall(moved[None]) is None
+    assert objective.recall(moved[None], objective.request(moved[None], 3)) is None
 
 
-def test_the_searches_of_one_episode_share_its_plan_cache_and_count_their_own_use():
-    """A search after a failed move (a new objective from the same episode's memory) recalls a move the
-    first search stored; each search's statistics count its own hits; a search with no memory, or with
-    the cache off, starts empty."""
+def test_each_search_has_a_plan_cache_of_its_own():
+    """The next search of an episode starts after a move that may have failed in execution, its cube still
+    at the stored move's start: it recalls nothing the search before stored; with the cache off, nothing."""
     goal = np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]])
     knowledge = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=True)
     spec = SearchSpec(target=tuple(np.ravel(goal)), guidance=(1.0,), tolerance=0.04)
-    memory = knowledge.memory()
-    first = knowledge.objective(spec, memory)
+    first = knowledge.objective(spec)
     state = np.r_[0.4, 0.0, 0.2, 0.0, 0.35, -0.1, 0.02, 0.5, -0.1, 0.02]
     move = _carry(np.array([0.35, -0.1, 0.02]), np.array([0.35, 0.1, 0.02]))
     request = _request(first, state, 0, goal[0], move[None])
     plans = first.world_plans(move[None], request)
     first.remember(plans, request, first.score(plans, request))
     assert first.stats() == {"cache_hits": 0, "cache_stored": 1}
-    second = knowledge.objective(spec, memory)
-    assert second.recall(state[None]) is not None
-    assert second.stats() == {"cache_hits": 1, "cache_stored": 0} and memory.hits == 1
-    assert knowledge.objective(spec).recall(state[None]) is None
+    assert first.recall(state[None], request) is not None and first.stats()["cache_hits"] == 1
+    assert knowledge.objective(spec).recall(state[None], request) is None
     off = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=False)
-    assert off.memory() is None and off.objective(spec, off.memory()).recall(state[None]) is None
+    assert off.objective(spec).recall(state[None], request) is None
+
+
+class StillSampler:
+    """Every row a plan that stands still at its start (move-planner states); keeps the requests."""
+
+    frame_stack = 1
+    horizon = 59
+
+    def __init__(self):
+        self.requests = []
+
+    def sample_many(self, calls):
+        self.requests += [c.request for c in calls]
+        return [np.repeat(c.request.starts[:, None], self.horizon + 1, axis=1) for c in calls]
+
+
+def test_a_call_denoises_only_the_rows_the_plan_cache_did_not_answer():
+    """With cube 0's move to its goal stored, an expansion sends the denoiser only the rows of the other
+    moves, and chooses among all rows: the recalled move (the only one that arrives)."""
+    from cmctd.search.tree import SearchTree
+
+    goal = np.array([[0.35, 0.1, 0.02], [0.5, 0.1, 0.02]])
+    knowledge = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=True)
+    spec = SearchSpec(target=tuple(np.ravel(goal)), guidance=(1.0, 2.0), tolerance=0.04, samples=8,
+                      children=1, budget=1, fast_replanning=False, full_horizon=400)
+    state = np.r_[0.4, 0.0, 0.2, 0.0, 0.35, -0.1, 0.02, 0.5, 0.1 - 0.2, 0.02]
+    tree = SearchTree(knowledge, state, spec)
+    move = _carry(np.array([0.35, -0.1, 0.02]), np.array([0.35, 0.1, 0.02]))
+    request = _request(tree.objective, state, 0, goal[0], move[None])
+    plans = tree.objective.world_plans(move[None], request)
+    tree.objective.remember(plans, request, tree.objective.score(plans, request))
+    sampler = StillSampler()
+    tree.expand(0, sampler, np.random.default_rng(0))
+    (sent,) = sampler.requests             # (asked twice from the root: temporary spots for cube 0 too)
+    stored = [int(c) == 0 and np.allclose(g, goal[0]) for c, g in zip(sent.cube, sent.goal)]
+    assert not any(stored) and 1 in sent.cube
+    assert len(sent) == spec.samples - spec.samples // 4              # 4 moves x 2 scales over 8 rows
+    assert tree.objective.stats()["cache_hits"] == 1
+    child = tree.nodes[1].segment
+    assert np.linalg.norm(child[-1, 4:7] - goal[0]) <= MOVE_TOLERANCE        # the recalled move was chosen

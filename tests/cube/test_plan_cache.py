@@ -37,6 +37,19 @@ def _cached(knowledge: CubeKnowledge, cache: bool) -> CubeKnowledge:
     return replace(knowledge, plan_cache=cache)
 
 
+def _asked(objective, history, n: int = 2):
+    """`history` and the request a tree would make from it."""
+    return history, objective.request(history, n)
+
+
+def _recall(objective, history):
+    """The one plan recalled for every row of a request from `history`."""
+    found = objective.recall(*_asked(objective, history))
+    assert found is not None and found.answered.all() and found.rest is None
+    assert all(np.array_equal(plan, found.plans[0]) for plan in found.plans)
+    return found.plans[0]
+
+
 def test_a_stored_move_is_found_only_for_the_same_cube_start_and_goal():
     cache = PlanCache()
     plan = np.cumsum(np.full((5, 7), 0.01), axis=0)
@@ -58,16 +71,17 @@ def test_the_objective_stores_successful_moves_and_recalls_them_shifted(move):
     request = objective.request(real[:1], 1)
     still = np.repeat(real[:1], len(real), axis=0)                  # valid, but the cube never arrives
     objective.remember(still[None], request, objective.score(still[None], request))
-    assert objective.cache.stored == 0 and objective.recall(real[:1]) is None
+    assert objective.cache.stored == 0 and objective.recall(real[:1], request) is None
     objective.remember(real[None], request, objective.score(real[None], request))
     assert objective.cache.stored == 1
-    assert np.array_equal(objective.recall(real[:1]), real)
+    found = objective.recall(real[:1], request)
+    assert found.answered.all() and found.rest is None and np.array_equal(found.plans[0], real)
     nearby = real[0] + np.r_[0.004, 0, 0, 0, 0, 0, 0]                  # the effector 4 mm off
-    shifted = objective.recall(nearby[None])
+    shifted = _recall(objective, nearby[None])
     assert np.allclose(shifted, real + (nearby - real[0]))
-    assert objective.recall((real[0] + np.r_[0.05, 0, 0, 0, 0, 0, 0])[None]) is None
+    assert objective.recall(*_asked(objective, (real[0] + np.r_[0.05, 0, 0, 0, 0, 0, 0])[None])) is None
     assert objective.stats() == {"cache_hits": 2, "cache_stored": 1}
-    assert _cached(knowledge, False).objective(_spec(goal)).recall(real[:1]) is None
+    assert _cached(knowledge, False).objective(_spec(goal)).recall(real[:1], request) is None
 
 
 def test_the_other_cubes_are_held_where_they_are():
@@ -85,7 +99,7 @@ def test_the_other_cubes_are_held_where_they_are():
     rows = np.repeat(plan[None], 2, axis=0)
     objective.remember(rows, request, objective.score(rows, request))
     assert objective.cache.stored == 1
-    recalled = objective.recall(start[None])
+    recalled = _recall(objective, start[None])
     assert np.array_equal(recalled[:, 4:7], plan[:, 4:7])
     assert np.array_equal(recalled[:, 7:10], np.repeat(start[None, 7:10], 21, axis=0))
 
