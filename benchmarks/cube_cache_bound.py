@@ -1,4 +1,4 @@
-"""The most an episode's plan cache could save the cube move search (issue 26's "≥ 5× faster"): cube
+"""The most a plan cache could save the cube move search (issue 26's "≥ 5× faster"): cube
 evals run with the cache off, every sampling call timed, and a call counted as a repeat when an earlier
 search of the same episode already found a valid move of one of its cubes from within the cache's ε of
 that cube's start toward a target within ε (what an ideal cache would answer without denoising).
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from cmctd.cluster.cli import main as cli
-from cmctd.cube import knowledge as cube_knowledge
+from cmctd.cube import episode
 from cmctd.cube import moves
 from cmctd.cube.plan_cache import PLAN_CACHE_EPSILON
 from cmctd.search import tree
@@ -42,7 +42,7 @@ class RepeatLog:
                    for c, g in zip(request.cube, request.goal) for i, key, goal in self.found)
 
     def install(self) -> None:
-        sample, score, memory = tree.SearchTree._sample, moves.MoveObjective.score, cube_knowledge.CubeKnowledge.memory
+        sample, score, begin = tree.SearchTree._sample, moves.MoveObjective.score, episode.CubeEpisode.__init__
         log = self
 
         def timed(self, sampler, requests, rng, steps, jump, recalled=None):
@@ -62,12 +62,12 @@ class RepeatLog:
                         log.found.append((i, kept[0, dims].copy(), np.asarray(request.goal[row]).copy()))
             return scores
 
-        def fresh(self):
+        def fresh(self, *args, **kwargs):               # a new episode: nothing found yet
             log.found.clear()
-            return memory(self)
+            begin(self, *args, **kwargs)
 
         tree.SearchTree._sample, moves.MoveObjective.score = timed, scored
-        cube_knowledge.CubeKnowledge.memory = fresh
+        episode.CubeEpisode.__init__ = fresh
 
 
 def main() -> None:

@@ -49,10 +49,10 @@ class CubeFamily:
         WorldOption("--stack-controller", "stack_controller", "cube worlds: the move search's controller for "
                     "moves from or onto a stack (default: the one train-controller --shares-of wrote, else the "
                     "shipped one; 'none': cube-single's controller for every move, the ablation)", path=True),
-        WorldOption("--plan-cache", "plan_cache", "cube worlds: reuse the moves the episode's searches solved "
-                    "before instead of sampling them again (the paper's plan cache; off by default since the "
-                    "move planner is conditioned on its target: the same planning time, and 92 against 100 %% "
-                    "on cube-quadruple, docs/results.md)"),
+        WorldOption("--plan-cache", "plan_cache", "cube worlds: a search reuses the moves it solved before "
+                    "instead of sampling them again (the paper's plan cache; off by default since the move "
+                    "planner is conditioned on its target: cube-quadruple 98 %% with and without it, 0.97x "
+                    "the planning time, docs/results.md)"),
         WorldOption("--no-hold", "no_hold", "cube worlds, ablation: sample plans without drawing the effector "
                     "onto the cube it moves"),
         WorldOption("--no-place", "no_place", "cube worlds, ablation: sample one-cube moves without drawing "
