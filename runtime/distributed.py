@@ -63,6 +63,8 @@ class GraphComposer(Planner):
         searches = 0
         while True:
             job = self.job(episode, rng)
+            if not self.shortcut:           # executed as planned: the length limit counts the plan's steps
+                job = replace(job, knowledge=None)
             if self.retry:                  # the stitched plan must fit the steps the episode has left
                 job = replace(job, settings=replace(job.settings, full_horizon=min(job.settings.full_horizon,
                                                                                    episode.steps_left)))

@@ -158,3 +158,28 @@ def test_the_rest_of_the_round_is_read_and_the_shortest_fitting_plan_kept():
         assert found.executed_steps < 100 if finish else found.executed_steps == found.first_fit_steps
         assert found.path == ([0, 1, 2] if finish else [0, 2])
         assert trees.asked == ([(0, 0), (1, 0)] if finish else [(0, 0)])
+
+
+def test_without_the_shortcut_the_length_limit_counts_the_plan_steps():
+    """A composer that executes its stitched plan as planned (`shortcut=False`) counts that plan's steps
+    against the length limit, not the steps of a shortcut it does not take."""
+    from cmctd.planning.episode import FollowResult
+    from cmctd.runtime.distributed import DistributedComposer
+
+    template = s_job(seed=1)
+    start, goal = template.points[0], template.points[-1]
+
+    class Episode:
+        states, target, done, steps_left = [start], goal, False, 1000
+
+        def follow(self, plan):
+            return FollowResult(len(plan) - 1, False)
+
+    stats = {}
+    for shortcut in (True, False):
+        composer = DistributedComposer(LocalBackend(LineSampler()), template.points[1:-1], template.trees[0].spec,
+                                       KNOWLEDGE, template.settings, shortcut=shortcut)
+        stats[shortcut] = composer.solve(Episode(), np.random.default_rng(0)).stats
+        assert stats[shortcut]["search_success"]
+    assert stats[False]["expected_steps"] == stats[False]["plan_steps"]
+    assert stats[True]["expected_steps"] < stats[True]["plan_steps"]
