@@ -131,8 +131,8 @@ class CubeKnowledge:
     def objective(self, spec) -> "CubeObjective | MoveObjective":
         """The search's goal, with a plan cache of its own if the cache is on. Not the episode's: a search
         after a move that failed in execution would recall that move while its cube still stands at its
-        start (measured, quadruple 5 tasks x seeds 0-1: an episode-wide cache re-ran one failing move 6
-        times and lost a run the search without a cache solved)."""
+        start (traced on cube-quadruple task 1 seed 0: an episode-wide cache recalled one failing move in
+        the searches after it, 9 searches against 3 without the cache)."""
         cache = PlanCache() if self.plan_cache else None
         if self.workspace is not None:
             return MoveObjective(self, spec, self.workspace, cache)
@@ -251,12 +251,16 @@ class CubeObjective:
             if i not in found:
                 move = self.cache.find(i, state, self.goal[i])
                 self.cache.hits += move is not None
-                found[i] = None if move is None else move.plan + (state - move.key)
-                for j in range(self.world.cubes * (move is not None)):
-                    if j != i:
-                        found[i][:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+                found[i] = None if move is None else self._replay(move.plan + (state - move.key), state, i)
             rows.append(found[i])
         return Recalled.of(request, rows)
+
+    def _replay(self, plan: np.ndarray, state: np.ndarray, cube: int) -> np.ndarray:
+        """A stored move of `cube` shifted onto `state` [D], every other cube held where `state` has it."""
+        for j in range(self.world.cubes):
+            if j != cube:
+                plan[:, self.world.cube_dims(j)] = state[self.world.cube_dims(j)]
+        return plan
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:
         """Store every valid candidate whose guided cube ends placed at its goal (lifted on its way)."""
