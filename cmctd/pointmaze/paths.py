@@ -66,12 +66,16 @@ def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH, clearance:
     """The shortcut of `plan` [T, 2] (first and last point kept), one env step at top speed apart.
     `clearance`: how much farther from the edge of the safe free space the path keeps (an agent wider than
     the data's spread of positions, the ant, cannot cut corners as tight as a point), where the corridor
-    still joins the plan's ends that far in; else at the safe part's own edge."""
+    still joins the plan's ends that far in; else at the safe part's own edge. The corridor kept clear is
+    `2 * clearance` wider, so that as much of it is left to straighten the plan in (the ant, medium, one
+    stitched Distributed plan: a 1.5-wide corridor left three kinks in it, 33.9 m and 612 degrees of
+    turning against 31.8 m and 282 at 2.5)."""
     plan = np.asarray(plan, dtype=np.float64)
     if len(plan) < 3:
         return densify(plan, free.step)
     inside = corridor(free, plan, width)
-    for mask in (inside & _kept_clear(free.safe, free.step, clearance), inside) if clearance > 0 else (inside,):
+    masks = (corridor(free, plan, width + 2 * clearance) & _kept_clear(free.safe, free.step, clearance), inside)
+    for mask in masks if clearance > 0 else (inside,):
         fastest = free.fastest_path(plan[0], plan[-1], mask)
         if fastest is not None:
             return fastest
