@@ -237,23 +237,27 @@ class CubeObjective:
         cubes = self.cubes_of(np.asarray(frames).reshape(-1, self.dim))
         return bool((np.linalg.norm(cubes - self.goal, axis=-1) <= self.tolerance).all(axis=-1).any())
 
-    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
+    def recall(self, request: SampleRequest) -> Recalled | None:
         """The request's rows whose guided cube has a stored move from this state to its goal, each
         answered by that move shifted onto the state with every other cube held where it is; the other
         rows are still sampled. None without a cache or a match."""
         if self.cache is None or request.mask is None:
             return None
-        state = np.asarray(history, dtype=np.float64).reshape(-1, self.dim)[-1]
+        state = request.starts[0]                           # every row starts where the call was made
         found: dict[int, np.ndarray | None] = {}
         rows = []
         for mask in request.mask:
-            i = (int(np.flatnonzero(mask)[0]) - 4) // 3
+            i = self.guided_cube(mask)
             if i not in found:
                 move = self.cache.find(i, state, self.goal[i])
                 self.cache.hits += move is not None
                 found[i] = None if move is None else self._replay(move.plan + (state - move.key), state, i)
             rows.append(found[i])
         return Recalled.of(request, rows)
+
+    def guided_cube(self, mask: np.ndarray) -> int:
+        """The cube a request row's guidance `mask` [D] pulls on."""
+        return next(i for i in range(self.world.cubes) if mask[self.world.cube_dims(i)].any())
 
     def _replay(self, plan: np.ndarray, state: np.ndarray, cube: int) -> np.ndarray:
         """A stored move of `cube` shifted onto `state` [D], every other cube held where `state` has it."""
@@ -268,7 +272,7 @@ class CubeObjective:
             return
         done = placed(self.cubes_of(np.asarray(plans, dtype=np.float64)), self.goal, self.tolerance)[:, -1]
         for row in np.flatnonzero(scores.valid):
-            i = (int(np.flatnonzero(request.mask[row])[0]) - 4) // 3
+            i = self.guided_cube(request.mask[row])
             if done[row, i]:
                 self.cache.add(i, plans[row], self.goal[i])
 

@@ -420,7 +420,7 @@ class MoveObjective:
         return bool((self.distance(np.asarray(frames).reshape(-1, self.dim)) == 0).any())
 
     # ---- the plan cache -------------------------------------------------------------------------
-    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
+    def recall(self, request: SampleRequest) -> Recalled | None:
         """The request's rows whose move (its cube, from that cube's start, to its target) is stored, each
         answered by the stored move rebuilt from the request's state (`replay`: the other cubes and the arm
         may be anywhere); the other moves' rows are still sampled. The tree scores a recalled move like a

@@ -55,7 +55,7 @@ class TargetObjective:
     def reaches(self, frames: np.ndarray) -> bool:
         return bool((np.linalg.norm(np.asarray(frames)[..., :2] - self.target, axis=-1) <= self.spec.tolerance).any())
 
-    def recall(self, history: np.ndarray, request: SampleRequest) -> None:
+    def recall(self, request: SampleRequest) -> None:
         return None                   # no plan cache in the maze: every call is sampled
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:

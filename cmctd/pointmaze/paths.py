@@ -54,12 +54,16 @@ WIDTH = 1.5
 
 def corridor(free: FreeSpace, plan: np.ndarray, width: float = WIDTH) -> np.ndarray:
     """The lattice mask of safe free points within `width` of a point of `plan` [T, 2]."""
+    return (_plan_distance(free, plan) <= width) & free.safe
+
+
+def _plan_distance(free: FreeSpace, plan: np.ndarray) -> np.ndarray:
+    """Each lattice point's distance to the nearest point of `plan` [T, 2]."""
     visited = np.zeros(free.shape, dtype=bool)
     index = free.indices(plan)
     inside = (index >= 0).all(axis=1) & (index < visited.shape).all(axis=1)
     visited[index[inside, 0], index[inside, 1]] = True
-    near = ndimage.distance_transform_edt(~visited) * free.step <= width
-    return near & free.safe
+    return ndimage.distance_transform_edt(~visited) * free.step
 
 
 def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH, clearance: float = 0.0) -> np.ndarray:
@@ -73,9 +77,13 @@ def shortcut(free: FreeSpace, plan: np.ndarray, width: float = WIDTH, clearance:
     plan = np.asarray(plan, dtype=np.float64)
     if len(plan) < 3:
         return densify(plan, free.step)
-    inside = corridor(free, plan, width)
-    masks = (corridor(free, plan, width + 2 * clearance) & _kept_clear(free.safe, free.step, clearance), inside)
-    for mask in masks if clearance > 0 else (inside,):
+    distance = _plan_distance(free, plan)
+    inside = (distance <= width) & free.safe
+    masks = (inside,)
+    if clearance > 0:
+        kept = (distance <= width + 2 * clearance) & free.safe & _kept_clear(free.safe, free.step, clearance)
+        masks = (kept, inside)
+    for mask in masks:
         fastest = free.fastest_path(plan[0], plan[-1], mask)
         if fastest is not None:
             return fastest

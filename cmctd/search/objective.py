@@ -82,9 +82,8 @@ class Objective(Protocol):
         """Whether some frame of [T, D] is at the target."""
         ...
 
-    def recall(self, history: np.ndarray, request: SampleRequest) -> Recalled | None:
-        """The rows of `request` (asked for from the last of `history`) that plans found before answer
-        (None: sample them all)."""
+    def recall(self, request: SampleRequest) -> Recalled | None:
+        """The rows of `request` that plans found before answer (None: sample them all)."""
         ...
 
     def remember(self, plans: np.ndarray, request: SampleRequest, scores: PlanScores) -> None:

@@ -218,7 +218,7 @@ class SearchTree:
                     max(1, spec.budget - self.expansions))
         history = self.plan(index)[-(sampler.frame_stack + 1):]
         request = self.objective.request(history, spec.samples)
-        recalled = None if parent.recalled else self.objective.recall(history, request)
+        recalled = None if parent.recalled else self.objective.recall(request)
         parent.recalled |= recalled is not None
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1, [recalled])
         kids = []
@@ -264,7 +264,7 @@ class SearchTree:
         while active:
             requests = [self.objective.request(r.frames, spec.sim_samples) for r in active]
             batches = self._sample(sampler, requests, rng, spec.ddim_steps, spec.jump,
-                                   [self.objective.recall(r.frames, q) for r, q in zip(active, requests)])
+                                   [self.objective.recall(q) for q in requests])
             still = []
             for r, request, plans in zip(active, requests, batches):
                 scores = self.objective.score(plans, request)

@@ -276,7 +276,7 @@ def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm
     objective.remember(plans, request, scores)
     assert objective.cache.stored == 1
     elsewhere = np.r_[0.45, 0.15, 0.15, 0.0, 0.35, -0.1, 0.02, 0.5, 0.1, 0.02]   # cube 1 at its goal, arm moved
-    found = objective.recall(elsewhere[None], objective.request(elsewhere[None], 3))
+    found = objective.recall(objective.request(elsewhere[None], 3))
     assert found is not None and found.rest is None and objective.cache.hits == 1
     recalled = found.plans[0]
     np.testing.assert_array_equal(recalled[0], elsewhere)
@@ -286,7 +286,7 @@ def test_a_cached_move_is_keyed_by_its_cube_and_made_again_from_wherever_the_arm
     assert np.linalg.norm(recalled[again.end[0], 4:7] - goal[0]) <= MOVE_TOLERANCE
     moved = elsewhere.copy()
     moved[4:7] = [0.40, -0.1, 0.02]                                       # cube 0 is 5 cm away: another move
-    assert objective.recall(moved[None], objective.request(moved[None], 3)) is None
+    assert objective.recall(objective.request(moved[None], 3)) is None
 
 
 def test_each_search_has_a_plan_cache_of_its_own():
@@ -302,10 +302,10 @@ def test_each_search_has_a_plan_cache_of_its_own():
     plans = first.world_plans(move[None], request)
     first.remember(plans, request, first.score(plans, request))
     assert first.stats() == {"cache_hits": 0, "cache_stored": 1}
-    assert first.recall(state[None], request) is not None and first.stats()["cache_hits"] == 1
-    assert knowledge.objective(spec).recall(state[None], request) is None
+    assert first.recall(request) is not None and first.stats()["cache_hits"] == 1
+    assert knowledge.objective(spec).recall(request) is None
     off = CubeKnowledge(DOUBLE, 0.025, workspace=SPACE, plan_cache=False)
-    assert off.objective(spec).recall(state[None], request) is None
+    assert off.objective(spec).recall(request) is None
 
 
 class StillSampler:

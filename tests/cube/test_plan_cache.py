@@ -44,7 +44,7 @@ def _asked(objective, history, n: int = 2):
 
 def _recall(objective, history):
     """The one plan recalled for every row of a request from `history`."""
-    found = objective.recall(*_asked(objective, history))
+    found = objective.recall(_asked(objective, history)[1])
     assert found is not None and found.answered.all() and found.rest is None
     assert all(np.array_equal(plan, found.plans[0]) for plan in found.plans)
     return found.plans[0]
@@ -71,17 +71,17 @@ def test_the_objective_stores_successful_moves_and_recalls_them_shifted(move):
     request = objective.request(real[:1], 1)
     still = np.repeat(real[:1], len(real), axis=0)                  # valid, but the cube never arrives
     objective.remember(still[None], request, objective.score(still[None], request))
-    assert objective.cache.stored == 0 and objective.recall(real[:1], request) is None
+    assert objective.cache.stored == 0 and objective.recall(request) is None
     objective.remember(real[None], request, objective.score(real[None], request))
     assert objective.cache.stored == 1
-    found = objective.recall(real[:1], request)
+    found = objective.recall(request)
     assert found.answered.all() and found.rest is None and np.array_equal(found.plans[0], real)
     nearby = real[0] + np.r_[0.004, 0, 0, 0, 0, 0, 0]                  # the effector 4 mm off
     shifted = _recall(objective, nearby[None])
     assert np.allclose(shifted, real + (nearby - real[0]))
-    assert objective.recall(*_asked(objective, (real[0] + np.r_[0.05, 0, 0, 0, 0, 0, 0])[None])) is None
+    assert objective.recall(_asked(objective, (real[0] + np.r_[0.05, 0, 0, 0, 0, 0, 0])[None])[1]) is None
     assert objective.stats() == {"cache_hits": 2, "cache_stored": 1}
-    assert _cached(knowledge, False).objective(_spec(goal)).recall(real[:1], request) is None
+    assert _cached(knowledge, False).objective(_spec(goal)).recall(request) is None
 
 
 def test_the_other_cubes_are_held_where_they_are():
