@@ -32,6 +32,8 @@ def add_world_options(p: argparse.ArgumentParser, command: str) -> None:
         for o in offered:
             if o.path:
                 group.add_argument(o.flag, dest=o.dest, type=Path, default=None, help=o.help)
+            elif o.word:
+                group.add_argument(o.flag, dest=o.dest, default=None, metavar=o.word, help=o.help)
             else:
                 group.add_argument(o.flag, dest=o.dest, action="store_true", help=o.help)
 

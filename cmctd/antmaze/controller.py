@@ -12,12 +12,18 @@ ones (the data's path turns by over 45° in the window) are reported apart, as t
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Iterator
+
 import numpy as np
 
+from cmctd.antmaze import data as ant_data
 from cmctd.antmaze.episode import AntEpisode
 from cmctd.antmaze.world import AntWorld
+from cmctd.artifacts import val_path
 from cmctd.errors import UserError
 from cmctd.planning.episode import Tracking
+from cmctd.planning.family import ControllerJudging, ControllerTask
 from cmctd.planning.goal_controller import GoalController
 from cmctd.pointmaze.world import task_query
 
@@ -86,3 +92,36 @@ def judge_controller(ant: AntWorld, controller: GoalController, data: dict[str, 
             "wall_side_starts": int(wall_side.sum()), "wall_side_success_pct": share(wall_side),
             "turning_starts": int(turning.sum()), "turning_success_pct": share(turning),
             "median_steps": float(np.median(used))}
+
+
+#: The judge's (window, share of the held-out starts): one subgoal, and a 200-step path.
+JUDGE_WINDOWS = ((10, 1), (200, 2))
+#: The judge's policies: the controller, the data's own actions and zero actions.
+POLICIES = ("learned", "replay", "still")
+
+
+def controller_task(ant: AntWorld, dataset: Path | None, navigate_only: bool = False,
+                    stitch_dataset: Path | None = None) -> ControllerTask:
+    """An ant maze's controller for `train-controller`: trained on the navigate and stitch data (OGBench's
+    `ob[2:]` and the offset to an xy subgoal up to 10 steps ahead; `navigate_only`: the paper's navigate
+    data alone), judged on one-subgoal windows and 200-step held-out navigate paths (`judge_controller`)."""
+    steps = ant_data.sizes(ant, "navigate")[1]
+    path = dataset or ant_data.default_path(ant, "navigate")
+    val = ant_data.load_ant(val_path(path), ant, "navigate")
+    kinds = ["navigate"] if navigate_only else ["navigate", "stitch"]
+
+    def episodes() -> tuple:
+        files = {"navigate": path, "stitch": stitch_dataset or ant_data.default_path(ant, "stitch")}
+        train = [ant_data.load_ant(files[k], ant, k) for k in kinds]
+        held_out = [val] + [ant_data.load_ant(val_path(files[k]), ant, k) for k in kinds[1:]]
+        return ant_data.controller_episodes(ant, train, kinds) + ant_data.controller_episodes(ant, held_out, kinds)
+
+    def judge(controller: GoalController, judging: ControllerJudging) -> Iterator[dict]:
+        for window, share in ((judging.window, 1),) if judging.window else JUDGE_WINDOWS:
+            for policy in POLICIES:
+                yield {"env": ant.name, **judge_controller(
+                    ant, controller, val, steps, starts=max(1, judging.starts // share), window=window,
+                    seed=judging.seed, tolerance=judging.tolerance, policy=policy)}
+
+    return ControllerTask(ant, f"{ant.name}-controller", TRAINING_STEPS, episodes, judge,
+                          flags=" --navigate-only" if navigate_only else "", data=tuple(kinds))

@@ -25,6 +25,7 @@ from cmctd.antmaze.world import OBS_DIM, AntWorld, flipped, load_ant_world
 from cmctd.errors import UserError
 from cmctd.planning import dataset_file
 from cmctd.planning.data_parts import episode_seed, generate_parts
+from cmctd.planning.transitions import Transitions
 from cmctd.pointmaze.episode import reset_cells
 
 KINDS = ("navigate", "stitch")
@@ -71,11 +72,8 @@ def ant_episodes(world: AntWorld, kind: str, seed: int, split: str, first: int, 
     _, steps = sizes(world, kind)
     env = world.make_env(terminate_at_goal=False, max_episode_steps=steps)
     u = env.unwrapped
-    n = count * steps
-    out = {"observations": np.zeros((n, OBS_DIM), np.float32), "actions": np.zeros((n, 8), np.float32),
-           "terminals": np.zeros(n, bool), "qpos": np.zeros((n, 15), np.float32), "qvel": np.zeros((n, 14), np.float32),
-           "cmctd_goal_ij": np.zeros((count, 2), np.int16)}
-    k = 0
+    record = Transitions(count * steps)
+    goals = np.zeros((count, 2), np.int16)
     try:
         for e, index in enumerate(range(first, first + count)):
             s = episode_seed(seed, split, index)
@@ -87,25 +85,20 @@ def ant_episodes(world: AntWorld, kind: str, seed: int, split: str, first: int, 
             else:
                 goal = tuple(vertices[rng.integers(len(vertices))])
             ob, _ = reset_cells(env, start, goal, s)
-            out["cmctd_goal_ij"][e] = goal
+            goals[e] = goal
             expert = AntExpert(maze, goal, ACTION_NOISE, rng)
             for t in range(steps):
                 action = expert.act(ob)
                 next_ob, _, _, _, info = env.step(action)
-                out["observations"][k] = ob
-                out["actions"][k] = action
-                out["terminals"][k] = t == steps - 1
-                out["qpos"][k] = info["prev_qpos"]
-                out["qvel"][k] = info["prev_qvel"]
+                record.add(ob, action, t == steps - 1, info)
                 if kind == "navigate" and info["success"]:          # a new goal, as OGBench's navigate data
                     goal = tuple(vertices[rng.integers(len(vertices))])
                     u.set_goal(goal_ij=goal)
                     expert.goal_ij = goal
                 ob = next_ob
-                k += 1
     finally:
         env.close()
-    return out
+    return {**record.arrays(), "cmctd_goal_ij": goals}
 
 
 def _navigate_chunk(name: str, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:

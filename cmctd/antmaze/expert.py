@@ -38,8 +38,7 @@ class AntExpert:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The action [8] at this step from observation [29]; advances the phase clock."""
-        d = self.direction(obs[:2])
-        action = self.gait.action(obs, float(np.arctan2(d[1], d[0])), self.t)
+        action = self.gait.toward(obs, self.direction(obs[:2]), self.t)
         self.t += 1
         if self.noise:
             action = action + self.rng.normal(0.0, self.noise, action.shape)

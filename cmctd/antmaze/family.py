@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from cmctd.antmaze import data as ant_data
+from cmctd.antmaze.controller import controller_task
 from cmctd.antmaze.data import plan_episodes
 from cmctd.antmaze.episode import PACE, AntEpisode
 from cmctd.antmaze.oracle import CellPathPlanner, ExpertPlanner, reference_steps
@@ -32,7 +33,8 @@ from cmctd.diffusion.network import NetConfig, grid_extent
 from cmctd.errors import UserError
 from cmctd.planning.data_parts import part_sizes
 from cmctd.planning.episode import MAX_EPISODE_STEPS
-from cmctd.planning.family import DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption
+from cmctd.planning.family import (ControllerTask, DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup,
+                                   TrainingSet, WorldOption)
 from cmctd.planning.goal_controller import GoalController, load_controller
 from cmctd.planning.planner import Planner
 from cmctd.planning.run import Run
@@ -88,6 +90,11 @@ class AntMazeFamily:
     options = (
         WorldOption("--ant-controller", "ant_controller", "AntMaze: controller checkpoint (default: the one "
                     "train-controller wrote, else the shipped one)", path=True),
+        WorldOption("--navigate-only", "navigate_only", "ant mazes: train the controller on the navigate data "
+                    "alone, as the paper (default: navigate and stitch; docs/antmaze.md measures both)",
+                    commands=("train-controller",)),
+        WorldOption("--stitch-dataset", "stitch_dataset", "ant mazes: the stitch .npz the controller trains on "
+                    "beside the navigate one (default: the cache's)", path=True, commands=("train-controller",)),
     )
     dataset_on_demand = False           # ~7 min per dataset on 2 cores: made on request only
 
@@ -227,6 +234,11 @@ class AntMazeFamily:
         save_waypoints(out, ant.name, points, f"k-means (k={k}, seed {seed}) of {path.name}")
         free = ant.world.geometry.wall_clearance(points)    # the evaluator's check of the data's points (the map)
         return f"{ant.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}"
+
+    def controller_task(self, world: str, dataset: Path | None, options: Mapping[str, Any]) -> ControllerTask:
+        return controller_task(load_ant_world(split_name(world)[0]), dataset,
+                               navigate_only=bool(options.get("navigate_only")),
+                               stitch_dataset=options.get("stitch_dataset"))
 
 
 FAMILY = AntMazeFamily()

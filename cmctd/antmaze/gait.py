@@ -56,5 +56,9 @@ class Gait:
         torque = self.kp * (target - obs[JOINTS]) - self.kd * obs[JOINT_VELOCITIES]
         return np.clip(torque[ACTUATED], -1.0, 1.0)
 
+    def toward(self, obs: np.ndarray, offset: np.ndarray, t: int) -> np.ndarray:
+        """`action` walking along the world xy direction `offset` (any length)."""
+        return self.action(obs, float(np.arctan2(offset[1], offset[0])), t)
+
 
 GAIT = Gait()

@@ -68,9 +68,8 @@ class GaitTracking(SubgoalTracking):
         self.clock = 0
 
     def drive(self, subgoal_xy: np.ndarray, togo: int) -> np.ndarray:
-        offset = subgoal_xy - self.episode.ob[:2]
         self.clock += 1
-        return GAIT.action(self.episode.ob, float(np.arctan2(offset[1], offset[0])), self.clock)
+        return GAIT.toward(self.episode.ob, subgoal_xy - self.episode.ob[:2], self.clock)
 
 
 class ExpertPlanner(Planner):

@@ -1,13 +1,20 @@
 """The cube worlds' low-level controller (`cmctd.planning.goal_controller`, learned from the play data)
-judged in MuJoCo from held-out states of the play data."""
+judged in MuJoCo from held-out states of the play data, and what `train-controller` trains and judges."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Iterator
+
 import numpy as np
 
-from cmctd.cube.world import quiet_reset
+from cmctd.artifacts import val_path
+from cmctd.cube import data as play_data
+from cmctd.cube.files import STACK_CONTROLLER
+from cmctd.cube.world import CubeWorld, load_cube_world, quiet_reset
 from cmctd.errors import UserError
-from cmctd.planning.goal_controller import GoalController, subgoal
+from cmctd.planning.family import ControllerJudging, ControllerTask
+from cmctd.planning.goal_controller import ControllerTraining, GoalController, subgoal
 
 
 def evaluate_controller(controller: GoalController, data: dict[str, np.ndarray], starts: int = 200,
@@ -63,3 +70,59 @@ def evaluate_controller(controller: GoalController, data: dict[str, np.ndarray],
             "success_pct": float(100 * ok.mean()),
             "moving_starts": int(moves.sum()),
             "moving_success_pct": float(100 * ok[moves].mean()) if moves.any() else float("nan")}
+
+
+#: The judge's policies: the controller, the data's own actions (an exact tracker) and zero actions (the floor).
+POLICIES = ("learned", "replay", "still")
+#: The judge's default success radius in metres.
+JUDGE_TOLERANCE = 0.02
+
+
+def controller_task(world: CubeWorld, dataset: Path | None, arm_frame: bool = False,
+                    shares_of: str | None = None) -> ControllerTask:
+    """A cube world's controller for `train-controller`: trained on its play data, judged from held-out
+    states of it (`evaluate_controller`). With `shares_of`, a cube-wise controller trained on every cube's
+    share of that multi-cube world's play data (`cube_share_episodes`), written where the move search
+    looks for its stack controller and judged by the oracle's moves tracked cube-wise
+    (`benchmarks/cube_tracking.py`: the source world's states cannot be restored in the smaller env that
+    `evaluate_controller` runs)."""
+    flags = " --arm-frame" if arm_frame else ""
+    steps = ControllerTraining().steps
+    if shares_of is not None:
+        source = load_cube_world(shares_of)
+        if world.cubes not in (1, 2) or source.cubes <= world.cubes:
+            raise UserError(f"--shares-of trains a cube-wise controller on a world with more cubes: use --env "
+                            f"cube-single --shares-of cube-double|cube-triple|cube-quadruple, or --env cube-double "
+                            f"--shares-of cube-triple|cube-quadruple")
+        path = dataset or play_data.default_path(source)
+        return ControllerTask(world, STACK_CONTROLLER, steps, lambda: cube_share_episodes(world, source, path),
+                              None, {"arm_frame": arm_frame}, f" --shares-of {source.name}" + flags, (source.name,),
+                              note="judge it: python benchmarks/cube_tracking.py --env cube-triple,cube-quadruple "
+                                   "--controller {out}")
+    path = dataset or play_data.default_path(world)
+    val = play_data.load_play(val_path(path), world)
+
+    def episodes() -> tuple:
+        train = play_data.load_play(path, world)
+        return tuple(play_data.episodes(d, k) for d in (train, val) for k in ("observations", "actions"))
+
+    def judge(controller: GoalController, judging: ControllerJudging) -> Iterator[dict]:
+        for policy in POLICIES:
+            yield {"env": world.name, **evaluate_controller(
+                controller, val, starts=judging.starts, seed=judging.seed, policy=policy, window=judging.window,
+                tolerance=judging.tolerance or JUDGE_TOLERANCE)}
+
+    return ControllerTask(world, f"{world.name}-controller", steps, episodes, judge, {"arm_frame": arm_frame}, flags)
+
+
+def cube_share_episodes(world: CubeWorld, source: CubeWorld, path: Path) -> tuple:
+    """(train observations, actions, validation observations, actions) of every cube's share of `source`'s
+    play data (`path` and its validation split) as `world` (one or two cubes) sees it: the arm and cube i
+    (and the cube nearest it), `CubeWorld.cube_view`, as execution shows them."""
+    parts = []
+    for p in (path, val_path(path)):
+        d = play_data.load_play(p, source)
+        obs, acts = play_data.episodes(d, "observations"), play_data.episodes(d, "actions")
+        views = [source.cube_view(obs, None, i, world.cubes)[0] for i in range(source.cubes)]
+        parts += [np.concatenate(views), np.concatenate([acts] * source.cubes)]
+    return tuple(parts)

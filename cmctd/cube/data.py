@@ -23,7 +23,8 @@ import numpy as np
 from cmctd.cube.world import STACK_PROBABILITY, CubeWorld, load_cube_world, quiet_reset
 from cmctd.planning.data_parts import episode_seed, generate_parts
 from cmctd.planning import dataset_file
-from cmctd.planning.dataset_file import FIELDS, load_dataset
+from cmctd.planning.dataset_file import load_dataset
+from cmctd.planning.transitions import Transitions
 from cmctd.errors import UserError
 from cmctd.cube.reward import implausible
 
@@ -63,7 +64,7 @@ def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: in
     env = world.make_env(terminate_at_goal=False, mode="data_collection", max_episode_steps=EPISODE_STEPS)
     oracle = CubePlanOracle(env=env, noise=ORACLE_NOISE, noise_smoothing=ORACLE_SMOOTHING)
     saved = np.random.get_state()          # the oracle draws from numpy's global generator
-    out: dict[str, list] = {k: [] for k in FIELDS}
+    record = Transitions(count * EPISODE_STEPS)
     try:
         for index in range(first, first + count):
             s = episode_seed(seed, split, index)
@@ -77,22 +78,20 @@ def play_episodes(world: CubeWorld, seed: int, split: str, first: int, count: in
                 action = np.clip(np.asarray(oracle.select_action(ob, info)), -1.0, 1.0)
                 next_ob, _, terminated, truncated, info = env.step(action)
                 done = terminated or truncated
+                steps += 1
+                if steps > EPISODE_STEPS:
+                    break
+                record.add(ob, action, done, info)
                 if oracle.done:                       # the sub-task is over: a new target
                     target_ob, target_info = env.unwrapped.set_new_target(p_stack=p_stack)
                     oracle.reset(target_ob, target_info)
-                out["observations"].append(ob)
-                out["actions"].append(action)
-                out["terminals"].append(done)
-                out["qpos"].append(info["prev_qpos"])
-                out["qvel"].append(info["prev_qvel"])
                 ob = next_ob
-                steps += 1
             if steps != EPISODE_STEPS:
                 raise RuntimeError(f"episode {index} ended after {steps} steps, not {EPISODE_STEPS}")
     finally:
         np.random.set_state(saved)
         env.close()
-    return {k: np.asarray(v, dtype=bool if k == "terminals" else np.float32) for k, v in out.items()}
+    return record.arrays()
 
 
 def _play_chunk(name: str, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:

@@ -10,6 +10,7 @@ import numpy as np
 
 from cmctd.artifacts import val_path
 from cmctd.cube import data as play_data
+from cmctd.cube.controller import controller_task
 from cmctd.cube.episode import STEP_LIMITS, TASKS, CubeEpisode, check_tasks
 from cmctd.cube.files import MOVES, REPLAN_SAMPLES, load_cube_setup
 from cmctd.cube.moves import MOVE_DIM, MOVED, move_windows, workspace_of
@@ -22,8 +23,8 @@ from cmctd.diffusion.network import NetConfig
 from cmctd.errors import UserError
 from cmctd.planning.data_parts import part_sizes
 from cmctd.planning.run import Run
-from cmctd.planning.family import (DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup, TrainingSet, WorldOption,
-                                   world_named)
+from cmctd.planning.family import (ControllerTask, DatasetRequest, ItemSpec, PlannerDefaults, Progress, Setup,
+                                   TrainingSet, WorldOption, world_named)
 from cmctd.planning.planner import Planner
 from cmctd.planning.settings import PlannerSettings
 
@@ -68,6 +69,14 @@ class CubeFamily:
         WorldOption("--no-offsets", "no_offsets", "cube worlds: train without the effector-cube and cube-cube "
                     "offset features (the ablation; an --init checkpoint without them is extended by default)",
                     commands=("train",)),
+        WorldOption("--arm-frame", "arm_frame", "cube worlds: the controller observes in the arm's frame: no joint "
+                    "angles, cubes relative to the effector (so a stack's heights look like the table's)",
+                    commands=("train-controller",)),
+        WorldOption("--shares-of", "shares_of", "--env cube-single: train the controller on every cube's share "
+                    "of this multi-cube world's play data (the arm and one cube at a time: stacks and unstacking "
+                    "included); --env cube-double: each cube with its nearest neighbour: the move search's stack "
+                    "controller (default out: CMCTD_HOME/checkpoints/cube-stack-controller.pt); judged by "
+                    "benchmarks/cube_tracking.py", commands=("train-controller",), word="CUBE_ENV"),
     )
     dataset_on_demand = False           # a play dataset takes tens of minutes: made on request only
 
@@ -196,6 +205,10 @@ class CubeFamily:
 
     def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
         raise UserError(f"{world} has no waypoints (its planners: {', '.join(self.planners)})")
+
+    def controller_task(self, world: str, dataset: Path | None, options: Mapping[str, Any]) -> ControllerTask:
+        return controller_task(load_cube_world(world), dataset, arm_frame=bool(options.get("arm_frame")),
+                               shares_of=options.get("shares_of"))
 
 
 def _horizon(options: Mapping[str, Any]) -> int:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -58,6 +58,8 @@ class WorldOption:
     help: str
     path: bool = False
     commands: tuple[str, ...] = ("plan", "eval")
+    #: the metavar of the word it takes (a world's name), where it takes one that is not a path
+    word: str | None = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +107,37 @@ class TrainingSet:
     info: dict = field(default_factory=dict)
     first_frames: float = 0.0
     init_from: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class ControllerJudging:
+    """How `train-controller` judges a controller: the judge's seed, its held-out starts, the window it
+    tracks (None: the family's default) and its success radius (None: the family's default)."""
+
+    seed: int = 0
+    starts: int = 200
+    window: int | None = None
+    tolerance: float | None = None
+
+
+@dataclass(frozen=True)
+class ControllerTask:
+    """What `train-controller` trains and judges for one world (`Family.controller_task`): the world the
+    controller acts in, the checkpoint's default name and the default gradient steps; `episodes()` loads
+    what it is trained on (train observations, actions, validation observations, actions), read only
+    when it trains; `options` go to `train_controller`; `flags` and `data` are recorded in the checkpoint
+    (the command's world flags, the datasets it saw); `judge(controller, judging)` yields the judge's
+    JSON rows, or is None where the controller is judged elsewhere, as `note` says (`{out}`: the file)."""
+
+    world: Any
+    name: str
+    steps: int
+    episodes: Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    judge: Callable[[Any, ControllerJudging], Iterator[dict]] | None
+    options: Mapping[str, Any] = field(default_factory=dict)
+    flags: str = ""
+    data: tuple[str, ...] | None = None
+    note: str | None = None
 
 
 def world_named(name: str, worlds: tuple[str, ...], suffixes: tuple[str, ...]) -> str | None:
@@ -231,4 +264,9 @@ class Family(Protocol):
 
     def make_waypoints(self, world: str, dataset: Path | None, out: Path | None, count: int | None, seed: int) -> str:
         """Compute and write `world`'s graph-composer waypoints; returns what `waypoints` prints."""
+        ...
+
+    def controller_task(self, world: str, dataset: Path | None, options: Mapping[str, Any]) -> ControllerTask:
+        """What `train-controller` trains and judges for `world`, from `dataset` (None: the default one);
+        a family without a learned controller says so in one `UserError`."""
         ...

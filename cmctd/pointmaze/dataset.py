@@ -23,6 +23,7 @@ from cmctd.artifacts import val_path
 from cmctd.planning import dataset_file
 from cmctd.planning.dataset_file import save_dataset
 from cmctd.planning.family import DatasetRequest, Progress
+from cmctd.planning.transitions import Transitions
 
 EPISODE_STEPS = 201
 TRAIN_EPISODES = 5000
@@ -70,13 +71,9 @@ def generate_stitch(world: World, episodes: int, seed: int,
     tables = next_cell_tables(world)
     env = world.make_env(terminate_at_goal=False, max_episode_steps=EPISODE_STEPS)
     u = env.unwrapped
-    n = episodes * EPISODE_STEPS
-    out = {"observations": np.zeros((n, 2), np.float32), "actions": np.zeros((n, 2), np.float32),
-           "terminals": np.zeros(n, bool), "qpos": np.zeros((n, 2), np.float32),
-           "qvel": np.zeros((n, 2), np.float32),
-           "cmctd_goal_ij": np.zeros((episodes, 2), np.int16)}
+    record = Transitions(episodes * EPISODE_STEPS)
+    goals = np.zeros((episodes, 2), np.int16)
     free = g.free_cells
-    k = 0
     for ep in range(episodes):
         start = tuple(free[rng.integers(len(free))])
         hops = np.argwhere(g.bfs(start) == HOP_CELLS)
@@ -85,22 +82,17 @@ def generate_stitch(world: World, episodes: int, seed: int,
                           options=dict(task_info=dict(init_ij=start, goal_ij=goal)))
         u.set_xy(g.ij_to_xy(start) + rng.uniform(-START_NOISE, START_NOISE, 2))
         ob = u.get_ob()
-        out["cmctd_goal_ij"][ep] = goal
+        goals[ep] = goal
         table = tables[goal]
         for t in range(EPISODE_STEPS):
             xy = ob[:2]
             action = expert_action(world, table, goal, xy, rng)
             ob, _, terminated, truncated, info = env.step(action)
-            out["observations"][k] = xy
-            out["actions"][k] = action
-            out["terminals"][k] = terminated or truncated
-            out["qpos"][k] = info["prev_qpos"]
-            out["qvel"][k] = info["prev_qvel"]
-            k += 1
+            record.add(xy, action, terminated or truncated, info)
         if progress is not None:
             progress(ep + 1)
     env.close()
-    return out
+    return {**record.arrays(), "cmctd_goal_ij": goals}
 
 
 def check_positions(world: World, data: dict[str, np.ndarray], path: Path) -> None:

@@ -165,6 +165,9 @@ class PointMazeFamily:
         free = w.geometry.wall_clearance(points)          # the evaluator's check of the data's points (the map)
         return f"{w.name}: {k} waypoints, min wall clearance {free.min():.2f}; wrote {out}"
 
+    def controller_task(self, world: str, dataset: Path | None, options: Mapping[str, Any]):
+        raise UserError(f"{world} has no learned controller: the point mass follows its plan directly")
+
 
 FAMILY = PointMazeFamily()
 

@@ -21,6 +21,7 @@ import numpy as np
 from cmctd.planning.data_parts import episode_seed, generate_parts
 from cmctd.planning import dataset_file
 from cmctd.planning.dataset_file import load_dataset
+from cmctd.planning.transitions import Transitions
 from cmctd.pointmaze.dataset import START_NOISE, expert_action, next_cell_tables
 from cmctd.errors import UserError
 from cmctd.visual.world import FRAME, RENDERING, VisualWorld, load_visual_world
@@ -58,10 +59,7 @@ def navigate_episodes(world: VisualWorld, seed: int, split: str, first: int, cou
     free = g.free_cells
     env = world.make_env(terminate_at_goal=False, max_episode_steps=EPISODE_STEPS)
     u = env.unwrapped
-    n = count * EPISODE_STEPS
-    out = {"observations": np.zeros((n,) + FRAME, np.uint8), "actions": np.zeros((n, 2), np.float32),
-           "terminals": np.zeros(n, bool), "qpos": np.zeros((n, 2), np.float32), "qvel": np.zeros((n, 2), np.float32)}
-    k = 0
+    record = Transitions(count * EPISODE_STEPS)
     try:
         for index in range(first, first + count):
             s = episode_seed(seed, split, index)
@@ -79,16 +77,11 @@ def navigate_episodes(world: VisualWorld, seed: int, split: str, first: int, cou
                         goal = tuple(free[rng.integers(len(free))])
                 action = expert_action(maze, tables[goal], goal, xy, rng)
                 next_ob, _, _, _, info = env.step(action)
-                out["observations"][k] = ob
-                out["actions"][k] = action
-                out["terminals"][k] = t == EPISODE_STEPS - 1
-                out["qpos"][k] = info["prev_qpos"]
-                out["qvel"][k] = info["prev_qvel"]
+                record.add(ob, action, t == EPISODE_STEPS - 1, info)
                 ob = next_ob
-                k += 1
     finally:
         env.close()
-    return out
+    return record.arrays()
 
 
 def _navigate_chunk(name: str, seed: int, split: str, first: int, count: int) -> dict[str, np.ndarray]:

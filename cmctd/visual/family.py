@@ -165,5 +165,8 @@ class VisualFamily:
         raise UserError(f"{world}'s waypoints are states of its vision checkpoint, written with its knowledge file: "
                         f"`cmctd-cluster knowledge --env {world}` (or `train --env {world}`)")
 
+    def controller_task(self, world: str, dataset: Path | None, options: Mapping[str, Any]):
+        raise UserError(f"{world} has no learned controller: the point mass follows its plan directly")
+
 
 FAMILY = VisualFamily()

@@ -18,6 +18,18 @@ def test_controller_command_bad_input_is_one_line(tmp_path, capsys):
     assert err[1].startswith("error: dataset file") and "cmctd-cluster dataset --env cube-single" in err[1]
 
 
+def test_controller_command_refuses_worlds_without_a_controller_and_other_families_flags(capsys):
+    from cmctd.cluster.cli import main
+
+    assert main(["train-controller", "--env", "pointmaze-medium"]) == 2
+    assert main(["train-controller", "--env", "antmaze-medium", "--arm-frame"]) == 2
+    assert main(["train-controller", "--env", "cube-single", "--navigate-only"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: pointmaze-medium is a pointmaze world; this command is for cube, antmaze worlds",
+                   "error: --arm-frame is for cube worlds (cube-single, cube-double, cube-triple, cube-quadruple)",
+                   "error: --navigate-only is for antmaze worlds (antmaze-medium, antmaze-large, antmaze-giant)"]
+
+
 def test_the_cube_planner_trains_from_the_command_line(single, tmp_path, capsys):
     """`train --env`: the diffusion planner over planned cube states (effector, gripper, cubes)."""
     from cmctd.cluster.cli import main
