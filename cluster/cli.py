@@ -7,13 +7,13 @@ import signal
 import sys
 import threading
 
-from cmctd.cluster.commands import (build_graph, controller, dataset, evaluate, knowledge, plan, train, vision,
-                                    waypoints)
+from cmctd.cluster.commands import (build_graph, controller, dataset, datastitch, evaluate, knowledge, plan, train,
+                                    vision, waypoints)
 from cmctd.cluster.commands.options import OneLineParser
 from cmctd.cluster.ray_log import log_path, ray_messages
 from cmctd.errors import UserError
 
-COMMANDS = (plan, build_graph, dataset, knowledge, train, controller, vision, evaluate, waypoints)
+COMMANDS = (plan, build_graph, dataset, datastitch, knowledge, train, controller, vision, evaluate, waypoints)
 
 
 def build_parser() -> argparse.ArgumentParser:

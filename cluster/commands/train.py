@@ -33,7 +33,8 @@ def add_parser(sub) -> None:
     add_world(p)
     add_world_options(p, "train")
     p.add_argument("--horizon", type=at_most(2000, "a plan is one transformer input"), default=None,
-                   help="cube and visual worlds: env steps per plan, a multiple of 10 (default: cube 200, visual 100)")
+                   help="env steps per plan, a multiple of 10 (default: cube 200, visual and PointMaze 100; PointMaze "
+                        "keeps 10 tokens of HORIZON/10 frames: a DataStitch planner, `datastitch`, takes 500)")
     p.add_argument("--dataset", type=Path, default=None,
                    help="training .npz (default: the cache; generated if missing)")
     p.add_argument("--steps", type=at_most(10_000_000, "about 10 steps/s on a CPU"), default=defaults.steps, help=f"gradient steps (default {defaults.steps})")
@@ -72,8 +73,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"no dataset in {path.parent}; generating it first")
             make_dataset(family, world, path, DatasetRequest())
     training = family.training_set(world, args.dataset, args.out and out, args.d_model, args.layers, options, print)
-    if args.out is None and training.name != family.files_name(world):        # e.g. the cube move planner
-        out = output_file(cache_dir() / "checkpoints" / f"{training.name}.pt")
+    file_name = training.out_name or training.name
+    if args.out is None and file_name != family.files_name(world):        # e.g. the cube move planner
+        out = output_file(cache_dir() / "checkpoints" / f"{file_name}.pt")
     return _train_and_save(args, training, out)
 
 

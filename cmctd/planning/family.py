@@ -97,7 +97,8 @@ class TrainingSet:
     ships (None: nowhere), what the planner learns of its world beside the network (`info`), and the
     default share of training windows that start at an episode's reset; `init_from`: other planners
     whose checkpoints may start this training (`--init`; the cube move planner from cube-single's, which
-    plans the same state)."""
+    plans the same state); `out_name`: the checkpoint's default file name where it is not `name`'s (a
+    PointMaze planner of another horizon)."""
 
     name: str
     data: Mapping[str, np.ndarray]
@@ -107,6 +108,7 @@ class TrainingSet:
     info: dict = field(default_factory=dict)
     first_frames: float = 0.0
     init_from: tuple[str, ...] = ()
+    out_name: str | None = None
 
 
 @dataclass(frozen=True)

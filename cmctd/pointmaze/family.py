@@ -44,6 +44,10 @@ GUIDANCE_SETS = {
 }
 
 
+#: Tokens of a PointMaze plan; `train --horizon H` makes each token H / PLAN_TOKENS frames.
+PLAN_TOKENS = 10
+
+
 def guidance_set(maze: str) -> tuple[float, ...]:
     """The guidance levels a node expansion spreads its best-of-N candidates over."""
     return GUIDANCE_SETS.get(maze, GUIDANCE_SETS["medium"])
@@ -127,17 +131,27 @@ class PointMazeFamily:
 
     def training_set(self, world: str, dataset: Path | None, out: Path | None, d_model: int, layers: int,
                      options: Mapping[str, Any], note: Callable[[str], None]) -> TrainingSet:
-        if options.get("horizon") is not None:
-            raise UserError("--horizon is for cube and visual worlds; PointMaze plans are 100 steps")
         w = load_world(maze_of(world))
+        horizon = options.get("horizon") or PLAN_TOKENS * NetConfig.frame_stack
+        if horizon % PLAN_TOKENS:
+            raise UserError(f"--horizon must be a multiple of {PLAN_TOKENS} (a PointMaze plan's tokens), got {horizon}")
         path = dataset or ds.default_dataset_path(w.name)
         data = {}
         for split, p in (("train", path), ("val", val_path(path))):
             d = dataset_file.load_dataset(p, w.name)
             ds.check_positions(w, d, p)
             data[split] = ds.episodes_of(d)
-        net_config = NetConfig(d_model=d_model, layers=layers, extent=grid_extent(data["train"]))
-        return TrainingSet(w.name, data, net_config, f"--env {world}", shipped_checkpoint(w.name))
+            if data[split].shape[1] <= horizon:
+                raise UserError(f"dataset file {p} holds episodes of {data[split].shape[1]} steps, too short for "
+                                f"plans of {horizon} (a DataStitch dataset is longer: `cmctd-cluster datastitch`)")
+        net_config = NetConfig(d_model=d_model, layers=layers, extent=grid_extent(data["train"]),
+                               frame_stack=horizon // PLAN_TOKENS, plan_tokens=PLAN_TOKENS)
+        if horizon == PLAN_TOKENS * NetConfig.frame_stack:
+            return TrainingSet(w.name, data, net_config, f"--env {world}", shipped_checkpoint(w.name))
+        # a longer plan keeps its tokens, each of more frames (the cost of a step stays that of the shipped
+        # model's); not the shipped kind, so written apart by default
+        return TrainingSet(w.name, data, net_config, f"--env {world} --horizon {horizon}", None,
+                           info={"dataset": Path(path).name}, out_name=f"{w.name}-h{horizon}")
 
     def make_knowledge(self, world: str, dataset: Path | None, out: Path | None, options: Mapping[str, Any]) -> dict:
         maze = maze_of(world)
