@@ -51,6 +51,10 @@ def add_parser(sub) -> None:
     p.add_argument("--first-frames", type=float, default=None, metavar="FRAC",
                    help="fraction of training windows starting at an episode's first state, where every "
                         "evaluation task starts (default: cube worlds 0.2, others 0)")
+    p.add_argument("--position-loss", type=float, default=0.0, metavar="W",
+                   help="weight of a loss on the plan's positions beside its increments' (default 0: off, as "
+                        "the shipped models; the increments' loss lets a small bias repeated along a plan "
+                        "drift it far: docs/results.md)")
     p.add_argument("--out", type=Path, default=None,
                    help="checkpoint file (default: CMCTD_HOME/checkpoints/NAME.pt)")
     p.add_argument("--restart", action="store_true",
@@ -64,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--lr must be positive, got {args.lr}")
     if args.first_frames is not None and not 0 <= args.first_frames <= 1:
         raise UserError(f"--first-frames is a fraction in [0, 1], got {args.first_frames}")
+    if not 0 <= args.position_loss <= 1000:
+        raise UserError(f"--position-loss is a weight in [0, 1000], got {args.position_loss}")
     (family, world), = worlds_from_args(args)
     options = {**world_options(args, family), "horizon": args.horizon}
     out = output_file(args.out or cache_dir() / "checkpoints" / f"{family.files_name(world)}.pt")
@@ -85,7 +91,8 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
     name, data, net_config, shipped = training.name, training.data, training.net_config, training.shipped
     first = args.first_frames if args.first_frames is not None else training.first_frames
     train_config = TrainConfig(steps=args.steps, batch=args.batch, lr=args.lr, seed=args.seed,
-                               threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first)
+                               threads=args.threads, val_every=min(args.val_every, args.steps), first_frame=first,
+                               position_weight=args.position_loss)
     init = None
     if args.init is not None:
         init = load_checkpoint(args.init)
@@ -120,6 +127,7 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
     model.info["command"] = (f"cmctd-cluster train {training.flags} --steps {args.steps} --batch {args.batch} "
                              f"--lr {args.lr} --seed {args.seed} --d-model {args.d_model} --layers {args.layers}"
                              + (f" --first-frames {train_config.first_frame}" if train_config.first_frame else "")
+                             + (f" --position-loss {args.position_loss}" if args.position_loss else "")
                              + (f" --init {args.init}" if args.init is not None else ""))
     digest = save_checkpoint(model, out)
     resume.unlink(missing_ok=True)

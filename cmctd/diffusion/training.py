@@ -45,6 +45,8 @@ class TrainConfig:
     threads: int = 2
     #: fraction of training windows whose s0 is an episode's first state
     first_frame: float = 0.0
+    #: weight of the position loss beside the increments' (`position_loss`; 0: off, the shipped models)
+    position_weight: float = 0.0
 
 
 class WindowSampler:
@@ -102,6 +104,16 @@ def init_mismatch(init: NetConfig, net: NetConfig) -> str | None:
             f"{net.d_model}, {net.plan_tokens}, {len(net.offsets)})")
 
 
+def position_loss(pred: torch.Tensor, x0: torch.Tensor, dim: int) -> torch.Tensor:
+    """The squared error of the plan's positions (in units of one normalised step) that predicted
+    increments `pred` and true ones `x0` (plan tokens [B, N, k * dim]) sum to, per frame, over the
+    horizon: the increments' own loss charges a bias repeated over T steps T d^2 while the position it
+    leaves at the plan's end is off by T d, so a plan may drift into a wall at little cost."""
+    b = pred.shape[0]
+    drift = torch.cumsum((pred - x0).reshape(b, -1, dim), dim=1)                     # [B, T, dim]
+    return (drift ** 2).mean() / drift.shape[1]
+
+
 class Trainer:
     """Holds the network, its EMA copy and the optimiser; `step()` is one gradient step."""
 
@@ -148,10 +160,13 @@ class Trainer:
                 if self.net_config.goal_dims else None)
         return x_t, levels, start, world, goal, x0
 
-    def _loss(self, net: Denoiser, batch) -> torch.Tensor:
+    def _loss(self, net: Denoiser, batch, position_weight: float = 0.0) -> torch.Tensor:
         x_t, levels, start, world, goal, x0 = batch
         pred = net(x_t, levels, start, world, goal)
-        return ((pred[:, 1:] - x0[:, 1:]) ** 2).mean()
+        loss = ((pred[:, 1:] - x0[:, 1:]) ** 2).mean()
+        if position_weight:
+            loss = loss + position_weight * position_loss(pred[:, 1:], x0[:, 1:], self.net_config.state_dim)
+        return loss
 
     def lr_at(self, step: int) -> float:
         if step < self.cfg.warmup:
@@ -163,7 +178,7 @@ class Trainer:
         for group in self.opt.param_groups:
             group["lr"] = self.lr_at(self.steps_done)
         self.net.train()
-        loss = self._loss(self.net, self._batch(self.sampler, self.rng, self.trng, self.cfg.batch))
+        loss = self._loss(self.net, self._batch(self.sampler, self.rng, self.trng, self.cfg.batch), self.cfg.position_weight)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 1.0)

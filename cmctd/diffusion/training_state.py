@@ -34,6 +34,8 @@ def run_key(maze: str, net_config, train_config, episodes: np.ndarray, init_hash
     """What a training run is, as a short hash: its world, network, schedule (torch threads and the
     validation interval aside: they change no weight), initial weights and training data."""
     schedule = {k: v for k, v in dataclasses.asdict(train_config).items() if k not in ("threads", "val_every")}
+    if not schedule.get("position_weight"):           # off: the key of every run before the option existed
+        schedule.pop("position_weight", None)
     h = hashlib.sha256(json.dumps({"maze": maze, "net": dataclasses.asdict(net_config), "train": schedule,
                                    "init": init_hash}, sort_keys=True, default=str).encode())
     h.update(np.ascontiguousarray(episodes, dtype=np.float32).tobytes())

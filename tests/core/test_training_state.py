@@ -56,3 +56,29 @@ def test_a_state_of_another_run_or_a_damaged_one_is_refused(tmp_path, monkeypatc
     resume.write_bytes(b"junk")
     with pytest.raises(UserError, match="damaged"):
         run(resume)
+
+
+def test_the_position_loss_charges_a_repeated_bias_and_not_errors_that_cancel():
+    x0 = torch.zeros(4, 5, 2 * 2)                     # 4 plans, 5 tokens of 2 frames of (x, y): T = 10
+    assert training.position_loss(x0, x0, 2) == 0
+    bias = x0 + 0.1                                    # every increment 0.1 off: the plan drifts 1.0
+    flip = x0 + 0.1 * torch.tensor([1.0, 1.0, -1.0, -1.0])             # off by +-0.1, cancelling
+    increments = ((bias - x0) ** 2).mean()
+    assert ((flip - x0) ** 2).mean() == pytest.approx(float(increments))
+    assert float(training.position_loss(bias, x0, 2)) == pytest.approx(0.01 * (11 * 21 / 6) / 10, rel=1e-5)
+    assert training.position_loss(bias, x0, 2) > 3 * increments
+    assert training.position_loss(flip, x0, 2) < increments
+
+
+def test_a_run_with_the_position_loss_is_another_run_and_off_keeps_the_old_key(tmp_path, monkeypatch):
+    monkeypatch.setattr(training, "SAVE_EVERY", 2)
+    resume = state_path(tmp_path / "m.pt")
+    with pytest.raises(KeyboardInterrupt):
+        run(resume, stop_at=3)
+    weighted = TrainConfig(steps=STEPS, batch=8, warmup=2, val_every=4, val_batch=16, threads=1, position_weight=1.0)
+    with pytest.raises(UserError, match="another training"):
+        run(resume, config=weighted)
+    explicit_off = TrainConfig(steps=STEPS, batch=8, warmup=2, val_every=4, val_batch=16, threads=1, position_weight=0.0)
+    assert run(resume, config=explicit_off).info["train_steps"] == STEPS
+    trained = run(config=weighted)
+    assert np.isfinite(trained.info["final_val_loss"])
