@@ -27,6 +27,7 @@ from cmctd.diffusion.sampling import sample
 from cmctd.errors import UserError
 from cmctd.planning import dataset_file
 from cmctd.pointmaze import dataset as ds
+from cmctd.pointmaze.reward import score_plans
 
 #: How many stitch episodes a lengthened trajectory holds (the paper: five times the original length).
 FACTOR = 5
@@ -69,15 +70,11 @@ class InverseDynamics:
         return np.clip(out[:, :2], -1.0, 1.0), out[:, 2:]
 
 
-def bridge_ends(plans: np.ndarray, targets: np.ndarray, join: float, bad_step: Callable) -> np.ndarray:
-    """[B]: the first frame of each plan [B, T, 2] within `join` of its target [B, 2] with no implausible
-    step before it (`bad_step(a, b)` [B, T - 1]); -1 where there is none."""
-    near = np.linalg.norm(plans - targets[:, None], axis=-1) <= join
-    near[:, 0] = False
-    bad = np.concatenate([np.zeros((len(plans), 1), bool), bad_step(plans[:, :-1], plans[:, 1:])], axis=1)
-    clean = ~np.cumsum(bad, axis=1).astype(bool)
-    arrives = near & clean
-    return np.where(arrives.any(axis=1), arrives.argmax(axis=1), -1)
+def bridge_ends(plans: np.ndarray, targets: np.ndarray, join: float, knowledge) -> np.ndarray:
+    """[B]: the first frame of each plan [B, T, 2] within `join` of its target [B, 2] with no step before
+    it that `knowledge` finds implausible (the planner's own reward, `score_plans`); -1 where there is none."""
+    scores = score_plans(knowledge, plans, targets, tolerance=join)
+    return np.where(scores.valid, scores.arrival, -1)
 
 
 def lengthen(model: PlannerModel, knowledge, episodes: np.ndarray, guidance: tuple[float, ...], seed: int,
@@ -96,9 +93,6 @@ def lengthen(model: PlannerModel, knowledge, episodes: np.ndarray, guidance: tup
     starts = episodes[:, 0]
     join = knowledge.speed
     history_len = model.config.frame_stack + 1
-
-    def bad_step(a, b):
-        return knowledge.blocked(a, b) | (np.abs(b - a).max(axis=-1) > knowledge.warp)
 
     for r in range(FACTOR - 1):
         todo = np.flatnonzero(alive)
@@ -123,7 +117,7 @@ def lengthen(model: PlannerModel, knowledge, episodes: np.ndarray, guidance: tup
                        history=hist[k:k + CHUNK], has_history=np.ones(len(hist[k:k + CHUNK]), bool),
                        limit=knowledge.step_limit)
                 for k in range(0, len(rows), CHUNK)])
-            arrival = bridge_ends(plans[..., :2], target, join, bad_step).reshape(len(todo), CANDIDATES)
+            arrival = bridge_ends(plans[..., :2], target, join, knowledge).reshape(len(todo), CANDIDATES)
             best = np.where(arrival >= 0, arrival, np.iinfo(np.int64).max).argmin(axis=1)
             found = arrival[np.arange(len(todo)), best] >= 0
             for j in np.flatnonzero(found):

@@ -3,6 +3,7 @@ long, their actions from a fitted inverse dynamics, a planner of a 500-step hori
 run by the baselines; bad input as one line."""
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -19,11 +20,13 @@ from cmctd.pointmaze.knowledge_file import load_knowledge
 def test_a_bridge_ends_at_its_first_arrival_and_only_if_nothing_before_it_is_implausible():
     plans = np.array([[[0.0, 0], [1, 0], [2, 0], [3, 0], [3, 0]]] * 3)
     targets = np.array([[3.0, 0], [2.0, 0], [9.0, 9]])
-    never = lambda a, b: np.zeros(a.shape[:-1], bool)
+    def knowing(bad_step):
+        return SimpleNamespace(warp=np.inf, blocked=bad_step)
+    never = knowing(lambda a, b: np.zeros(a.shape[:-1], bool))
     assert bridge_ends(plans, targets, 0.1, never).tolist() == [3, 2, -1]
-    second_step_bad = lambda a, b: np.broadcast_to(np.arange(a.shape[1]) == 1, a.shape[:-1])
+    second_step_bad = knowing(lambda a, b: np.broadcast_to(np.arange(a.shape[1]) == 1, a.shape[:-1]))
     assert bridge_ends(plans, targets, 0.1, second_step_bad).tolist() == [-1, -1, -1]
-    last_step_bad = lambda a, b: np.broadcast_to(np.arange(a.shape[1]) == 3, a.shape[:-1])
+    last_step_bad = knowing(lambda a, b: np.broadcast_to(np.arange(a.shape[1]) == 3, a.shape[:-1]))
     assert bridge_ends(plans, targets, 0.1, last_step_bad).tolist() == [3, 2, -1]
 
 
