@@ -97,7 +97,9 @@ def add_knowledge(p: argparse.ArgumentParser) -> None:
     p.add_argument("--knowledge", default=DEFAULT_MODE, metavar="{" + ",".join(MODES) + "}",
                    help="what the planners know of the world: 'data' (default: free space and speed estimated "
                         "from the dataset), 'paper' (the paper's agent: warp-only reward, straight-line "
-                        f"progress, raw plans executed), 'map' (ablation, {PRIVILEGED})")
+                        f"progress, raw plans executed), 'map' (ablation, {PRIVILEGED}), 'paper-map' (the paper's "
+                        f"agent refusing plans through the map's walls: the ceiling of a model that has learned "
+                        f"them; {PRIVILEGED})")
     p.add_argument("--knowledge-file", type=Path, default=None,
                    help="data knowledge file (default: the one `cmctd-cluster knowledge` wrote, else the shipped one)")
 

@@ -12,6 +12,9 @@ corridor (the shortcut), how many steps separate two waypoints. Three modes answ
   progress, the raw plan executed; it knows no free space.
 - `map`: the env's wall layout (exact wall test, free space from the map). Privileged: an ablation only,
   labelled as such wherever it is printed.
+- `paper-map`: the paper's agent whose warp test also refuses a step through a wall of the env map.
+  Privileged: it rejects exactly the samples a model that had learned the walls would not draw, so it
+  measures what the paper's agent would do with such a model (a ceiling, not a planner).
 """
 
 from __future__ import annotations
@@ -64,17 +67,22 @@ class Knowledge:
 
     @property
     def privileged(self) -> bool:
-        return self.mode == "map"
+        return self.walls is not None
+
+    @property
+    def paper_agent(self) -> bool:
+        """Whether this is the paper's agent (warp-only plausibility, no free space, raw plans)."""
+        return self.free is None
 
     @property
     def warp(self) -> float:
         """Per-axis jump between consecutive plan states above which a plan is implausible."""
-        return PAPER_WARP if self.mode == "paper" else WARP_SLACK * self.speed
+        return PAPER_WARP if self.paper_agent else WARP_SLACK * self.speed
 
     @property
     def step_limit(self) -> float | None:
         """The per-axis increment bound sampling projects plans onto (None: no projection)."""
-        return None if self.mode == "paper" else self.speed
+        return None if self.paper_agent else self.speed
 
     def describe(self) -> dict:
         """What results files record about the knowledge a planner used."""
@@ -83,12 +91,13 @@ class Knowledge:
 
     # ---- the questions -----------------------------------------------------------------------
     def blocked(self, a, b) -> np.ndarray:
-        """Whether the plan steps a -> b ([..., 2] each) leave free space (paper mode: never)."""
+        """Whether the plan steps a -> b ([..., 2] each) leave free space (paper mode: never; the map modes:
+        through a wall of the env map)."""
         a = np.asarray(a, dtype=np.float64)
-        if self.mode == "paper":
-            return np.zeros(np.broadcast_shapes(a.shape, np.shape(b))[:-1], dtype=bool)
-        if self.mode == "map":
+        if self.walls is not None:
             return self.walls.segment_hits_wall(a, b)
+        if self.free is None:
+            return np.zeros(np.broadcast_shapes(a.shape, np.shape(b))[:-1], dtype=bool)
         return self.free.segments_leave(a, b, "near")
 
     def distance(self, target_xy, tolerance: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
@@ -169,3 +178,12 @@ def paper(data: Knowledge) -> Knowledge:
     from the dataset."""
     return Knowledge(data.world_name, "paper", data.speed, key=content_key("paper", data.world_name, data.speed),
                      source="no free space (the paper's reward)")
+
+
+def paper_with_map(data: Knowledge, geometry: MazeGeometry) -> Knowledge:
+    """The paper's agent with the env map's wall test (privileged): a ceiling for a model that never
+    samples through a wall; everything else is the paper's agent's."""
+    return Knowledge(data.world_name, "paper-map", data.speed, walls=geometry,
+                     key=content_key("paper-map", data.world_name, data.speed, geometry.grid, geometry.unit,
+                                     geometry.offset),
+                     source=f"no free space, walls of the env map of {geometry.name} ({PRIVILEGED})")

@@ -20,7 +20,7 @@ from cmctd.artifacts import SHIPPED_CHECKPOINTS, cache_dir, find_artifact
 from cmctd.errors import UserError
 from cmctd.pointmaze.free_space import FreeSpace
 from cmctd.pointmaze.dataset import dataset_name
-from cmctd.pointmaze.knowledge import Knowledge, content_key, from_map, paper
+from cmctd.pointmaze.knowledge import Knowledge, content_key, from_map, paper, paper_with_map
 from cmctd.search.knowledge import DEFAULT_MODE, check_mode
 from cmctd.pointmaze import occupancy
 from cmctd.pointmaze.occupancy import PLAN_TOLERANCE, OccupancyEstimate, free_space
@@ -145,8 +145,11 @@ def _read(path: Path) -> tuple[dict, FreeSpace]:
 
 def load_knowledge(world, mode: str = DEFAULT_MODE, path=None, dataset: str | None = None) -> Knowledge:
     """The knowledge of `mode` for `world`: the data estimate from `path` (default: the shipped file;
-    `dataset`: the dataset it must come from, as `read`), the paper's agent, or the env map (privileged)."""
+    `dataset`: the dataset it must come from, as `read`), the paper's agent, or the env map (privileged;
+    with the paper's agent, `paper-map`)."""
     if check_mode(mode) == "map":
         return from_map(world)
     data = read(find(world.name, path), world.name, dataset)
+    if mode == "paper-map":
+        return paper_with_map(data, world.geometry)
     return data if mode == "data" else paper(data)

@@ -18,14 +18,17 @@ if TYPE_CHECKING:
     from cmctd.search.objective import Objective
 
 #: What a planner may know (`--knowledge`): `data` (default; learned from the dataset alone), `paper` (the
-#: paper's agent), `map` (the env's map: privileged, an ablation only, labelled wherever it is printed).
-MODES = ("data", "paper", "map")
+#: paper's agent), `map` (the env's map: privileged, an ablation only, labelled wherever it is printed),
+#: `paper-map` (the paper's agent with the env map's wall test: privileged, the ceiling of a model that has
+#: learned the walls exactly).
+MODES = ("data", "paper", "map", "paper-map")
 DEFAULT_MODE = "data"
 PRIVILEGED = "privileged: uses the env map"
 LABELS = {
     "data": "data: free space and speed learned from the dataset",
     "paper": "paper: warp-only reward, straight-line progress, raw plans",
     "map": f"map ({PRIVILEGED})",
+    "paper-map": f"paper-map: the paper's agent, walls from the env map ({PRIVILEGED})",
 }
 
 
@@ -46,7 +49,7 @@ GOAL_TOLERANCE = 1.0
 
 
 class WorldKnowledge(Protocol):
-    #: the world's name (as its files record it); mode: 'data', 'paper' or 'map' (privileged)
+    #: the world's name (as its files record it); mode: one of MODES ('map', 'paper-map': privileged)
     world_name: str
     mode: str
     #: a content hash (workers cache derived tables by it; graph files record it)

@@ -188,6 +188,23 @@ def test_shipped_knowledge_loads_for_every_maze():
         assert load_knowledge(world, "map").privileged
 
 
+def test_paper_map_is_the_papers_agent_refusing_exactly_the_wall_steps(u_estimate):
+    from cmctd.pointmaze.knowledge import paper, paper_with_map
+    from cmctd.search.knowledge import mode_label
+
+    agent, ceiling = paper(data_knowledge(u_estimate)), paper_with_map(data_knowledge(u_estimate), U)
+    through = (np.array([1.0, 0.0]), np.array([1.0, 8.0]))       # (1, 1) -> (3, 1) across wall row 2
+    around = (np.array([0.0, 0.0]), np.array([0.9, 0.0]))         # along the free top row
+    assert not agent.blocked(*through) and not agent.privileged
+    assert ceiling.blocked(*through) and not ceiling.blocked(*around)
+    # everything else is the paper's agent's: the warp test, no projection, raw plans, straight progress
+    assert (ceiling.warp, ceiling.step_limit, ceiling.paper_agent) == (1.0, None, True)
+    plan = np.array([[0.0, 0.0], [0.5, 0.0], [0.9, 0.1]])
+    assert np.array_equal(ceiling.shortcut(plan), plan) and ceiling.executed_steps(plan, 2) == 2
+    assert ceiling.privileged and ceiling.describe()["privileged"] and ceiling.key != agent.key
+    assert "privileged" in ceiling.label and "privileged" in mode_label("paper-map")
+
+
 # ---- the rule: planners never read the env's map ----------------------------------------------------
 
 class PoisonedMap:
