@@ -4,7 +4,7 @@ The setting is offline goal-conditioned RL: a planner learns the world from its 
 else. Every question a search, a shortcut, a graph build or a query asks about the world goes through a
 `Knowledge`: is this plan physically plausible (no jump beyond the warp threshold, no step outside free
 space), how far is a point from the target (progress), what path at top speed stays inside a plan's
-corridor (the shortcut), how many steps separate two waypoints. Three modes answer them:
+corridor (the shortcut), how many steps separate two waypoints. Four modes answer them:
 
 - `data` (default): free space and the speed limit estimated from the offline dataset alone
   (`cmctd.pointmaze.occupancy`, shipped per maze as a knowledge file, `cmctd.pointmaze.knowledge_file`).
@@ -43,7 +43,8 @@ WARP_SLACK = 1.25
 @dataclass(frozen=True, eq=False)
 class Knowledge:
     """world_name: the maze's name; mode: one of MODES; speed: the per-axis top speed per env step;
-    free: free space (None in paper mode); walls: the env map's exact wall test (map mode only);
+    free: free space (None for the paper's agent); walls: the env map's exact wall test (the
+    privileged modes, `map` and `paper-map`, only);
     key: a content hash of all of it (workers cache derived tables by it); source: where it came from;
     clearance: how far inside the safe free space shortcuts keep where they can (`paths.shortcut`: 0 for
     the point, whose positions are the data's; more for a wider body, set by its family); pace: how far
