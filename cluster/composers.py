@@ -87,7 +87,7 @@ def make_composer(name: str, setup: Setup, settings: PlannerSettings, options: R
     graph = complete_graph(setup, options)
     # the paper's query links the start and the goal to every waypoint; ours to the nearest few
     n = len(graph.waypoints)
-    neighbours = n if knowledge.mode == "paper" else min(options.neighbours, n)
+    neighbours = n if knowledge.paper_agent else min(options.neighbours, n)
     backend = make_backend(setup.server, model, 2 * neighbours + 1, options, threads)
     return PreplanComposer(backend, graph, spec, model.horizon, knowledge, options.query, neighbours=neighbours,
                            shortcut=cut, retry=retry)

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
                               knowledge_file=args.knowledge_file)
     setup = family.load(world, planner, world_options(args, family))
     knowledge, model, waypoints, spec = setup.knowledge, setup.model, family.waypoints(setup), search_spec(setup, planner)
-    pairs = args.pairs or ("all" if knowledge.mode == "paper" else "neighbours")
+    pairs = args.pairs or ("all" if knowledge.paper_agent else "neighbours")
     settings = BuildSettings.of(setup.defaults.edge_limits, iterations=args.edge_iterations,
                                 max_concat=args.edge_concat, pairs=pairs, seed=args.seed)
     path = output_file(args.out or graph_file.default_path(knowledge.world_name, knowledge.mode))

@@ -82,6 +82,10 @@ class CubeKnowledge:
         return False
 
     @property
+    def paper_agent(self) -> bool:
+        return False           # the cube worlds have data knowledge alone
+
+    @property
     def warp(self) -> float:
         return WARP_SLACK * self.speed
 

@@ -66,6 +66,12 @@ class WorldKnowledge(Protocol):
         ...
 
     @property
+    def paper_agent(self) -> bool:
+        """Whether this is the paper's agent ('paper', 'paper-map'): its Preplan queries link to every
+        waypoint and its graph builds every pair, as the paper's do."""
+        ...
+
+    @property
     def step_limit(self) -> float | None:
         """The per-axis increment bound sampling projects plans onto (None: no projection)."""
         ...

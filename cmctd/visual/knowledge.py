@@ -90,6 +90,10 @@ class VisualKnowledge:
         return False
 
     @property
+    def paper_agent(self) -> bool:
+        return self.positions.paper_agent
+
+    @property
     def warp(self) -> float:
         return self.positions.warp
 

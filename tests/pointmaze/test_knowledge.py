@@ -175,6 +175,7 @@ def test_bad_knowledge_files_are_one_error(tmp_path, u_estimate):
 
 def test_shipped_knowledge_loads_for_every_maze():
     from cmctd.pointmaze.world import MAZES, load_world
+    from cmctd.search.knowledge import MODES
 
     for maze in MAZES:
         world = load_world(maze)
@@ -186,6 +187,9 @@ def test_shipped_knowledge_loads_for_every_maze():
         assert paper.free is None and paper.warp == 1.0 and paper.step_limit is None
         assert not paper.blocked(np.zeros((3, 2)), np.full((3, 2), 40.0)).any()
         assert load_knowledge(world, "map").privileged
+        # the paper's agent (its Preplan query links to every waypoint, its graph builds all pairs)
+        assert {m: load_knowledge(world, m).paper_agent for m in MODES} == {
+            "data": False, "paper": True, "map": False, "paper-map": True}
 
 
 def test_paper_map_is_the_papers_agent_refusing_exactly_the_wall_steps(u_estimate):
