@@ -10,6 +10,7 @@ from pathlib import Path
 from cmctd.cluster.composers import RuntimeOptions
 from cmctd.errors import UserError
 from cmctd.search.knowledge import DEFAULT_MODE, MODES, PRIVILEGED, check_mode
+from cmctd.search.tree import PROGRESS
 from cmctd.planning.settings import PlannerSettings
 from cmctd.diffusion.schedule import NUM_LEVELS
 from cmctd.runtime.graph_search import SearchSettings
@@ -123,9 +124,12 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--guidance-set", type=float_list, default=None, metavar="LEVELS",
                    help="guidance levels a node expansion spreads its candidates over, e.g. 0.5,1,2,3,4 "
                         "(the paper's giant set; default: the maze's set, see cmctd/guidance.py)")
+    p.add_argument("--progress", choices=PROGRESS, default=None,
+                   help="how the search compares plans that do not arrive: free (default: distance through "
+                        "the known free space), straight (ablation: straight-line distance, MCTD's) or novelty "
+                        "(ablation: the new ground a plan covers, the authors' released code's rule)")
     p.add_argument("--straight-progress", action="store_true",
-                   help="ablation: judge progress toward the target in straight-line distance (MCTD's) "
-                        "instead of distance through the known free space")
+                   help="the same as --progress straight (kept for this release)")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
@@ -186,7 +190,7 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
-                           progress="straight" if args.straight_progress else "free",
+                           progress=args.progress or ("straight" if args.straight_progress else "free"),
                            fast_replanning=not args.no_fast_replanning,
                            shortcut=not args.no_shortcut)
 

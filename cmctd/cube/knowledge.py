@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cmctd.cube.world import CubeWorld
+from cmctd.cube.world import CubeWorld, state_positions
 from cmctd.cube.reward import LIFT, CubeRules, implausible, lifted
 from cmctd.pointmaze.knowledge import content_key
 from cmctd.cube.plan_cache import PlanCache
@@ -216,7 +216,7 @@ class CubeObjective:
         bad = np.zeros((b, t), dtype=bool)
         for verdict in implausible(cubes, self.knowledge.rules, effector=plans[..., :3]).values():
             bad |= verdict
-        positions = np.concatenate([plans[..., :3], plans[..., 4:]], axis=-1)
+        positions = state_positions(plans)
         bad[:, 1:] |= np.abs(np.diff(positions, axis=1)).max(axis=-1) > self.knowledge.warp
         valid = ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
         reward = np.where(valid & (arrival >= 0), (t - 1 - arrival) / (t - 1), 0.0)
@@ -231,6 +231,9 @@ class CubeObjective:
         open_ = dist > self.tolerance
         nearest = np.where(open_, reach, np.inf).min(axis=-1)
         return dist.sum(axis=-1) + np.where(open_.any(axis=-1), nearest, 0.0)
+
+    def positions(self, states: np.ndarray) -> np.ndarray:
+        return state_positions(states)
 
     def distance(self, states: np.ndarray) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)

@@ -25,7 +25,7 @@ import numpy as np
 
 from cmctd.cube.plan_cache import PlanCache
 from cmctd.cube.reward import CUBE_SIZE, LIFT, CubeRules, fast, implausible, lifted, stands_on, supported
-from cmctd.cube.world import STATE_GRIP, CubeWorld
+from cmctd.cube.world import STATE_GRIP, CubeWorld, state_positions
 from cmctd.diffusion.request import GUIDE_TOTAL, Hold, SampleRequest, make_request
 from cmctd.search.objective import Recalled
 from cmctd.search.reward import PlanScores
@@ -401,7 +401,7 @@ class MoveObjective:
         bad = np.zeros((b, t), dtype=bool)
         for verdict in implausible(cubes, self.rules, effector=plans[..., :3]).values():
             bad |= verdict & ~verdict[:, :1]              # what the plan makes worse than the real start
-        positions = np.concatenate([plans[..., :3], plans[..., 4:]], axis=-1)
+        positions = state_positions(plans)
         bad[:, 1:] |= np.abs(np.diff(positions, axis=1)).max(axis=-1) > self.knowledge.warp
         upto = np.where(end >= 0, end, t - 1)
         valid = (end >= 0) & ~(bad & (np.arange(t)[None] <= upto[:, None])).any(axis=1)
@@ -411,6 +411,9 @@ class MoveObjective:
         reward = np.where(arrival >= 0, (t - 1 - arrival) / (t - 1), 0.0)
         final = left + 1e-3 * upto / t                    # fewer cubes left, then the quicker move
         return PlanScores(reward, valid, arrival, final, final, end=np.where(end >= 0, end, t - 1))
+
+    def positions(self, states: np.ndarray) -> np.ndarray:
+        return state_positions(states)
 
     def distance(self, states: np.ndarray) -> np.ndarray:
         cubes = self.cubes_of(states)

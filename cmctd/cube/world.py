@@ -223,6 +223,13 @@ def quiet_reset(env, **kwargs):
         return env.reset(**kwargs)
 
 
+def state_positions(states: np.ndarray) -> np.ndarray:
+    """The effector's and the cubes' positions of planned states [..., D] ([..., D - 1]: the gripper's
+    opening, at `STATE_GRIP`, left out): what moves in space, on one scale."""
+    states = np.asarray(states)
+    return np.concatenate([states[..., :STATE_GRIP], states[..., STATE_GRIP + 1:]], axis=-1)
+
+
 def world_xyz(scaled: np.ndarray) -> np.ndarray:
     """Observation positions back to world metres."""
     return np.asarray(scaled, dtype=np.float64) / XYZ_SCALE + XYZ_CENTER

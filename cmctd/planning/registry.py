@@ -21,7 +21,8 @@ from cmctd.planning.online import OnlineComposer
 from cmctd.planning.planner import Planner
 from cmctd.planning.replan import DiffusionForcingPlanner, ReplanPlanner
 from cmctd.planning.settings import PlannerSettings
-from cmctd.search.tree import SearchSpec
+from cmctd.search import novelty
+from cmctd.search.tree import UCT_C, SearchSpec
 
 #: Guidance of the Diffusion Forcing baseline (the paper's).
 DF_GUIDANCE = 2.0
@@ -44,9 +45,11 @@ def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
     d = setup.defaults
     levels = (s.fixed_guidance,) if s.fixed_guidance is not None else tuple(s.guidance_set or d.guidance)
     dim = setup.model.config.state_dim
+    progress = d.progress or s.progress
     return SearchSpec(target=(0.0,) * dim, guidance=levels, tolerance=d.tolerance, budget=s.budget,
                       max_concat=s.max_concat, full_horizon=d.horizon, samples=s.samples or 50,
-                      ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=d.progress or s.progress)
+                      ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=progress,
+                      uct_c=novelty.UCT_C if progress == "novelty" else UCT_C)
 
 
 def mctd_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:

@@ -111,7 +111,8 @@ class Knowledge:
 
     def objective(self, spec):
         """What a search tree with `spec` searches toward (`cmctd.search.objective`): its target point, with
-        progress through known free space (`spec.progress == "free"`) or in a straight line."""
+        progress through known free space (`spec.progress == "free"`) or in a straight line (also the
+        rollouts of `"novelty"`, which ranks the other plans by new ground: `cmctd.search.novelty`)."""
         target = np.asarray(spec.target, dtype=np.float64)
         distance = (self.distance(target, spec.tolerance) if spec.progress == "free"
                     else lambda xy: np.linalg.norm(np.asarray(xy) - target, axis=-1))

@@ -49,6 +49,9 @@ class TargetObjective:
         return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,
                            distance=self._distance, leave_start=self.leave_start)
 
+    def positions(self, states: np.ndarray) -> np.ndarray:
+        return np.asarray(states)[..., :2]
+
     def distance(self, states: np.ndarray) -> np.ndarray:
         return self._distance(np.asarray(states)[..., :2])
 

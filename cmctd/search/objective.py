@@ -74,6 +74,11 @@ class Objective(Protocol):
         each row was guided toward)."""
         ...
 
+    def positions(self, states: np.ndarray) -> np.ndarray:
+        """Where states [..., D] put what moves, [..., P] in world units (PointMaze: xy; cubes: the effector
+        and the cubes): the ground novelty (`cmctd.search.novelty`) is measured on."""
+        ...
+
     def distance(self, states: np.ndarray) -> np.ndarray:
         """How far states [..., D] are from the target, on the scale progress is judged by."""
         ...

@@ -23,12 +23,13 @@ import numpy as np
 
 from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.knowledge import GOAL_TOLERANCE
+from cmctd.search.novelty import novel_length, novelty_value
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS
 from cmctd.diffusion.sampler import SampleCall, Sampler
 
 UCT_C = math.sqrt(2.0)
 #: How a search measures nearness to its target (`SearchSpec.progress`).
-PROGRESS = ("free", "straight")
+PROGRESS = ("free", "straight", "novelty")
 #: Extra expansion attempts a node gets when its best-of-N batch held no plausible plan.
 RETRIES = 2
 
@@ -55,7 +56,11 @@ class SearchSpec:
     plans that do not arrive (rollout progress, their reward, best-of-N for rollouts, the best node):
     'free' = distance through the free space the planner knows (`Knowledge.distance`; our addition: a
     plan that turns away from the target to go round a wall is progress; in the paper mode, which knows
-    no free space, the straight line), 'straight' = straight-line distance (MCTD's).
+    no free space, the straight line), 'straight' = straight-line distance (MCTD's), 'novelty' = the
+    authors' released code's rule (`cmctd.search.novelty`): every child keeps the candidate that covers
+    the most new ground (then the stronger guidance), a node whose rollout never arrives is worth the
+    summed novelty of its root path, rollouts run toward the target in a straight line, and selection
+    should use the small UCT constant `cmctd.search.novelty.UCT_C` (`uct_c`; the registry sets it).
     subplan: steps a node keeps of each plan it samples, the rest discarded (0: the whole plan, as the
     composers stitch; MCTD's search over one plan of `full_horizon` steps keeps subplans of
     `full_horizon / max_concat`: `cmctd.planning.registry.mctd_spec`).
@@ -100,6 +105,7 @@ class Node:
     reached: bool = False
     attempts: int = 0
     recalled: bool = False
+    novelty: float = 0.0
     children: list[int] = field(default_factory=list)
 
 
@@ -216,7 +222,8 @@ class SearchTree:
         parent = self.nodes[index]
         slots = min(spec.children - len(parent.children), spec.children + RETRIES - parent.attempts,
                     max(1, spec.budget - self.expansions))
-        history = self.plan(index)[-(sampler.frame_stack + 1):]
+        path = self.plan(index)
+        history = path[-(sampler.frame_stack + 1):]
         request = self.objective.request(history, spec.samples)
         recalled = None if parent.recalled else self.objective.recall(request)
         parent.recalled |= recalled is not None
@@ -225,8 +232,12 @@ class SearchTree:
         for plans in batches:
             scores = self.objective.score(plans, request)
             self.objective.remember(plans, request, scores)
-            greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
-            best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
+            if spec.progress == "novelty":
+                gain = novelty_value(novel_length(self.objective.positions(plans), self.objective.positions(path)))
+                best = self._most_novel(scores, gain, request.scales)
+            else:
+                greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
+                best = int(np.argmax(scores.ranking_key(None if greedy else rng)))
             parent.attempts += 1
             self.expansions += 1
             if not scores.valid[best]:
@@ -241,9 +252,18 @@ class SearchTree:
             if reached:
                 segment = segment[: scores.arrival[best] + 1]
             kids.append(self._attach(index, segment, reached))
+            if spec.progress == "novelty" and not reached:
+                self.nodes[kids[-1]].novelty = parent.novelty + float(gain[best])
             if reached and self.goal_node is None:
                 self.goal_node = len(self.nodes) - 1
         return kids
+
+    @staticmethod
+    def _most_novel(scores, gain: np.ndarray, scales: np.ndarray) -> int:
+        """The released code's best-of-N: a valid plan first, then the reward (arrivals), then the new
+        ground covered, then the stronger guidance, then the earlier row."""
+        rows = np.arange(len(gain))
+        return int(np.lexsort((-rows, np.asarray(scales), gain, scores.reward, scores.valid))[-1])
 
     def simulate(self, kids: list[int], sampler: Sampler, rng: np.random.Generator) -> list[float]:
         """Rewards of nodes `kids`: each plan completed by fast replanning (the rollouts advance in
@@ -257,7 +277,7 @@ class SearchTree:
             if node.reached:
                 rewards[slot] = (spec.full_horizon - used) / spec.full_horizon
             elif not spec.fast_replanning or used >= spec.full_horizon:
-                rewards[slot] = self._progress_reward(node.segment[-1])
+                rewards[slot] = self._miss_reward(index, node.segment[-1])
             else:
                 frames = self.plan(index)[-(sampler.frame_stack + 1):]
                 active.append(_Rollout(slot, index, frames, float(self.distance(frames[-1])), used))
@@ -271,7 +291,7 @@ class SearchTree:
                 self.objective.remember(plans, request, scores)
                 best = int(np.argmax(scores.ranking_key()))
                 if not scores.valid[best]:
-                    rewards[r.slot] = self._progress_reward(r.frames[-1])
+                    rewards[r.slot] = self._miss_reward(r.index, r.frames[-1])
                     continue
                 if scores.arrival[best] >= 0:
                     used = r.used + int(scores.arrival[best])
@@ -291,7 +311,7 @@ class SearchTree:
                 if progressed and r.used < spec.full_horizon:
                     still.append(r)
                 else:
-                    rewards[r.slot] = self._progress_reward(r.frames[-1])
+                    rewards[r.slot] = self._miss_reward(r.index, r.frames[-1])
             active = still
         return rewards
 
@@ -301,6 +321,11 @@ class SearchTree:
             index = self._attach(index, segment, reached=k == len(segments) - 1)
         if self.goal_node is None:
             self.goal_node = index
+
+    def _miss_reward(self, index: int, xy: np.ndarray) -> float:
+        """The reward of node `index` whose rollout ended at `xy` without arriving: its path's novelty
+        ('novelty' progress), else `_progress_reward`."""
+        return self.nodes[index].novelty if self.spec.progress == "novelty" else self._progress_reward(xy)
 
     def _progress_reward(self, xy: np.ndarray) -> float:
         """For a rollout that never arrives: up to `progress_reward` for having come closer to the target

@@ -52,3 +52,14 @@ def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path
     assert (tmp_path / "pl" / "pointmaze-medium-online-task3-s0.png").read_bytes()[:4] == b"\x89PNG"
     record = json.loads((tmp_path / "pl" / "pointmaze-medium-online-task3-s0.json").read_text())
     assert record["plan"] and record["executed"][0] == pytest.approx([8.0, 16.0])  # task 3 starts in cell (5, 3)
+
+
+def test_progress_flag_names_the_search_rule():
+    from cmctd.cluster.cli import build_parser
+    from cmctd.cluster.commands.options import settings_from_args
+
+    parse = lambda *flags: settings_from_args(build_parser().parse_args(
+        ["eval", "--env", "pointmaze-medium", *flags])).progress
+    assert (parse(), parse("--progress", "novelty"), parse("--straight-progress")) == ("free", "novelty", "straight")
+    with pytest.raises(SystemExit):
+        parse("--progress", "sideways")
