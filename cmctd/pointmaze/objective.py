@@ -46,17 +46,17 @@ class TargetObjective:
         return plans
 
     def score(self, plans: np.ndarray, request: SampleRequest) -> PlanScores:
-        return score_plans(self.knowledge, np.asarray(plans)[..., :2], self.target, tolerance=self.spec.tolerance,
+        return score_plans(self.knowledge, self.positions(plans), self.target, tolerance=self.spec.tolerance,
                            distance=self._distance, leave_start=self.leave_start)
 
     def positions(self, states: np.ndarray) -> np.ndarray:
         return np.asarray(states)[..., :2]
 
     def distance(self, states: np.ndarray) -> np.ndarray:
-        return self._distance(np.asarray(states)[..., :2])
+        return self._distance(self.positions(states))
 
     def reaches(self, frames: np.ndarray) -> bool:
-        return bool((np.linalg.norm(np.asarray(frames)[..., :2] - self.target, axis=-1) <= self.spec.tolerance).any())
+        return bool((np.linalg.norm(self.positions(frames) - self.target, axis=-1) <= self.spec.tolerance).any())
 
     def recall(self, request: SampleRequest) -> None:
         return None                   # no plan cache in the maze: every call is sampled

@@ -228,12 +228,13 @@ class SearchTree:
         recalled = None if parent.recalled else self.objective.recall(request)
         parent.recalled |= recalled is not None
         batches = self._sample(sampler, [request] * slots, rng, spec.ddim_steps, 1, [recalled])
+        visited = self.objective.positions(path) if spec.progress == "novelty" else None
         kids = []
         for plans in batches:
             scores = self.objective.score(plans, request)
             self.objective.remember(plans, request, scores)
-            if spec.progress == "novelty":
-                gain = novelty_value(novel_length(self.objective.positions(plans), self.objective.positions(path)))
+            if visited is not None:
+                gain = novelty_value(novel_length(self.objective.positions(plans), visited))
                 best = self._most_novel(scores, gain, request.scales)
             else:
                 greedy = not spec.random_ties or len(parent.children) < spec.greedy_children
