@@ -9,7 +9,8 @@ the planner's reward under `--knowledge` (which also sets the speed limit plans 
 the dataset's in the data and map modes, none in the paper mode). Judged by the evaluator with the
 real map: % of plans with a step through a wall block, % with a step faster than the agent (> 0.2
 per axis), and % reaching the goal (within 1.0) with no such step before arriving. Throughput: plans/s
-at batch 1, 50 and 256 for full DDIM and jumpy mode, median of repeats. Prints JSON lines and a table.
+at batch 1, 50 and 256 for full DDIM and jumpy mode, median of repeats. `--no-final-push`: plans without
+guidance on the last DDIM level. Prints JSON lines and a table.
 """
 
 from __future__ import annotations
@@ -60,12 +61,15 @@ def judged(world, plans: np.ndarray, goals: np.ndarray) -> dict:
             "reach_pct": 100 * reach.mean()}
 
 
-def quality(world, model, knowledge, n: int, best_n: int, steps: int, rng: np.random.Generator) -> dict:
+def quality(world, model, knowledge, n: int, best_n: int, steps: int, rng: np.random.Generator,
+            final_push: bool = True) -> dict:
     starts, goals = queries(world, n, rng)
-    plain = sample(model, starts, goals, 1.0, "goal", steps=steps, rng=rng, limit=knowledge.step_limit)
+    plain = sample(model, starts, goals, 1.0, "goal", steps=steps, rng=rng, limit=knowledge.step_limit,
+                   final_push=final_push)
     best = []
     for s, goal in zip(starts, goals):
-        request = candidates_request(s, goal, guidance_set(world.name), best_n, limit=knowledge.step_limit)
+        request = candidates_request(s, goal, guidance_set(world.name), best_n, limit=knowledge.step_limit,
+                                     final_push=final_push)
         cands = denoise(model, request, draw_noise(model, best_n, rng), steps)
         sc = score_plans(knowledge, cands, goal)
         best.append(cands[int(np.argmax(sc.ranking_key()))])
@@ -96,6 +100,8 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--knowledge", default="data", help="data (default), paper or map (privileged)")
     p.add_argument("--skip-throughput", action="store_true")
+    p.add_argument("--no-final-push", action="store_true",
+                   help="no guidance push on the last DDIM level (cmctd.diffusion.sampling.guidance_pushes)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     rows = []
@@ -104,7 +110,8 @@ def main() -> None:
         model = load_checkpoint(args.checkpoint or shipped_checkpoint(maze), maze)
         knowledge = load_knowledge(world, args.knowledge)
         row = {"maze": maze, "knowledge": knowledge.mode,
-               **quality(world, model, knowledge, args.plans, args.best_n, args.steps, np.random.default_rng(1))}
+               **quality(world, model, knowledge, args.plans, args.best_n, args.steps, np.random.default_rng(1),
+                         final_push=not args.no_final_push)}
         if not args.skip_throughput:
             for b in (1, 50, 256):
                 reps = 20 if b == 1 else 5

@@ -130,6 +130,9 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "(ablation: the new ground a plan covers, the authors' released code's rule)")
     p.add_argument("--straight-progress", action="store_true",
                    help="the same as --progress straight (kept for this release)")
+    p.add_argument("--no-final-push", action="store_true",
+                   help="ablation: no guidance push on the denoiser's last level (the plan itself), its share "
+                        "spread over the others")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
     p.add_argument("--no-shortcut", action="store_true",
@@ -191,7 +194,7 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            budget=args.budget, max_concat=args.max_concat,
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
                            progress=args.progress or ("straight" if args.straight_progress else "free"),
-                           fast_replanning=not args.no_fast_replanning,
+                           fast_replanning=not args.no_fast_replanning, final_push=not args.no_final_push,
                            shortcut=not args.no_shortcut)
 
 

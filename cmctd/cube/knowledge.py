@@ -200,7 +200,8 @@ class CubeObjective:
             mask[row, dims] = 1.0
         return make_request(np.repeat(state[None], n, 0), targets, scales, "goal",
                             history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
-                            limit=None, dim=self.dim, mask=mask, hold=self.knowledge.hold_rule)
+                            limit=None, dim=self.dim, mask=mask, hold=self.knowledge.hold_rule,
+                            final_push=self.spec.final_push)
 
     def world_plans(self, plans: np.ndarray, request: SampleRequest) -> np.ndarray:
         return plans

@@ -290,7 +290,8 @@ class MoveObjective:
         base = make_request(starts, targets, scales, "goal", history=hist, has_history=np.full(n, len(history) > 1),
                             limit=None, dim=MOVE_DIM, mask=mask,
                             hold=Hold(holder=0, objects=(MOVED.start,), slide=self.rules.slide)
-                            if self.knowledge.hold else None, place=self.knowledge.place_rule(MOVED.start))
+                            if self.knowledge.hold else None, place=self.knowledge.place_rule(MOVED.start),
+                            final_push=self.spec.final_push)
         return MoveRequest(**{f.name: getattr(base, f.name) for f in fields(base)}, state=state, cube=cube, goal=goal)
 
     def world_plans(self, plans: np.ndarray, request: MoveRequest) -> np.ndarray:

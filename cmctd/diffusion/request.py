@@ -12,7 +12,8 @@ from typing import ClassVar
 import numpy as np
 
 #: Guidance strength: at scale 1 the predicted clean plan's last frame is pushed this many world units
-#: along the guidance gradient over one whole pass (split evenly over the DDIM steps; earlier frames get
+#: along the guidance gradient over one whole pass (split over the DDIM steps by
+#: `cmctd.diffusion.sampling.guidance_pushes`; earlier frames get
 #: a share growing linearly along the plan). Chosen on the medium model so that the paper's guidance set
 #: {0, 0.1, 0.5, 1, 2} spans unguided plans to about half of one-horizon goals reached. Here, torch-free,
 #: because requests are built where no model is loaded (the tree actors).
@@ -83,7 +84,9 @@ class SampleRequest:
     [B] the per-axis step bound each row's plan is projected onto while it is denoised (inf: none; the
     planner's knowledge sets it from the dataset, `cmctd.pointmaze.knowledge`); `mask` [B, D] which numbers of a
     state guidance pulls on (None: all; object-wise guidance pulls one cube's position only); `hold` the
-    world's hold rule and `place` the place rule (None: none), one each for the whole request."""
+    world's hold rule and `place` the place rule (None: none), one each for the whole request.
+    `final_push` [B] says which rows are also pushed on the last level (None: all; where False, that
+    level's share goes to the others: `cmctd.diffusion.sampling.guidance_pushes`)."""
 
     starts: np.ndarray
     targets: np.ndarray
@@ -95,10 +98,11 @@ class SampleRequest:
     mask: np.ndarray | None = None
     hold: Hold | None = None
     place: Place | None = None
+    final_push: np.ndarray | None = None
 
     #: the fields with one entry per row (`take` keeps some rows of each)
     row_fields: ClassVar[tuple[str, ...]] = ("starts", "targets", "scales", "kinds", "history", "has_history",
-                                             "limits", "mask")
+                                             "limits", "mask", "final_push")
 
     def __len__(self) -> int:
         return len(self.starts)
@@ -116,9 +120,10 @@ class SampleRequest:
 
 def make_request(starts, targets, scales, kind="goal", history=None, has_history=None,
                  limit: float | None = None, dim: int = 2, mask=None, hold: Hold | None = None,
-                 place: Place | None = None) -> SampleRequest:
+                 place: Place | None = None, final_push: bool = True) -> SampleRequest:
     """Check and normalise the arguments of one request of `dim`-number states (broadcasting a scalar
-    scale or kind); `limit` is the per-axis step bound of every row (None: no projection)."""
+    scale or kind); `limit` is the per-axis step bound of every row (None: no projection);
+    `final_push` whether guidance also pushes on the last level (every row)."""
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, dim)
     b = len(starts)
     targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), (b, dim)).copy()
@@ -132,20 +137,22 @@ def make_request(starts, targets, scales, kind="goal", history=None, has_history
     limits = np.full(b, np.inf if limit is None else float(limit))
     if mask is not None:
         mask = np.broadcast_to(np.asarray(mask, dtype=np.float64), (b, dim)).copy()
-    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask, hold, place)
+    return SampleRequest(starts, targets, scales, kinds, history, has_history, limits, mask, hold, place,
+                         None if final_push else np.zeros(b, bool))
 
 
 def candidates_request(history, target, guidance, n: int, kind="goal", limit: float | None = None,
-                       mask=None) -> SampleRequest:
+                       mask=None, final_push: bool = True) -> SampleRequest:
     """`n` candidates from one state toward one target, their scales spread over `guidance`.
     `history` [m, D] is the world frames ending at that state (m = 1: a root with no past); `limit` the
-    per-axis step bound (None: none); `mask` the guided numbers of a state (None: all)."""
+    per-axis step bound (None: none); `mask` the guided numbers of a state (None: all); `final_push`:
+    see `make_request`."""
     history = np.asarray(history, dtype=np.float64)
     history = history.reshape(-1, history.shape[-1] if history.ndim > 1 else 2)
     scales = np.resize(np.asarray(guidance, dtype=np.float64), n)
     return make_request(np.repeat(history[-1:], n, 0), target, scales, kind,
                         history=np.repeat(history[None], n, 0), has_history=np.full(n, len(history) > 1),
-                        limit=limit, dim=history.shape[-1], mask=mask)
+                        limit=limit, dim=history.shape[-1], mask=mask, final_push=final_push)
 
 
 
@@ -171,12 +178,20 @@ def concat_requests(requests: list[SampleRequest], frames: int) -> SampleRequest
     masks = None
     if any(r.mask is not None for r in requests):
         masks = np.concatenate([np.ones(r.starts.shape) if r.mask is None else r.mask for r in requests])
+    final = None
+    if any(r.final_push is not None for r in requests):
+        final = np.concatenate([row_final_push(r) for r in requests])
     return SampleRequest(np.concatenate([r.starts for r in requests]), np.concatenate([r.targets for r in requests]),
                          np.concatenate([r.scales for r in requests]), sum((r.kinds for r in requests), ()),
                          np.concatenate(hist), np.concatenate(has), np.concatenate([row_limits(r) for r in requests]),
-                         masks, holds.pop() if holds else None, places.pop() if places else None)
+                         masks, holds.pop() if holds else None, places.pop() if places else None, final)
 
 
 def row_limits(request: SampleRequest) -> np.ndarray:
     """The per-row step bounds of `request` ([B]; inf where none)."""
     return np.full(len(request), np.inf) if request.limits is None else np.asarray(request.limits, dtype=np.float64)
+
+
+def row_final_push(request: SampleRequest) -> np.ndarray:
+    """Which rows of `request` guidance also pushes on the last level ([B] bool; all where unset)."""
+    return np.ones(len(request), bool) if request.final_push is None else np.asarray(request.final_push, bool)

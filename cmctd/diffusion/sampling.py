@@ -14,10 +14,11 @@ import torch
 
 from cmctd.diffusion.guidance import ascent_direction, hold_projection, place_projection
 from cmctd.diffusion.model import PlannerModel
-from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS, GUIDE_TOTAL, SampleRequest, make_request, row_limits
+from cmctd.diffusion.request import (DEFAULT_JUMP, DEFAULT_STEPS, GUIDE_TOTAL, SampleRequest, make_request,
+                                     row_final_push, row_limits)
 from cmctd.diffusion.schedule import NUM_LEVELS, DDIMSchedule, alpha_bars
 
-__all__ = ["DEFAULT_JUMP", "DEFAULT_STEPS", "denoise", "draw_noise", "history_frames", "sample"]
+__all__ = ["DEFAULT_JUMP", "DEFAULT_STEPS", "denoise", "draw_noise", "guidance_pushes", "history_frames", "sample"]
 
 _ABAR = alpha_bars(NUM_LEVELS)
 
@@ -41,6 +42,19 @@ def history_frames(model: PlannerModel, request: SampleRequest) -> np.ndarray:
     return frames
 
 
+def guidance_pushes(total: torch.Tensor, levels: int, final_push: torch.Tensor) -> torch.Tensor:
+    """Each row's push at each of a pass's `levels` [B, levels], from the row's push over the whole pass
+    `total` [B]: split evenly, or where `final_push` [B] is False evenly over all but the last level.
+    The last level's prediction is the plan itself, so a push there is a straight shift the denoiser
+    never gets to correct: on the medium model it alone took plain samples through walls 1.5 times as
+    often (docs/results.md, issue 29 item 4)."""
+    even = (total / levels).view(-1, 1).expand(-1, levels)
+    if levels == 1:
+        return even
+    quiet = torch.cat([(total / (levels - 1)).view(-1, 1).expand(-1, levels - 1), torch.zeros_like(total).view(-1, 1)], 1)
+    return torch.where(final_push.view(-1, 1), even, quiet)
+
+
 @torch.no_grad()
 def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, steps: int = DEFAULT_STEPS,
             jump: int = 1) -> np.ndarray:
@@ -59,7 +73,8 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
     goal = targets[:, list(c.goal_dims)] if c.goal_dims else None
     kinds = torch.as_tensor(request.kinds, dtype=torch.long)
     mask = None if request.mask is None else torch.as_tensor(request.mask, dtype=torch.float32)
-    push = (torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL / len(schedule.levels)).view(-1, 1, 1)
+    push = guidance_pushes(torch.as_tensor(request.scales, dtype=torch.float32) * GUIDE_TOTAL, len(schedule.levels),
+                           torch.as_tensor(row_final_push(request)))                          # [B, levels]
     guided = bool((push != 0).any())
     # the speed limit the planner's knowledge took from the data: every predicted clean plan's per-step
     # increments are projected onto it (guidance would otherwise push plans faster than the agent moves)
@@ -83,7 +98,7 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
         if guided or request.hold is not None or request.place is not None:
             frames = norm.plan_frames(x0.reshape(b, c.horizon, dim), starts)
             if guided:
-                frames = frames + push * ramp * ascent_direction(frames, targets, kinds, mask)
+                frames = frames + push[:, i].view(-1, 1, 1) * ramp * ascent_direction(frames, targets, kinds, mask)
             if request.place is not None:
                 frames = place_projection(frames, starts, targets, request.place)
             if request.hold is not None:
@@ -99,12 +114,14 @@ def denoise(model: PlannerModel, request: SampleRequest, noise: torch.Tensor, st
 
 def sample(model: PlannerModel, starts, targets, scales, kind="goal", *, steps: int = DEFAULT_STEPS,
            jump: int = 1, rng: np.random.Generator, history=None, has_history=None,
-           limit: float | None = None) -> np.ndarray:
+           limit: float | None = None, final_push: bool = True) -> np.ndarray:
     """Guided plans [B, H + 1, D] in world coordinates, deterministic in `rng`.
 
     starts, targets [B, D]; scales [B] (or one number); kind 'goal' or 'position' (or one per row);
     history [B, k, D] world frames ending at each start (the parent's tail) to stitch onto, or None;
-    limit: the per-axis step bound plans are projected onto (None: none).
+    limit: the per-axis step bound plans are projected onto (None: none); final_push: whether guidance
+    also pushes on the last level (`guidance_pushes`).
     """
-    request = make_request(starts, targets, scales, kind, history, has_history, limit, dim=model.config.state_dim)
+    request = make_request(starts, targets, scales, kind, history, has_history, limit, dim=model.config.state_dim,
+                           final_push=final_push)
     return denoise(model, request, draw_noise(model, len(request), rng), steps, jump)

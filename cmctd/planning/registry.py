@@ -49,7 +49,7 @@ def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
     return SearchSpec(target=(0.0,) * dim, guidance=levels, tolerance=d.tolerance, budget=s.budget,
                       max_concat=s.max_concat, full_horizon=d.horizon, samples=s.samples or 50,
                       ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=progress,
-                      uct_c=novelty.UCT_C if progress == "novelty" else UCT_C)
+                      uct_c=novelty.UCT_C if progress == "novelty" else UCT_C, final_push=s.final_push)
 
 
 def mctd_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
@@ -83,9 +83,9 @@ def make_planner(name: str, setup: Setup, settings: PlannerSettings = PlannerSet
     if name == "replan":
         return ReplanPlanner(setup.model, setup.knowledge, samples=s.samples or d.replan_samples, steps=s.ddim_steps,
                              execute=s.execute, scales=tuple(s.guidance_set or d.guidance),
-                             shortcut=shortcut(setup, s), tolerance=d.tolerance)
+                             shortcut=shortcut(setup, s), tolerance=d.tolerance, final_push=s.final_push)
     if name == "df":
         return DiffusionForcingPlanner(setup.model, setup.knowledge, samples=1, steps=s.ddim_steps,
                                        execute=setup.model.horizon, scales=(DF_GUIDANCE,),
-                                       shortcut=shortcut(setup, s), tolerance=d.tolerance)
+                                       shortcut=shortcut(setup, s), tolerance=d.tolerance, final_push=s.final_push)
     raise UserError(f"planner {name!r} needs a back end: build it with `cmctd.cluster.composers.make_composer`")

@@ -30,8 +30,9 @@ class ReplanPlanner(Planner):
 
     def __init__(self, model: PlannerModel, knowledge: WorldKnowledge, *, scales: tuple[float, ...], samples: int = 1,
                  steps: int = DEFAULT_STEPS, execute: int = EXECUTE_STEPS, shortcut: bool = True,
-                 tolerance: float = GOAL_TOLERANCE):
+                 tolerance: float = GOAL_TOLERANCE, final_push: bool = True):
         self.knowledge = knowledge
+        self.final_push = final_push
         self.shortcut = shortcut
         self.model = model
         self.samples = samples
@@ -49,7 +50,8 @@ class ReplanPlanner(Planner):
         # what the world's knowledge makes of the goal: candidate requests and scores (no search: the
         # straight line breaks ties between plans that do not arrive, as MCTD's replanning does)
         objective = knowledge.objective(SearchSpec(target=tuple(map(float, episode.target)), guidance=self._scales(),
-                                                   tolerance=self.tolerance, progress="straight"))
+                                                   tolerance=self.tolerance, progress="straight",
+                                                   final_push=self.final_push))
         rounds = 0
         while not episode.done:
             history = np.array(episode.states[-(self.model.config.frame_stack + 1):])

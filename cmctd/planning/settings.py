@@ -24,6 +24,7 @@ class PlannerSettings:
     fixed_guidance: float | None = None
     guidance_set: tuple[float, ...] | None = None
     progress: str = "free"
+    final_push: bool = True
     fast_replanning: bool = True
     shortcut: bool = True
     knowledge: str = DEFAULT_MODE

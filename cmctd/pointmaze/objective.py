@@ -36,11 +36,11 @@ class TargetObjective:
     def request(self, history: np.ndarray, n: int) -> SampleRequest:
         if self.dim == 2:
             return candidates_request(history, self.target, self.spec.guidance, n, self.spec.kind,
-                                      self.knowledge.step_limit)
+                                      self.knowledge.step_limit, final_push=self.spec.final_push)
         mask = np.zeros((n, self.dim))
         mask[:, :2] = 1.0
         return candidates_request(history, self.state_target, self.spec.guidance, n, self.spec.kind,
-                                  self.knowledge.step_limit, mask=mask)
+                                  self.knowledge.step_limit, mask=mask, final_push=self.spec.final_push)
 
     def world_plans(self, plans: np.ndarray, request: SampleRequest) -> np.ndarray:
         return plans

@@ -66,6 +66,8 @@ class SearchSpec:
     `full_horizon / max_concat`: `cmctd.planning.registry.mctd_spec`).
     Whether plans are executed as planned, so that `full_horizon` bounds what is expanded and what
     counts as arriving, is the objective's (`Objective.bounded`); with `subplan` it always does.
+    final_push: guidance also pushes on the denoiser's last level (False: that level's share is spread
+    over the others, so the plan is the denoiser's own last prediction: `cmctd.diffusion.sampling.guidance_pushes`).
     """
 
     target: tuple[float, ...]
@@ -89,6 +91,7 @@ class SearchSpec:
     progress: str = "free"
     uct_c: float = UCT_C
     subplan: int = 0
+    final_push: bool = True
 
 
 @dataclass(eq=False)

@@ -63,3 +63,26 @@ def test_progress_flag_names_the_search_rule():
     assert (parse(), parse("--progress", "novelty"), parse("--straight-progress")) == ("free", "novelty", "straight")
     with pytest.raises(SystemExit):
         parse("--progress", "sideways")
+
+
+def test_no_final_push_flag_reaches_every_candidate_request():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from cmctd.cluster.cli import build_parser
+    from cmctd.cluster.commands.options import settings_from_args
+    from cmctd.planning.registry import search_spec
+    from cmctd.pointmaze.objective import TargetObjective
+
+    setup = SimpleNamespace(defaults=SimpleNamespace(guidance=(0.0, 1.0), tolerance=1.0, horizon=1000, progress=None),
+                            model=SimpleNamespace(config=SimpleNamespace(state_dim=2)))
+    knowledge = SimpleNamespace(step_limit=0.2)
+
+    def request(*flags):
+        settings = settings_from_args(build_parser().parse_args(["eval", "--env", "pointmaze-medium", *flags]))
+        spec = search_spec(setup, settings)
+        return TargetObjective(knowledge, spec, distance=lambda p: p[..., 0]).request(np.zeros((1, 2)), 4)
+
+    assert request().final_push is None                      # default: every row pushed on every level
+    assert request("--no-final-push").final_push.tolist() == [False] * 4

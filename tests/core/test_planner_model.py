@@ -160,6 +160,45 @@ def test_object_wise_guidance_pulls_only_the_masked_numbers():
     assert concat_requests([plain, plain], frames=11).mask is None
 
 
+def test_without_the_final_push_the_plan_is_the_denoisers_own_last_prediction(tiny_model):
+    """With `final_push` off, guidance leaves the last level alone (no straight shift the denoiser never
+    corrects) but pushes as far in all: its share goes to the levels before."""
+    import dataclasses
+
+    from cmctd.diffusion.request import concat_requests, make_request
+    from cmctd.diffusion.sampling import denoise, draw_noise, guidance_pushes
+
+    outputs = []
+
+    def recording(*args):
+        out = tiny_model.net(*args)
+        outputs.append(out[:, 1:])
+        return out
+
+    model = dataclasses.replace(tiny_model)
+    model.net = recording
+    model.net.config = tiny_model.config
+    starts = np.zeros((2, 2))
+    noise = draw_noise(tiny_model, 2, np.random.default_rng(4))
+    h, b = tiny_model.horizon, 2
+
+    def last_prediction():
+        return model.norm.plan_frames(outputs[-1].reshape(b, h, 2), torch.as_tensor(starts, dtype=torch.float32)).numpy()
+
+    quiet = denoise(model, make_request(starts, [8.0, 0.0], 2.0, final_push=False), noise, 6)
+    assert np.allclose(quiet[:, 1:], last_prediction(), atol=1e-4)
+    pushed = denoise(model, make_request(starts, [8.0, 0.0], 2.0), noise, 6)
+    assert not np.allclose(pushed[:, 1:], last_prediction(), atol=1e-2)
+    # the same total push per pass, either way; each row keeps its own rule in a shared batch
+    totals = torch.tensor([20.0, 20.0])
+    split = guidance_pushes(totals, 6, torch.tensor([True, False]))
+    assert torch.allclose(split.sum(1), totals) and split[1, -1] == 0 and torch.allclose(split[0], torch.full((6,), 20 / 6))
+    both = concat_requests([make_request(starts[:1], [8.0, 0.0], 2.0),
+                            make_request(starts[1:], [8.0, 0.0], 2.0, final_push=False)], frames=6)
+    mixed = denoise(tiny_model, both, noise, 6)
+    assert np.allclose(mixed[0], pushed[0], atol=1e-5) and np.allclose(mixed[1], quiet[1], atol=1e-5)
+
+
 def test_jumpy_schedule_skips_levels():
     full = DDIMSchedule(20).levels
     jumpy = DDIMSchedule(20, jump=4).levels
