@@ -193,7 +193,7 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            checkpoint=args.checkpoint, samples=args.samples, ddim_steps=args.ddim_steps,
                            budget=args.budget, max_concat=args.max_concat,
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
-                           progress=args.progress or ("straight" if args.straight_progress else "free"),
+                           progress=args.progress or ("straight" if args.straight_progress else None),
                            fast_replanning=not args.no_fast_replanning, final_push=not args.no_final_push,
                            shortcut=not args.no_shortcut)
 

@@ -34,7 +34,8 @@ class PlannerDefaults:
     radius; shortcut: executed plans are shortcut through the known free space (off: as planned);
     retry: a run that ends short searches again from where it stopped; replan_samples: candidates per
     round of the `replan` baseline; horizon: the full plan horizon a search may fill (L); progress: the
-    progress rule every search uses (None: the settings' choice, `--straight-progress`); edge_limits:
+    progress rule every search uses (None: the settings' choice, `--progress`; set, another choice is an
+    error: `cmctd.planning.registry.progress_rule`); edge_limits:
     the Preplan graph build's per-edge (iterations, concatenations), the paper's appendix C."""
 
     guidance: tuple[float, ...]

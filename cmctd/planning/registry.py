@@ -21,8 +21,7 @@ from cmctd.planning.online import OnlineComposer
 from cmctd.planning.planner import Planner
 from cmctd.planning.replan import DiffusionForcingPlanner, ReplanPlanner
 from cmctd.planning.settings import PlannerSettings
-from cmctd.search import novelty
-from cmctd.search.tree import UCT_C, SearchSpec
+from cmctd.search.tree import SearchSpec
 
 #: Guidance of the Diffusion Forcing baseline (the paper's).
 DF_GUIDANCE = 2.0
@@ -40,16 +39,25 @@ def check_planner(name: str, setup: Setup) -> str:
     return name
 
 
+def progress_rule(setup: Setup, s: PlannerSettings) -> str:
+    """The progress rule of `setup`'s searches: its family's fixed one (the cube worlds': straight), else
+    the settings' choice (default free); a choice the family does not take is an error, not ignored."""
+    fixed = setup.defaults.progress
+    if fixed and s.progress and s.progress != fixed:
+        raise UserError(f"{setup.name} searches with {fixed} progress only; drop --progress {s.progress}")
+    return fixed or s.progress or "free"
+
+
 def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
     """The search spec of a composer's trees on `setup`'s world (the target is set per query)."""
     d = setup.defaults
     levels = (s.fixed_guidance,) if s.fixed_guidance is not None else tuple(s.guidance_set or d.guidance)
     dim = setup.model.config.state_dim
-    progress = d.progress or s.progress
+    progress = progress_rule(setup, s)
     return SearchSpec(target=(0.0,) * dim, guidance=levels, tolerance=d.tolerance, budget=s.budget,
                       max_concat=s.max_concat, full_horizon=d.horizon, samples=s.samples or 50,
                       ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=progress,
-                      uct_c=novelty.UCT_C if progress == "novelty" else UCT_C, final_push=s.final_push)
+                      final_push=s.final_push)
 
 
 def mctd_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:

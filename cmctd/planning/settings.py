@@ -23,7 +23,7 @@ class PlannerSettings:
     max_concat: int = 10
     fixed_guidance: float | None = None
     guidance_set: tuple[float, ...] | None = None
-    progress: str = "free"
+    progress: str | None = None       # None: the family's rule, else "free"
     final_push: bool = True
     fast_replanning: bool = True
     shortcut: bool = True

@@ -23,6 +23,7 @@ import numpy as np
 
 from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.knowledge import GOAL_TOLERANCE
+from cmctd.search import novelty
 from cmctd.search.novelty import novel_length, novelty_value
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS
 from cmctd.diffusion.sampler import SampleCall, Sampler
@@ -60,7 +61,8 @@ class SearchSpec:
     authors' released code's rule (`cmctd.search.novelty`): every child keeps the candidate that covers
     the most new ground (then the stronger guidance), a node whose rollout never arrives is worth the
     summed novelty of its root path, rollouts run toward the target in a straight line, and selection
-    should use the small UCT constant `cmctd.search.novelty.UCT_C` (`uct_c`; the registry sets it).
+    selects with its small UCT constant `cmctd.search.novelty.UCT_C`.
+    uct_c: UCT's exploration constant (None: the progress rule's own, `exploration`).
     subplan: steps a node keeps of each plan it samples, the rest discarded (0: the whole plan, as the
     composers stitch; MCTD's search over one plan of `full_horizon` steps keeps subplans of
     `full_horizon / max_concat`: `cmctd.planning.registry.mctd_spec`).
@@ -89,9 +91,17 @@ class SearchSpec:
     greedy_children: int = 1
     progress_reward: float = 1.0
     progress: str = "free"
-    uct_c: float = UCT_C
+    uct_c: float | None = None
     subplan: int = 0
     final_push: bool = True
+
+    @property
+    def exploration(self) -> float:
+        """UCT's constant: `uct_c` where set, else the progress rule's (novelty's values are sums of
+        scores of at most 0.01, so √2 would drown them: selection would be breadth-first)."""
+        if self.uct_c is not None:
+            return self.uct_c
+        return novelty.UCT_C if self.progress == "novelty" else UCT_C
 
 
 @dataclass(eq=False)
@@ -210,7 +220,7 @@ class SearchTree:
         node = self.nodes[index]
         if node.visits == 0:
             return math.inf
-        return node.value + self.spec.uct_c * math.sqrt(math.log(parent_visits) / node.visits)
+        return node.value + self.spec.exploration * math.sqrt(math.log(parent_visits) / node.visits)
 
     def _alive(self, index: int) -> bool:
         """Whether the subtree under `index` still has a node to expand (a walk: trees are small)."""

@@ -60,9 +60,25 @@ def test_progress_flag_names_the_search_rule():
 
     parse = lambda *flags: settings_from_args(build_parser().parse_args(
         ["eval", "--env", "pointmaze-medium", *flags])).progress
-    assert (parse(), parse("--progress", "novelty"), parse("--straight-progress")) == ("free", "novelty", "straight")
+    assert (parse(), parse("--progress", "novelty"), parse("--straight-progress")) == (None, "novelty", "straight")
     with pytest.raises(SystemExit):
         parse("--progress", "sideways")
+
+
+def test_a_progress_rule_the_family_does_not_take_is_an_error_not_ignored():
+    from types import SimpleNamespace
+
+    from cmctd.errors import UserError
+    from cmctd.planning.registry import progress_rule
+    from cmctd.planning.settings import PlannerSettings
+
+    cube = SimpleNamespace(name="cube-single", defaults=SimpleNamespace(progress="straight"))
+    maze = SimpleNamespace(name="pointmaze-medium", defaults=SimpleNamespace(progress=None))
+    assert progress_rule(cube, PlannerSettings()) == progress_rule(cube, PlannerSettings(progress="straight")) == "straight"
+    with pytest.raises(UserError, match="straight progress only"):
+        progress_rule(cube, PlannerSettings(progress="novelty"))
+    assert progress_rule(maze, PlannerSettings()) == "free"
+    assert progress_rule(maze, PlannerSettings(progress="novelty")) == "novelty"
 
 
 def test_no_final_push_flag_reaches_every_candidate_request():

@@ -90,11 +90,18 @@ def test_novelty_tree_keeps_the_most_novel_plan_and_values_nodes_by_their_path()
     assert tree.simulate(grand, sampler, np.random.default_rng(2)) == [tree.nodes[k].novelty for k in grand]
 
 
-def test_the_registry_gives_novelty_its_small_uct_constant():
+def test_novelty_selects_with_its_small_uct_constant_wherever_the_spec_is_built():
+    from dataclasses import replace
+
     from cmctd.planning.registry import search_spec
     from cmctd.planning.settings import PlannerSettings
     from cmctd.search import novelty
     from cmctd.search.tree import UCT_C
+
+    spec = SearchSpec(target=(1.0, 0.0), guidance=(0.0,), progress="novelty")
+    assert spec.exploration == novelty.UCT_C
+    assert replace(spec, progress="free").exploration == UCT_C       # the constant follows the rule
+    assert replace(spec, uct_c=0.5).exploration == 0.5                # an explicit one wins
 
     class Defaults:
         guidance, tolerance, horizon, progress = (0.0, 1.0), 1.0, 1000, None
@@ -106,5 +113,5 @@ def test_the_registry_gives_novelty_its_small_uct_constant():
             class config:
                 state_dim = 2
 
-    assert search_spec(Setup(), PlannerSettings(progress="novelty")).uct_c == novelty.UCT_C
-    assert search_spec(Setup(), PlannerSettings()).uct_c == UCT_C
+    assert search_spec(Setup(), PlannerSettings(progress="novelty")).exploration == novelty.UCT_C
+    assert search_spec(Setup(), PlannerSettings()).exploration == UCT_C
