@@ -23,8 +23,7 @@ import numpy as np
 
 from cmctd.search.knowledge import WorldKnowledge
 from cmctd.search.knowledge import GOAL_TOLERANCE
-from cmctd.search import novelty
-from cmctd.search.novelty import novel_length, novelty_value
+from cmctd.search.novelty import UCT_C as NOVELTY_UCT_C, novel_length, novelty_value
 from cmctd.diffusion.request import DEFAULT_JUMP, DEFAULT_STEPS
 from cmctd.diffusion.sampler import SampleCall, Sampler
 
@@ -101,7 +100,7 @@ class SearchSpec:
         scores of at most 0.01, so √2 would drown them: selection would be breadth-first)."""
         if self.uct_c is not None:
             return self.uct_c
-        return novelty.UCT_C if self.progress == "novelty" else UCT_C
+        return NOVELTY_UCT_C if self.progress == "novelty" else UCT_C
 
 
 @dataclass(eq=False)

@@ -81,7 +81,7 @@ def test_a_progress_rule_the_family_does_not_take_is_an_error_not_ignored():
     assert progress_rule(maze, PlannerSettings(progress="novelty")) == "novelty"
 
 
-def test_no_final_push_flag_reaches_every_candidate_request():
+def test_no_final_push_flag_reaches_the_objectives_candidate_requests():
     from types import SimpleNamespace
 
     import numpy as np
