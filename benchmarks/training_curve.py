@@ -1,12 +1,12 @@
 """How often a PointMaze planner's samples cross a wall, per checkpoint: the training-length curve.
 
     python benchmarks/training_curve.py --maze medium \
-        --checkpoints 1x=shipped,2x=medium-20k.pt,4x=medium-40k.pt [--plans 500] [--out DIR]
+        --checkpoints 1x=shipped,2x=medium-20k.pt,4x=medium-40k.pt [--ddim-steps 10,50] [--plans 500] [--out DIR]
 
 For each checkpoint (LABEL=PATH; `shipped` is the maze's shipped model) the same `--plans` queries as
 `benchmarks/planner.py` draws (seed 1: a free start toward a free cell 1-4 BFS cells away), one sample each,
-10 DDIM steps: plain (guidance 1.0) with and without the push on the last level (`--no-final-push`), and
-unguided (0.0). Judged by the evaluator with the real map (% of plans with a step through a wall block).
+at each of `--ddim-steps` (the planners' default 10; MCTD's reference samples with 50): plain (guidance
+1.0) with and without the push on the last level (`--no-final-push`), and unguided (0.0). Judged by the evaluator with the real map (% of plans with a step through a wall block).
 Writes `training-curve.json` and `training-curve.png` (the three rates over the labels) to `--out`.
 """
 
@@ -33,15 +33,21 @@ from planner import judged, queries  # noqa: E402
 SERIES = (("plain (guidance 1.0)", 1.0, True), ("plain, --no-final-push", 1.0, False), ("unguided (0.0)", 0.0, True))
 
 
-def wall_rates(world, model, knowledge, n: int) -> dict:
-    """% of `n` samples through a wall for each of `SERIES` (the same queries and noise for each)."""
+def series_name(name: str, steps: int) -> str:
+    return f"{name}, {steps} DDIM steps"
+
+
+def wall_rates(world, model, knowledge, n: int, ddim_steps: list[int]) -> dict:
+    """% of `n` samples through a wall for each of `SERIES` at each step count (the same queries and noise
+    for each)."""
     out = {}
-    for name, scale, final_push in SERIES:
-        rng = np.random.default_rng(1)
-        starts, goals = queries(world, n, rng)
-        plans = sample(model, starts, goals, scale, "goal", steps=10, rng=rng, limit=knowledge.step_limit,
-                       final_push=final_push)
-        out[name] = float(judged(world, plans, goals)["wall_pct"])
+    for steps in ddim_steps:
+        for name, scale, final_push in SERIES:
+            rng = np.random.default_rng(1)
+            starts, goals = queries(world, n, rng)
+            plans = sample(model, starts, goals, scale, "goal", steps=steps, rng=rng, limit=knowledge.step_limit,
+                           final_push=final_push)
+            out[series_name(name, steps)] = float(judged(world, plans, goals)["wall_pct"])
     return out
 
 
@@ -50,8 +56,10 @@ def main() -> None:
     p.add_argument("--maze", default="medium")
     p.add_argument("--checkpoints", required=True, help="LABEL=PATH,... (PATH 'shipped': the shipped model)")
     p.add_argument("--plans", type=int, default=500)
+    p.add_argument("--ddim-steps", default="10,50", help="DDIM step counts, comma list (default 10,50)")
     p.add_argument("--out", type=Path, default=Path("runs/training-curve"))
     args = p.parse_args()
+    ddim_steps = [int(v) for v in args.ddim_steps.split(",")]
     torch.set_num_threads(2)
     world = load_world(args.maze)
     knowledge = load_knowledge(world, "data")
@@ -59,22 +67,25 @@ def main() -> None:
     for item in args.checkpoints.split(","):
         label, _, path = item.partition("=")
         ck = shipped_checkpoint(args.maze) if path in ("", "shipped") else Path(path)
-        rates = wall_rates(world, load_checkpoint(ck, args.maze), knowledge, args.plans)
+        rates = wall_rates(world, load_checkpoint(ck, args.maze), knowledge, args.plans, ddim_steps)
         rows.append({"label": label, "checkpoint": str(ck), **rates})
         print(json.dumps(rows[-1]), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "training-curve.json").write_text(json.dumps({"maze": args.maze, "plans": args.plans, "rows": rows}, indent=1))
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    (args.out / "training-curve.json").write_text(json.dumps({"maze": args.maze, "plans": args.plans, "ddim_steps": ddim_steps, "rows": rows}, indent=1))
+    fig, ax = plt.subplots(figsize=(8.4, 4.0))
     x = np.arange(len(rows))
-    for name, _, _ in SERIES:
-        ax.plot(x, [r[name] for r in rows], marker="o", label=name)
+    names = [series_name(name, steps) for steps in ddim_steps for name, _, _ in SERIES]
+    for i, steps in enumerate(ddim_steps):
+        for j, (name, _, _) in enumerate(SERIES):
+            ax.plot(x, [r[series_name(name, steps)] for r in rows], marker="o", color=f"C{j}",
+                    ls=("-", "--", ":", "-.")[i % 4], label=series_name(name, steps))
     ax.axhline(10.0, color="grey", lw=0.8, ls="--", label="issue 29's goal (10 %)")
     ax.set_xticks(x, [r["label"] for r in rows])
     ax.set_xlabel("training windows (× the shipped model's)")
     ax.set_ylabel("% of samples through a wall")
-    ax.set_ylim(0, max(35.0, max(r[n] for r in rows for n, _, _ in SERIES) + 3))
+    ax.set_ylim(0, max(35.0, max(r[n] for r in rows for n in names) + 3))
     ax.set_title(f"pointmaze-{args.maze}: {args.plans} samples per point, judged with the map", fontsize=9)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(args.out / "training-curve.png", dpi=110)
     print(f"wrote {args.out / 'training-curve.png'}")
