@@ -6,8 +6,9 @@
 For each checkpoint (LABEL=PATH; `shipped` is the maze's shipped model) the same `--plans` queries as
 `benchmarks/planner.py` draws (seed 1: a free start toward a free cell 1-4 BFS cells away), one sample each,
 at each of `--ddim-steps` (the planners' default 10; MCTD's reference samples with 50): plain (guidance
-1.0) with and without the push on the last level (`--no-final-push`), and unguided (0.0). Judged by the evaluator with the real map (% of plans with a step through a wall block).
-Writes `training-curve.json` and `training-curve.png` (the three rates over the labels) to `--out`.
+1.0) with and without the push on the last level (`--no-final-push`), and unguided (0.0). Judged by the
+evaluator with the real map (% of plans with a step through a wall block). Writes `training-curve.json`
+and `training-curve.png` (the three rates at each step count, over the labels) to `--out`.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from cmctd.diffusion.model import load_checkpoint, shipped_checkpoint  # noqa: E
 from cmctd.diffusion.sampling import sample  # noqa: E402
 from cmctd.pointmaze.knowledge_file import load_knowledge  # noqa: E402
 from cmctd.pointmaze.world import load_world  # noqa: E402
+from cmctd.cluster.commands.options import int_list  # noqa: E402
 from planner import judged, queries  # noqa: E402
 
 #: The curve's series: (label, guidance scale, final push).
@@ -56,10 +58,9 @@ def main() -> None:
     p.add_argument("--maze", default="medium")
     p.add_argument("--checkpoints", required=True, help="LABEL=PATH,... (PATH 'shipped': the shipped model)")
     p.add_argument("--plans", type=int, default=500)
-    p.add_argument("--ddim-steps", default="10,50", help="DDIM step counts, comma list (default 10,50)")
+    p.add_argument("--ddim-steps", type=int_list, default="10,50", help="DDIM step counts, comma list (default 10,50)")
     p.add_argument("--out", type=Path, default=Path("runs/training-curve"))
     args = p.parse_args()
-    ddim_steps = [int(v) for v in args.ddim_steps.split(",")]
     torch.set_num_threads(2)
     world = load_world(args.maze)
     knowledge = load_knowledge(world, "data")
@@ -67,18 +68,17 @@ def main() -> None:
     for item in args.checkpoints.split(","):
         label, _, path = item.partition("=")
         ck = shipped_checkpoint(args.maze) if path in ("", "shipped") else Path(path)
-        rates = wall_rates(world, load_checkpoint(ck, args.maze), knowledge, args.plans, ddim_steps)
+        rates = wall_rates(world, load_checkpoint(ck, args.maze), knowledge, args.plans, args.ddim_steps)
         rows.append({"label": label, "checkpoint": str(ck), **rates})
         print(json.dumps(rows[-1]), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "training-curve.json").write_text(json.dumps({"maze": args.maze, "plans": args.plans, "ddim_steps": ddim_steps, "rows": rows}, indent=1))
+    (args.out / "training-curve.json").write_text(json.dumps({"maze": args.maze, "plans": args.plans, "ddim_steps": args.ddim_steps, "rows": rows}, indent=1))
     fig, ax = plt.subplots(figsize=(8.4, 4.0))
     x = np.arange(len(rows))
-    names = [series_name(name, steps) for steps in ddim_steps for name, _, _ in SERIES]
-    for i, steps in enumerate(ddim_steps):
-        for j, (name, _, _) in enumerate(SERIES):
-            ax.plot(x, [r[series_name(name, steps)] for r in rows], marker="o", color=f"C{j}",
-                    ls=("-", "--", ":", "-.")[i % 4], label=series_name(name, steps))
+    names = list(rates)                                 # every series, step count by step count
+    for k, name in enumerate(names):
+        i, j = divmod(k, len(SERIES))                   # colour per series, line style per step count
+        ax.plot(x, [r[name] for r in rows], marker="o", color=f"C{j}", ls=("-", "--", ":", "-.")[i % 4], label=name)
     ax.axhline(10.0, color="grey", lw=0.8, ls="--", label="issue 29's goal (10 %)")
     ax.set_xticks(x, [r["label"] for r in rows])
     ax.set_xlabel("training windows (× the shipped model's)")
