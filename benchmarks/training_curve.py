@@ -39,6 +39,14 @@ def series_name(name: str, steps: int) -> str:
     return f"{name}, {steps} DDIM steps"
 
 
+def window_axis(labels: list[str]) -> np.ndarray | None:
+    """Labels such as "6.8x" as their multiples, so the points sit at their training length; None otherwise."""
+    try:
+        return np.array([float(label.rstrip("x×")) for label in labels])
+    except ValueError:
+        return None
+
+
 def wall_rates(world, model, knowledge, n: int, ddim_steps: list[int]) -> dict:
     """% of `n` samples through a wall for each of `SERIES` at each step count (the same queries and noise
     for each)."""
@@ -74,13 +82,18 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "training-curve.json").write_text(json.dumps({"maze": args.maze, "plans": args.plans, "ddim_steps": args.ddim_steps, "rows": rows}, indent=1))
     fig, ax = plt.subplots(figsize=(8.4, 4.0))
-    x = np.arange(len(rows))
+    x = window_axis([r["label"] for r in rows])
+    if x is None:                                       # labels that are not "N x": evenly spaced
+        x = np.arange(len(rows))
+    else:
+        ax.set_xscale("log", base=2)
     names = list(rates)                                 # every series, step count by step count
     for k, name in enumerate(names):
         i, j = divmod(k, len(SERIES))                   # colour per series, line style per step count
         ax.plot(x, [r[name] for r in rows], marker="o", color=f"C{j}", ls=("-", "--", ":", "-.")[i % 4], label=name)
     ax.axhline(10.0, color="grey", lw=0.8, ls="--", label="issue 29's goal (10 %)")
     ax.set_xticks(x, [r["label"] for r in rows])
+    ax.minorticks_off()
     ax.set_xlabel("training windows (× the shipped model's)")
     ax.set_ylabel("% of samples through a wall")
     ax.set_ylim(0, max(35.0, max(r[n] for r in rows for n in names) + 3))

@@ -17,7 +17,7 @@ from __future__ import annotations
 import copy
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Callable
 
@@ -94,14 +94,22 @@ def _levels(rng: torch.Generator, n: int, config: NetConfig, full_history: torch
     return torch.cat([hist.unsqueeze(1), plan], dim=1)
 
 
+def continued_config(init: NetConfig, net: NetConfig) -> NetConfig:
+    """The network a training that goes on from a model of network `init` builds: `net` on `init`'s map
+    grid. The grid features were learned over that rectangle; a model trained before the grid was fitted
+    to the data (the shipped PointMaze large and giant models) has another one."""
+    return replace(net, extent=init.extent)
+
+
 def init_mismatch(init: NetConfig, net: NetConfig) -> str | None:
     """Why a model with network `init` cannot start a training of network `net` (None: it can: the same
-    network, or `net` is `init` with offset features or a goal input added)."""
+    network, or `net` is `init` with offset features or a goal input added, on either map grid)."""
+    net = continued_config(init, net)
     if init == net or net.extends(init):
         return None
-    return (f"the initial model has another network ({init.layers} layers, width {init.d_model}, "
-            f"{init.plan_tokens} plan tokens, {len(init.offsets)} offset pairs) than this run's ({net.layers}, "
-            f"{net.d_model}, {net.plan_tokens}, {len(net.offsets)})")
+    differ = ", ".join(f"{f.name} {getattr(init, f.name)} against {getattr(net, f.name)}"
+                       for f in fields(NetConfig) if getattr(init, f.name) != getattr(net, f.name))
+    return f"the initial model has another network than this run's ({differ})"
 
 
 def position_loss(pred: torch.Tensor, x0: torch.Tensor, dim: int) -> torch.Tensor:
@@ -122,6 +130,8 @@ class Trainer:
         torch.set_num_threads(train_config.threads)
         torch.manual_seed(train_config.seed)
         self.cfg = train_config
+        if init is not None:
+            net_config = continued_config(init.config, net_config)
         self.net_config = net_config
         self.maze = maze
         self.rng = np.random.default_rng(train_config.seed)
@@ -229,7 +239,7 @@ def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_conf
     t0 = time.perf_counter()
     trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
     val_history, before = [], 0.0
-    key = run_key(maze, net_config, train_config, episodes, init.content_hash if init is not None else None)
+    key = run_key(maze, trainer.net_config, train_config, episodes, init.content_hash if init is not None else None)
     if resume is not None and Path(resume).is_file():
         state, val_history, before = load_state(resume, key)
         trainer.restore(state)

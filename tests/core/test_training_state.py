@@ -1,6 +1,8 @@
 """Training is a resumable command: an interrupted run goes on from its saved state to the weights of an
 uninterrupted one; a state of another run, or a damaged one, is refused."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -82,3 +84,18 @@ def test_a_run_with_the_position_loss_is_another_run_and_off_keeps_the_old_key(t
     assert run(resume, config=explicit_off).info["train_steps"] == STEPS
     trained = run(config=weighted)
     assert np.isfinite(trained.info["final_val_loss"])
+
+
+def test_a_training_from_a_model_keeps_that_models_map_grid(monkeypatch):
+    """`--init` from a model trained over another grid rectangle (the shipped large and giant models, from
+    before the grid was fitted to the data) goes on over that model's grid; another depth is refused and
+    the reason names the field."""
+    first = run()
+    wider = replace(NET, extent=(-1.0, -1.0, 5.0, 5.0))
+    assert training.init_mismatch(first.config, wider) is None
+    config = TrainConfig(steps=2, batch=8, warmup=1, val_every=2, val_batch=16, threads=1)
+    more = train(episodes(0), episodes(1, 3), "medium", net_config=wider, train_config=config, init=first)
+    assert more.config.extent == NET.extent == first.config.extent
+    assert not all(torch.equal(a, b) for a, b in zip(weights(more).values(), weights(first).values()))
+    reason = training.init_mismatch(first.config, replace(wider, layers=2))
+    assert reason is not None and "layers 1 against 2" in reason and "extent" not in reason
