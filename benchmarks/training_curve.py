@@ -1,7 +1,7 @@
 """How often a PointMaze planner's samples cross a wall, per checkpoint: the training-length curve.
 
     python benchmarks/training_curve.py --maze medium \
-        --checkpoints 1x=shipped,2x=medium-20k.pt,4x=medium-40k.pt [--ddim-steps 10,50] [--plans 500] [--out DIR]
+        --checkpoints 1x=medium-10k.pt,4x=medium-40k.pt,10x=shipped [--ddim-steps 10,50] [--plans 500] [--out DIR]
 
 For each checkpoint (LABEL=PATH; `shipped` is the maze's shipped model) the same `--plans` queries as
 `benchmarks/planner.py` draws (seed 1: a free start toward a free cell 1-4 BFS cells away), one sample each,
@@ -87,14 +87,14 @@ def main() -> None:
         x = np.arange(len(rows))
     else:
         ax.set_xscale("log", base=2)
-    names = list(rates)                                 # every series, step count by step count
+    names = [k for k in rows[0] if k not in ("label", "checkpoint")]   # every series, step count by step count
     for k, name in enumerate(names):
         i, j = divmod(k, len(SERIES))                   # colour per series, line style per step count
         ax.plot(x, [r[name] for r in rows], marker="o", color=f"C{j}", ls=("-", "--", ":", "-.")[i % 4], label=name)
     ax.axhline(10.0, color="grey", lw=0.8, ls="--", label="issue 29's goal (10 %)")
     ax.set_xticks(x, [r["label"] for r in rows])
     ax.minorticks_off()
-    ax.set_xlabel("training windows (× the shipped model's)")
+    ax.set_xlabel("training windows (× 2.56 M: 10 000 steps of 256)")
     ax.set_ylabel("% of samples through a wall")
     ax.set_ylim(0, max(35.0, max(r[n] for r in rows for n in names) + 3))
     ax.set_title(f"pointmaze-{args.maze}: {args.plans} samples per point, judged with the map", fontsize=9)

@@ -130,7 +130,10 @@ class Trainer:
         torch.set_num_threads(train_config.threads)
         torch.manual_seed(train_config.seed)
         self.cfg = train_config
-        if init is not None:
+        if init is not None:              # go on from a trained model, over its map grid
+            reason = init_mismatch(init.config, net_config)
+            if reason:
+                raise ValueError(reason)
             net_config = continued_config(init.config, net_config)
         self.net_config = net_config
         self.maze = maze
@@ -139,10 +142,7 @@ class Trainer:
         self.norm = fit_normalizer(episodes)
         self.sampler = WindowSampler(episodes, net_config, train_config.first_frame)
         self.net = Denoiser(net_config)
-        if init is not None:              # go on from a trained model (same data's normaliser)
-            reason = init_mismatch(init.config, net_config)
-            if reason:
-                raise ValueError(reason)
+        if init is not None:              # its weights and the same data's normaliser
             if init.config == net_config:
                 self.net.load_state_dict(init.net.state_dict())
             else:
