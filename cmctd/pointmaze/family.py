@@ -79,7 +79,10 @@ class PointMazeFamily:
         # what the planner knows first: a bad knowledge file fails before a model is read
         knowledge = load_knowledge(w, settings.knowledge, settings.knowledge_file)
         model = load_model(maze, settings.checkpoint)
-        defaults = PlannerDefaults(guidance=guidance_set(maze), edge_limits=EDGE_LIMITS[maze])
+        # a run that ends short (the point pinned on a wall corner a plan cut) searches again from where it
+        # stopped; the paper's agent executes its one plan
+        defaults = PlannerDefaults(guidance=guidance_set(maze), edge_limits=EDGE_LIMITS[maze],
+                                   retry=not knowledge.paper_agent)
         return Setup(self, world, w, model, knowledge, defaults, server=partial(load_server, maze, settings.checkpoint))
 
     def items(self, setup: Setup, spec: ItemSpec) -> list[Query]:

@@ -44,7 +44,8 @@ def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path
     runs = json.loads((tmp_path / "ev" / "results.json").read_text())["runs"]
     assert [r["planner"] for r in runs] == ["replan", "online"]
     assert runs[0]["stats"]["rounds"] >= 1 and runs[0]["steps"] <= 120
-    assert runs[1]["stats"]["expansions"] == 2 or runs[1]["stats"]["search_success"]
+    online = runs[1]["stats"]      # the budget bounds each search; a run that ends short searches again
+    assert online["expansions"] == 2 * online["searches"] or online["search_success"]
     code = main(["plan", "--maze", "medium", "--composer", "online", "--checkpoint", str(ck), "--task", "3",
                  "--budget", "2", "--samples", "4", "--ddim-steps", "3", "--out", str(tmp_path / "pl")])
     out = capsys.readouterr().out

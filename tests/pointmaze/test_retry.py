@@ -1,0 +1,68 @@
+"""A PointMaze run whose execution ends short of the goal (the point pinned on a wall corner that a plan
+cut) searches again from where the agent stopped, in the Online Composer and the graph composers; the
+paper's agent executes its one plan, as the paper's does."""
+
+import numpy as np
+import pytest
+
+from cmctd.pointmaze.episode import MazeEpisode
+from cmctd.pointmaze.world import task_query
+from cmctd.planning.settings import PlannerSettings
+from tests.pointmaze.test_knowledge import medium_setup
+
+CUT = 30
+
+
+class CutFirstFollow(MazeEpisode):
+    """An episode whose first plan is followed for `CUT` steps only: a run that ended short."""
+
+    def follow(self, plan, max_steps=None, **kw):
+        if not self.plans:
+            max_steps = CUT if max_steps is None else min(max_steps, CUT)
+        return super().follow(plan, max_steps=max_steps, **kw)
+
+
+def run(planner, world, seed=0):
+    episode = CutFirstFollow(world, task_query(world, 3), seed=seed)
+    try:
+        stats = planner.solve(episode, np.random.default_rng(seed)).stats
+        return episode, stats
+    finally:
+        episode.close()
+
+
+def test_an_online_run_that_ends_short_searches_again_from_where_it_stopped(medium):
+    from cmctd.planning.registry import make_planner
+
+    settings = PlannerSettings()
+    episode, stats = run(make_planner("online", medium_setup(settings), settings), medium)
+    assert episode.success and stats["searches"] == len(episode.plans) == 2
+    assert np.allclose(episode.plans[1][0], episode.path[CUT], atol=1e-9)   # the second starts where it stood
+    assert len(episode.path) - 1 == episode.steps > CUT
+
+
+def test_the_papers_agent_executes_its_one_plan(medium):
+    from cmctd.planning.registry import make_planner
+
+    settings = PlannerSettings(knowledge="paper")
+    setup = medium_setup(settings)
+    assert not setup.defaults.retry and medium_setup(PlannerSettings()).defaults.retry
+    episode, stats = run(make_planner("online", setup, settings), medium)
+    assert stats["searches"] == len(episode.plans) == 1 and episode.steps == CUT and not episode.success
+
+
+@pytest.mark.parametrize("name", ["preplan", "distributed"])
+def test_a_graph_composer_run_that_ends_short_searches_again(medium, name):
+    from cmctd.cluster.composers import RuntimeOptions, make_composer
+    from cmctd.runtime.graph_search import SearchSettings
+
+    settings = PlannerSettings(samples=10, max_concat=3)
+    options = RuntimeOptions(backend="inprocess", dc=SearchSettings(iterations=4, per_call=2),
+                             query=SearchSettings(iterations=4, per_call=1), neighbours=2)
+    composer = make_composer(name, medium_setup(settings), settings, options)
+    try:
+        episode, stats = run(composer, medium)
+    finally:
+        composer.close()
+    assert episode.success and stats["searches"] == len(episode.plans) >= 2
+    assert np.allclose(episode.plans[1][0], episode.path[CUT], atol=1e-9)
