@@ -9,29 +9,22 @@ were recorded again on the retrained medium and large models of 2026-12-24 (`pyt
 tests/data/record_fixed_seed.py pm-`): the same code, another network."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cmctd.cluster.cli import main
+from tests.data.record_fixed_seed import read_records
 
-DATA = Path(__file__).parent.parent / "data"
 #: How far a recorded number may move (metres; MuJoCo releases change the last digits of a simulated
 #: position: mujoco 4.1.0 moved PointMaze medium task 2's final position by 8e-6, and the visual worlds' frames
 #: moved a visual plan by 2e-4).
 TOLERANCE = 1e-3
-RECORDED = json.loads((DATA / "fixed_seed_runs.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def arrays():
-    with np.load(DATA / "fixed_seed_runs.npz", allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+RECORDED, ARRAYS = read_records()
 
 
 @pytest.mark.parametrize("name", sorted(RECORDED))
-def test_a_fixed_seed_plans_and_executes_as_recorded(name, arrays, tmp_path, capsys):
+def test_a_fixed_seed_plans_and_executes_as_recorded(name, tmp_path, capsys):
     want = RECORDED[name]
     code = main([*want["argv"], "--out", str(tmp_path)])
     capsys.readouterr()
@@ -39,8 +32,8 @@ def test_a_fixed_seed_plans_and_executes_as_recorded(name, arrays, tmp_path, cap
     got = json.loads(next(tmp_path.glob("*.json")).read_text())
     assert len(got["plan"]) == want["plans"]
     for i, plan in enumerate(got["plan"]):
-        assert np.allclose(np.asarray(plan), arrays[f"{name}/plan{i}"], rtol=0, atol=TOLERANCE), f"plan {i} differs"
-    assert np.allclose(np.asarray(got["executed"]), arrays[f"{name}/executed"], rtol=0, atol=TOLERANCE)
+        assert np.allclose(np.asarray(plan), ARRAYS[f"{name}/plan{i}"], rtol=0, atol=TOLERANCE), f"plan {i} differs"
+    assert np.allclose(np.asarray(got["executed"]), ARRAYS[f"{name}/executed"], rtol=0, atol=TOLERANCE)
     assert got["steps"] == want["steps"]
     # every recorded statistic as recorded (statistics added since, such as `expected_steps`, are new keys)
     assert {k: got["stats"].get(k) for k in want["stats"]} == want["stats"]

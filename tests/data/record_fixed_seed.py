@@ -15,10 +15,15 @@ from cmctd.cluster.cli import main
 DATA = Path(__file__).parent
 
 
-def record(prefixes: list[str]) -> None:
+def read_records() -> tuple[dict, dict[str, np.ndarray]]:
+    """The recorded runs (argv, steps, statistics) and their plans and executed paths, by name."""
     runs = json.loads((DATA / "fixed_seed_runs.json").read_text())
     with np.load(DATA / "fixed_seed_runs.npz", allow_pickle=False) as f:
-        arrays = {k: f[k] for k in f.files}
+        return runs, {k: f[k] for k in f.files}
+
+
+def record(prefixes: list[str]) -> None:
+    runs, arrays = read_records()
     for name, want in runs.items():
         if not any(name.startswith(p) for p in prefixes):
             continue

@@ -241,6 +241,15 @@ def medium_setup(settings):
     return FAMILY.load("pointmaze-medium", settings, {})
 
 
+def small_inprocess_options():
+    """The graph composers' runtime options for tests: in-process, a few expansions a tree."""
+    from cmctd.cluster.composers import RuntimeOptions
+    from cmctd.runtime.graph_search import SearchSettings
+
+    return RuntimeOptions(backend="inprocess", dc=SearchSettings(iterations=4, per_call=2),
+                          query=SearchSettings(iterations=4, per_call=1), neighbours=2)
+
+
 def assert_same_plans_poisoned(planner, world, query):
     normal = solve_plans(planner, world, query)
     blind = solve_plans(planner, poisoned(world), query)
@@ -270,7 +279,7 @@ def test_in_process_planners_ignore_a_poisoned_map(medium, medium_query, name):
 
 
 def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_query, tmp_path):
-    from cmctd.cluster.composers import RuntimeOptions, make_composer
+    from cmctd.cluster.composers import make_composer
     from cmctd.planning.registry import search_spec
     from cmctd.planning.settings import PlannerSettings
     from cmctd.search.waypoints import load_waypoints
@@ -279,8 +288,7 @@ def test_graph_composers_and_a_graph_build_ignore_a_poisoned_map(medium, medium_
     from cmctd.runtime.preplan import BuildSettings, build_graph
 
     settings = PlannerSettings(samples=10, max_concat=3)
-    options = RuntimeOptions(backend="inprocess", dc=SearchSettings(iterations=4, per_call=2),
-                             query=SearchSettings(iterations=4, per_call=1), neighbours=2)
+    options = small_inprocess_options()
     setup = medium_setup(settings)
     dc = make_composer("distributed", setup, settings, options)
     assert_same_plans_poisoned(dc, medium, medium_query)

@@ -8,7 +8,7 @@ import pytest
 from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.pointmaze.world import task_query
 from cmctd.planning.settings import PlannerSettings
-from tests.pointmaze.test_knowledge import medium_setup
+from tests.pointmaze.test_knowledge import medium_setup, small_inprocess_options
 
 CUT = 30
 
@@ -53,13 +53,10 @@ def test_the_papers_agent_executes_its_one_plan(medium):
 
 @pytest.mark.parametrize("name", ["preplan", "distributed"])
 def test_a_graph_composer_run_that_ends_short_searches_again(medium, name):
-    from cmctd.cluster.composers import RuntimeOptions, make_composer
-    from cmctd.runtime.graph_search import SearchSettings
+    from cmctd.cluster.composers import make_composer
 
     settings = PlannerSettings(samples=10, max_concat=3)
-    options = RuntimeOptions(backend="inprocess", dc=SearchSettings(iterations=4, per_call=2),
-                             query=SearchSettings(iterations=4, per_call=1), neighbours=2)
-    composer = make_composer(name, medium_setup(settings), settings, options)
+    composer = make_composer(name, medium_setup(settings), settings, small_inprocess_options())
     try:
         episode, stats = run(composer, medium)
     finally:
