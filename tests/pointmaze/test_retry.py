@@ -63,3 +63,28 @@ def test_a_graph_composer_run_that_ends_short_searches_again(medium, name):
         composer.close()
     assert episode.success and stats["searches"] == len(episode.plans) >= 2
     assert np.allclose(episode.plans[1][0], episode.path[CUT], atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["preplan", "distributed"])
+def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
+    """A search that finds no path leaves the agent where it is: searching again from the same state
+    would repeat it until the episode's steps run out (1 000 searches of a giant Preplan query with one
+    neighbour did), so the run ends there."""
+    from dataclasses import replace
+
+    from cmctd.cluster.composers import make_composer
+
+    settings = PlannerSettings(samples=10, max_concat=3)
+    composer = make_composer(name, medium_setup(settings), settings, small_inprocess_options())
+    search = composer.backend.search
+
+    def no_path(job):
+        found = search(job)
+        return replace(found, success=False, reason="no path", plan=found.plan[:1], path=[])
+
+    composer.backend.search = no_path
+    try:
+        episode, stats = run(composer, medium)
+    finally:
+        composer.close()
+    assert stats["searches"] == 1 and stats["reason"] == "no path" and not episode.success
