@@ -16,7 +16,7 @@ from cmctd.cluster.commands.options import at_most, positive_int
 from cmctd.cluster.commands.worlds import add_world, add_world_options, world_options, worlds_from_args
 from cmctd.diffusion.model import load_checkpoint, save_checkpoint
 from cmctd.diffusion.network import NetConfig
-from cmctd.diffusion.training import TrainConfig, init_mismatch, train
+from cmctd.diffusion.training import TrainConfig, init_mismatch, snapshot, train
 from cmctd.diffusion.training_state import state_path
 from cmctd.errors import UserError
 from cmctd.planning.family import DatasetRequest, TrainingSet
@@ -60,6 +60,10 @@ def add_parser(sub) -> None:
     p.add_argument("--restart", action="store_true",
                    help="begin again, discarding the state an interrupted run of this training saved "
                         "(OUT.resume; by default the same command goes on from it)")
+    p.add_argument("--snapshot", type=Path, default=None, metavar="FILE",
+                   help="write the EMA weights of the state this training saved so far (OUT.resume, every 500 "
+                        "steps) to FILE and exit, training nothing: the same command plus --snapshot judges a "
+                        "long training half-way while it runs on")
     p.set_defaults(run=run)
 
 
@@ -103,6 +107,17 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
         if reason:
             raise UserError(f"checkpoint {args.init}: {reason}; give the same --layers / --d-model / --horizon")
     resume = state_path(out)
+    if args.snapshot is not None:
+        if args.restart:
+            raise UserError("--snapshot reads the state that --restart would discard; give one of them")
+        target = output_file(args.snapshot)
+        model = snapshot(data["train"], data["val"], name, net_config=net_config, train_config=train_config,
+                         init=init, resume=resume)
+        _record(model, args, training, train_config, init)
+        digest = save_checkpoint(model, target)
+        print(f"wrote {target} (hash {digest[:12]}): the EMA weights at step {model.info['train_steps']} of "
+              f"{args.steps}; validation loss {model.info['final_val_loss']:.4f}")
+        return 0
     if args.restart:
         resume.unlink(missing_ok=True)
     elif resume.is_file():
@@ -120,6 +135,19 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
 
         model = train(data["train"], data["val"], name, net_config=net_config,
                       train_config=train_config, init=init, on_step=on_step, resume=resume)
+    _record(model, args, training, train_config, init)
+    digest = save_checkpoint(model, out)
+    resume.unlink(missing_ok=True)
+    print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
+          f"final validation loss {model.info['final_val_loss']:.4f}")
+    if shipped is not None and out.resolve() != shipped:
+        print(f"to ship it with the package: cp {out} {shipped}")
+    return 0
+
+
+def _record(model, args: argparse.Namespace, training: TrainingSet, train_config: TrainConfig, init) -> None:
+    """Put the training's command, its initial model and what the planner learned of its world beside
+    the network (`training.info`) in the checkpoint's info."""
     if init is not None:
         model.info["init"] = {"checkpoint": init.content_hash, "train_steps": init.info.get("train_steps"),
                               "previous": init.info.get("init")}
@@ -129,10 +157,3 @@ def _train_and_save(args: argparse.Namespace, training: TrainingSet, out: Path) 
                              + (f" --first-frames {train_config.first_frame}" if train_config.first_frame else "")
                              + (f" --position-loss {args.position_loss}" if args.position_loss else "")
                              + (f" --init {args.init}" if args.init is not None else ""))
-    digest = save_checkpoint(model, out)
-    resume.unlink(missing_ok=True)
-    print(f"wrote {out} (hash {digest[:12]}) after {time.perf_counter() - t0:.0f} s; "
-          f"final validation loss {model.info['final_val_loss']:.4f}")
-    if shipped is not None and out.resolve() != shipped:
-        print(f"to ship it with the package: cp {out} {shipped}")
-    return 0

@@ -228,6 +228,27 @@ class Trainer:
         return PlannerModel(copy.deepcopy(self.ema).eval(), self.norm, self.maze, info)
 
 
+def _resumed(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, net_config: NetConfig,
+             train_config: TrainConfig, init: PlannerModel | None,
+             resume: Path | None) -> tuple[Trainer, str, list, float]:
+    """A trainer, gone on to the state saved in `resume` if there is one, with the run's key and its
+    validation history and seconds trained."""
+    trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
+    val_history, before = [], 0.0
+    key = run_key(maze, trainer.net_config, train_config, episodes, init.content_hash if init is not None else None)
+    if resume is not None and Path(resume).is_file():
+        state, val_history, before = load_state(resume, key)
+        trainer.restore(state)
+    return trainer, key, val_history, before
+
+
+def _info(trainer: Trainer, episodes: np.ndarray, val_history: list, seconds: float) -> dict:
+    cfg = trainer.cfg
+    return {"train_steps": trainer.steps_done, "batch": cfg.batch, "seed": cfg.seed,
+            "train_seconds": round(seconds, 1), "val_loss": val_history,
+            "final_val_loss": val_history[-1][1], "episodes": int(len(episodes))}
+
+
 def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_config: NetConfig = NetConfig(),
           train_config: TrainConfig = TrainConfig(), init: PlannerModel | None = None,
           on_step: Callable[[int, float, float | None], None] | None = None,
@@ -237,12 +258,8 @@ def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_conf
     `training_state` file), the run goes on from the state saved there, if any, and saves its own every
     `SAVE_EVERY` steps and when interrupted; the caller removes the file once the model is saved."""
     t0 = time.perf_counter()
-    trainer = Trainer(episodes, val_episodes, net_config, train_config, maze, init)
-    val_history, before = [], 0.0
-    key = run_key(maze, trainer.net_config, train_config, episodes, init.content_hash if init is not None else None)
-    if resume is not None and Path(resume).is_file():
-        state, val_history, before = load_state(resume, key)
-        trainer.restore(state)
+    trainer, key, val_history, before = _resumed(episodes, val_episodes, maze, net_config, train_config, init,
+                                                 resume)
 
     def save() -> None:
         save_state(resume, key, trainer.state(), val_history, before + time.perf_counter() - t0)
@@ -262,7 +279,21 @@ def train(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_conf
         if resume is not None and trainer.steps_done:
             save()
         raise
-    info = {"train_steps": train_config.steps, "batch": train_config.batch, "seed": train_config.seed,
-            "train_seconds": round(before + time.perf_counter() - t0, 1), "val_loss": val_history,
-            "final_val_loss": val_history[-1][1], "episodes": int(len(episodes))}
+    return trainer.model(_info(trainer, episodes, val_history, before + time.perf_counter() - t0))
+
+
+def snapshot(episodes: np.ndarray, val_episodes: np.ndarray, maze: str, *, net_config: NetConfig = NetConfig(),
+             train_config: TrainConfig = TrainConfig(), init: PlannerModel | None = None,
+             resume: Path) -> PlannerModel:
+    """The EMA model of the state that a running or interrupted training saved in `resume`, without
+    training on: a long training judged half-way, with the weights the whole run has at that step (its
+    validation loss measured now). The state stays, so the training goes on from it."""
+    if not Path(resume).is_file():
+        raise UserError(f"no saved state of this training in {resume}: run the same command without "
+                        f"--snapshot (it saves every {SAVE_EVERY} steps and when stopped)")
+    trainer, _, val_history, before = _resumed(episodes, val_episodes, maze, net_config, train_config, init, resume)
+    if not val_history or val_history[-1][0] != trainer.steps_done:
+        val_history = val_history + [[trainer.steps_done, trainer.val_loss()]]
+    info = _info(trainer, episodes, val_history, before)
+    info["snapshot_of"] = train_config.steps
     return trainer.model(info)

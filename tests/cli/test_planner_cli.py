@@ -33,6 +33,34 @@ def test_train_cli_tiny(tmp_path, capsys):
                  "--out", str(out)]) == 2
 
 
+def test_train_cli_snapshot_writes_the_weights_a_stopped_run_saved(tmp_path, capsys, monkeypatch):
+    from cmctd.diffusion import training
+
+    data = tmp_path / "d.npz"
+    assert main(["dataset", "--maze", "medium", "--out", str(data), "--episodes", "6", "--val-episodes", "2"]) == 0
+    out, half = tmp_path / "c.pt", tmp_path / "half.pt"
+    command = ["train", "--maze", "medium", "--dataset", str(data), "--steps", "6", "--batch", "8",
+               "--d-model", "32", "--layers", "1", "--threads", "1", "--out", str(out)]
+    assert main(command + ["--snapshot", str(half)]) == 2 and "no saved state" in capsys.readouterr().err
+    monkeypatch.setattr(training, "SAVE_EVERY", 2)
+    step = training.Trainer.step
+
+    def stop_at_4(self):
+        if self.steps_done == 4:
+            raise KeyboardInterrupt
+        return step(self)
+
+    monkeypatch.setattr(training.Trainer, "step", stop_at_4)
+    assert main(command) == 130 and not out.exists()
+    monkeypatch.setattr(training.Trainer, "step", step)
+    assert main(command + ["--snapshot", str(half), "--restart"]) == 2
+    assert main(command + ["--snapshot", str(half)]) == 0
+    model = load_checkpoint(half, "medium")
+    assert model.info["train_steps"] == 4 and model.info["snapshot_of"] == 6
+    assert "--steps 6" in model.info["command"] and not out.exists()
+    assert main(command) == 0 and load_checkpoint(out, "medium").info["train_steps"] == 6
+
+
 def test_replan_and_online_run_end_to_end_with_a_tiny_model(tiny_model, tmp_path, capsys):
     ck = tmp_path / "m.pt"
     save_checkpoint(tiny_model, ck)

@@ -47,6 +47,28 @@ def test_an_interrupted_training_goes_on_to_the_uninterrupted_weights(tmp_path, 
     assert [s for s, _ in model.info["val_loss"]] == [4, 8]
 
 
+def test_a_snapshot_is_the_saved_states_ema_weights_and_leaves_the_run_to_go_on(tmp_path, monkeypatch):
+    monkeypatch.setattr(training, "SAVE_EVERY", 2)
+    whole = weights(run())
+    resume = state_path(tmp_path / "m.pt")
+    config = TrainConfig(steps=STEPS, batch=8, warmup=2, val_every=4, val_batch=16, threads=1)
+    with pytest.raises(UserError, match="no saved state"):
+        training.snapshot(episodes(0), episodes(1, 3), "medium", net_config=NET, train_config=config, resume=resume)
+    with pytest.raises(KeyboardInterrupt):
+        run(resume, stop_at=5)
+    saved = resume.read_bytes()
+    half = training.snapshot(episodes(0), episodes(1, 3), "medium", net_config=NET, train_config=config,
+                             resume=resume)
+    ema = training.load_state(resume, training.run_key("medium", NET, config, episodes(0), None))[0]["ema"]
+    got = weights(half)
+    assert got.keys() == ema.keys() and all(torch.equal(got[k], ema[k]) for k in ema)
+    assert not all(torch.equal(got[k], whole[k]) for k in whole)
+    assert half.info["train_steps"] == 5 and half.info["snapshot_of"] == STEPS
+    assert [s for s, _ in half.info["val_loss"]] == [4, 5] and resume.read_bytes() == saved
+    done = weights(run(resume))                    # the run goes on from the state the snapshot read
+    assert all(torch.equal(done[k], whole[k]) for k in whole)
+
+
 def test_a_state_of_another_run_or_a_damaged_one_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(training, "SAVE_EVERY", 2)
     resume = state_path(tmp_path / "m.pt")
