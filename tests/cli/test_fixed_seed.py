@@ -5,7 +5,7 @@ last digits), the same steps and the same search statistics (the cube runs with
 `--whole-plans --no-gripper-rules`: the planners and the execution of that commit, the move search and
 the tracking's gripper rules being the defaults since issue 26; the graph composers' runs with
 `--first-fit`, the paper's stop at the first plan that fits, the default until issue 29 item 5). The PointMaze records
-were recorded again on the retrained medium and large models of 2026-12-24 (`python
+were recorded again on the retrained medium and large models of 2026-12-24, large's again on its 10× model (`python
 tests/data/record_fixed_seed.py pm-`): the same code, another network."""
 
 import json
