@@ -70,21 +70,22 @@ def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
     """A search that finds no path leaves the agent where it is: searching again from the same state
     would repeat it until the episode's steps run out (1 000 searches of a giant Preplan query with one
     neighbour did), so the run ends there."""
-    from dataclasses import replace
-
     from cmctd.cluster.composers import make_composer
+    from cmctd.runtime.graph_search import SearchOutcome
 
     settings = PlannerSettings(samples=10, max_concat=3)
     composer = make_composer(name, medium_setup(settings), settings, small_inprocess_options())
-    search = composer.backend.search
+    jobs = []
 
-    def no_path(job):
-        found = search(job)
-        return replace(found, success=False, reason="no path", plan=found.plan[:1], path=[])
+    def no_path(job):                      # the outcome of a search whose trees never joined the target
+        jobs.append(job)
+        return SearchOutcome(success=False, reason="no path", plan=job.points[job.source][None], path=[],
+                             plan_steps=0, executed_steps=0, edges=[], rounds=1, trees=len(job.trees),
+                             dead_trees=len(job.trees), expansions=0, samples=0, sampler_calls=0, seconds=0.0)
 
     composer.backend.search = no_path
     try:
         episode, stats = run(composer, medium)
     finally:
         composer.close()
-    assert stats["searches"] == 1 and stats["reason"] == "no path" and not episode.success
+    assert len(jobs) == stats["searches"] == 1 and stats["reason"] == "no path" and not episode.success
