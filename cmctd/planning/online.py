@@ -5,7 +5,9 @@ The plan is shortcut through the known free space (`Knowledge.shortcut`) before 
 `shortcut=False`. With `retry` (the cube worlds, where the controller may drop a cube the plan carried),
 a run that ends short of the goal searches again from where it stopped, with the executed tail as the
 new root's history, while the episode has steps left (also after a search that found no move: the next
-draws other seeds from where the arm has settled; a follow that takes no step ends the loop). With
+draws other seeds from where the arm has settled). A follow that leaves the perceived state as it was
+(no step taken, or a point at rest given a plan with no move) ends the loop: the next search would ask
+the same question from the same state, and a giant run made 724 such searches in its 1 000 steps. With
 `execute`, each search's plan is followed for that many steps only and the next search starts from
 where it left off, until the episode ends (MCTD-Replan's loop). What the planner knows of the world is
 its `knowledge`, never the episode's world.
@@ -59,7 +61,8 @@ class OnlineComposer(Planner):
                 plan = plan[len(history) - 1:]                   # from the current state on
             if self.shortcut:
                 plan = self.knowledge.shortcut(plan)
-            followed = episode.follow(plan, max_steps=self.execute)
+            before = np.array(episode.states[-1])
+            episode.follow(plan, max_steps=self.execute)
             searches += 1
             plans += tree.plans()
             for key, value in (("expansions", result.expansions), ("sampler_calls", result.sampler_calls),
@@ -68,7 +71,7 @@ class OnlineComposer(Planner):
                 totals[key] += value
             for key, value in tree.objective.stats().items():
                 objective[key] = objective.get(key, 0) + value
-            if not (self.retry or self.execute) or episode.done or followed.steps == 0:
+            if not (self.retry or self.execute) or episode.done or np.array_equal(before, episode.states[-1]):
                 break                # (a search that found no move still lets the arm settle: steps pass)
         stats = {"search_success": result.success, "reason": result.reason, **totals,
                  "search_seconds": round(totals["search_seconds"], 3), "searches": searches,

@@ -89,3 +89,23 @@ def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
     finally:
         composer.close()
     assert len(jobs) == stats["searches"] == 1 and stats["reason"] == "no path" and not episode.success
+
+
+def test_an_online_search_that_leaves_the_point_where_it_was_ends_the_run(medium, monkeypatch):
+    """A search that finds no move hands the episode a plan of the current state alone: the point, at
+    rest, stays put, and searching again would ask the same question from the same state (a giant run
+    with one fixed guidance scale made 724 such searches in its 1 000 steps), so the run ends there."""
+    from cmctd.planning.registry import make_planner
+    from cmctd.search.tree import SearchTree
+
+    grown = []
+    monkeypatch.setattr(SearchTree, "grow", lambda self, sampler, rng: grown.append(self))   # no child: no move
+    settings = PlannerSettings()
+    episode = MazeEpisode(medium, task_query(medium, 3), seed=0)
+    try:
+        stats = make_planner("online", medium_setup(settings), settings).solve(episode, np.random.default_rng(0)).stats
+        assert len(grown) == stats["searches"] == 1 and not stats["search_success"]
+        assert 0 < episode.steps < episode.max_steps and not episode.success
+        assert np.array_equal(episode.path[0], episode.path[-1])          # it did not move
+    finally:
+        episode.close()
