@@ -135,6 +135,10 @@ def add_planner_options(p: argparse.ArgumentParser) -> None:
                         "spread over the others")
     p.add_argument("--no-fast-replanning", action="store_true",
                    help="ablation: score a node by its own plan only")
+    p.add_argument("--no-adopt-rollouts", action="store_true",
+                   help="ablation: a fast-replanning rollout that arrives only scores its node, as in the "
+                        "paper; the search ends when an expansion's own plan arrives (default: the arriving "
+                        "rollout's plans join the tree and the search ends with them)")
     p.add_argument("--no-shortcut", action="store_true",
                    help="execute the raw diffusion plan instead of its shortcut at top speed")
     p.add_argument("--threads", type=at_most(256, "more torch threads than any machine's cores"), default=1,
@@ -195,6 +199,7 @@ def settings_from_args(args: argparse.Namespace) -> PlannerSettings:
                            fixed_guidance=args.fixed_guidance, guidance_set=args.guidance_set,
                            progress=args.progress or ("straight" if args.straight_progress else None),
                            fast_replanning=not args.no_fast_replanning, final_push=not args.no_final_push,
+                           adopt_rollouts=not args.no_adopt_rollouts,
                            shortcut=not args.no_shortcut)
 
 

@@ -57,7 +57,7 @@ def search_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:
     return SearchSpec(target=(0.0,) * dim, guidance=levels, tolerance=d.tolerance, budget=s.budget,
                       max_concat=s.max_concat, full_horizon=d.horizon, samples=s.samples or 50,
                       ddim_steps=s.ddim_steps, fast_replanning=s.fast_replanning, progress=progress,
-                      final_push=s.final_push)
+                      final_push=s.final_push, adopt_rollouts=s.adopt_rollouts)
 
 
 def mctd_spec(setup: Setup, s: PlannerSettings) -> SearchSpec:

@@ -26,6 +26,7 @@ class PlannerSettings:
     progress: str | None = None       # None: the family's rule, else "free"
     final_push: bool = True
     fast_replanning: bool = True
+    adopt_rollouts: bool = True
     shortcut: bool = True
     knowledge: str = DEFAULT_MODE
     knowledge_file: Path | None = None

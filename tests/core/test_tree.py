@@ -90,6 +90,22 @@ def test_two_hop_task_needs_two_plans_and_stops_at_goal():
     assert not g.segment_hits_wall(r.plan[:-1], r.plan[1:]).any()
 
 
+@pytest.mark.parametrize("adopt", [True, False])
+def test_an_arriving_rollout_joins_the_tree_only_when_adopted(adopt):
+    """Adopted (the default, our addition), an arriving rollout's plans hang under its node and the search
+    ends with them, so the tree holds more nodes than it expanded; not adopted (the paper's rule), a
+    rollout only scores its node and the search ends when an expansion's own plan arrives."""
+    g = MazeGeometry("corridor", CORRIDOR)
+    tree = SearchTree(from_geometry(g), (0.0, 0.0), spec((11.0, 0.0), budget=50, adopt_rollouts=adopt))
+    tree.grow(LineSampler(), np.random.default_rng(1))
+    r = tree.result()
+    assert r.success and np.linalg.norm(r.plan[-1] - np.array((11.0, 0.0))) <= 1.0
+    if adopt:
+        assert len(tree.nodes) - 1 > tree.expansions
+    else:
+        assert len(tree.nodes) - 1 <= tree.expansions and tree.nodes[tree.goal_node].depth >= 2
+
+
 def test_search_finds_way_around_a_wall():
     g = MazeGeometry("u", U_MAZE)
     start, goal = g.ij_to_xy((1, 1)), g.ij_to_xy((3, 1))    # straight line crosses the wall row 2
