@@ -65,12 +65,13 @@ def positive_int(text: str) -> int:
     return value
 
 
-def at_most(limit: int, why: str):
-    """An argparse type: a positive whole number no larger than `limit`; `why` says what a larger one would
-    do (a huge value would otherwise run for hours or exhaust memory before anything says so)."""
+def at_most(limit: int, why: str, *, zero: bool = False):
+    """An argparse type: a positive whole number (or zero, with `zero`) no larger than `limit`; `why` says
+    what a larger one would do (a huge value would otherwise run for hours or exhaust memory before
+    anything says so)."""
 
     def parse(text: str) -> int:
-        value = positive_int(text)
+        value = 0 if zero and text.strip() == "0" else positive_int(text)
         if value > limit:
             raise argparse.ArgumentTypeError(f"{value} is more than {limit:,}: {why}")
         return value
@@ -156,7 +157,7 @@ def add_runtime_options(p: argparse.ArgumentParser) -> None:
                    help=f"search cap per tree (default {SearchSettings.iterations}, as the paper)")
     g.add_argument("--per-call", type=at_most(MAX_BUDGET, "more iterations per call than the search cap"), default=SearchSettings.per_call,
                    help=f"tree iterations per tree call / round (default {SearchSettings.per_call})")
-    g.add_argument("--lookahead", type=at_most(100, "more rounds ahead than any search runs"),
+    g.add_argument("--lookahead", type=at_most(100, "more rounds ahead than any search runs", zero=True),
                    default=RuntimeOptions.lookahead,
                    help=f"tree rounds, in the search's reading order, the Ray back end keeps started beyond "
                         f"the one the search waits for (default {RuntimeOptions.lookahead}; more makes larger "

@@ -94,6 +94,18 @@ def test_progress_flag_names_the_search_rule():
         parse("--progress", "sideways")
 
 
+def test_lookahead_takes_zero_and_refuses_negatives():
+    from cmctd.cluster.cli import build_parser
+    from cmctd.cluster.commands.options import runtime_from_args
+
+    parse = lambda *flags: runtime_from_args(build_parser().parse_args(
+        ["eval", "--env", "pointmaze-medium", *flags])).lookahead
+    assert (parse("--lookahead", "0"), parse("--lookahead", "8")) == (0, 8)
+    for bad in ("-1", "x", "101"):
+        with pytest.raises(SystemExit):
+            parse("--lookahead", bad)
+
+
 def test_a_progress_rule_the_family_does_not_take_is_an_error_not_ignored():
     from types import SimpleNamespace
 
