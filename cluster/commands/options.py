@@ -55,13 +55,14 @@ def float_list(text: str) -> tuple[float, ...]:
     return values
 
 
-def positive_int(text: str) -> int:
+def positive_int(text: str, *, zero: bool = False) -> int:
+    """A whole number above zero (or at least zero, with `zero`)."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    if value < (0 if zero else 1):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {'zero or more' if zero else 'positive'}")
     return value
 
 
@@ -71,7 +72,7 @@ def at_most(limit: int, why: str, *, zero: bool = False):
     anything says so)."""
 
     def parse(text: str) -> int:
-        value = 0 if zero and text.strip() == "0" else positive_int(text)
+        value = positive_int(text, zero=zero)
         if value > limit:
             raise argparse.ArgumentTypeError(f"{value} is more than {limit:,}: {why}")
         return value

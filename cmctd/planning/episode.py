@@ -19,10 +19,13 @@ MAX_EPISODE_STEPS = 1000
 
 @dataclass(frozen=True)
 class FollowResult:
-    """What one `Episode.follow` call did: env steps taken and whether the goal was reached."""
+    """What one `Episode.follow` call did: env steps taken, whether the goal was reached, and whether the
+    perceived state changed (a point at rest given a plan with no move takes steps and stays put: the
+    retry loops end there rather than search the same state again)."""
 
     steps: int
     success: bool
+    moved: bool
 
 
 class Tracking(Protocol):
@@ -75,6 +78,7 @@ class Episode:
         along it). `through_success`: do not stop at success (an evaluator reading where the whole plan
         leaves things: the env's flag, and its termination, fire with a carried cube still 3 cm above its spot)."""
         t0 = time.perf_counter()
+        before = np.array(self.states[-1])
         plan = np.asarray(plan, dtype=np.float64)
         self.plans.append(plan)
         tracking = tracking if tracking is not None else self.track(plan)
@@ -90,4 +94,4 @@ class Episode:
             if tracking.observe(ob, terminated and not through_success):
                 break
         self.exec_time += time.perf_counter() - t0
-        return FollowResult(taken, self.success)
+        return FollowResult(taken, self.success, not np.array_equal(before, self.states[-1]))

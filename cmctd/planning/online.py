@@ -61,8 +61,7 @@ class OnlineComposer(Planner):
                 plan = plan[len(history) - 1:]                   # from the current state on
             if self.shortcut:
                 plan = self.knowledge.shortcut(plan)
-            before = np.array(episode.states[-1])
-            episode.follow(plan, max_steps=self.execute)
+            followed = episode.follow(plan, max_steps=self.execute)
             searches += 1
             plans += tree.plans()
             for key, value in (("expansions", result.expansions), ("sampler_calls", result.sampler_calls),
@@ -71,7 +70,7 @@ class OnlineComposer(Planner):
                 totals[key] += value
             for key, value in tree.objective.stats().items():
                 objective[key] = objective.get(key, 0) + value
-            if not (self.retry or self.execute) or episode.done or np.array_equal(before, episode.states[-1]):
+            if not (self.retry or self.execute) or episode.done or not followed.moved:
                 break                # (a search that found no move still lets the arm settle: steps pass)
         stats = {"search_success": result.success, "reason": result.reason, **totals,
                  "search_seconds": round(totals["search_seconds"], 3), "searches": searches,
