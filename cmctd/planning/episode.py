@@ -20,8 +20,9 @@ MAX_EPISODE_STEPS = 1000
 @dataclass(frozen=True)
 class FollowResult:
     """What one `Episode.follow` call did: env steps taken, whether the goal was reached, and whether the
-    perceived state changed (a point at rest given a plan with no move takes steps and stays put: the
-    retry loops end there rather than search the same state again)."""
+    perceived state changed by more than the episode's `still` (a point at rest given a plan with no move
+    takes steps and stays put, a point pinned in a wall's corner jitters by 1e-7: the retry loops end
+    there rather than search the same state again)."""
 
     steps: int
     success: bool
@@ -43,9 +44,12 @@ class Tracking(Protocol):
 class Episode:
     """A running episode. A family's episode resets its env in `__init__` and sets `env`, `max_steps`,
     `states` (what the planner perceives, the last is where the agent is), `start_state` and `target`
-    (the goal as the planner perceives it); the loop keeps `steps`, `success`, `plans` and `exec_time`."""
+    (the goal as the planner perceives it); the loop keeps `steps`, `success`, `plans` and `exec_time`.
+    `still`: a follow that changes no number of the perceived state by more than this has not moved the
+    agent (the PointMaze tracker's own stall threshold, in the state's units: maze units, metres)."""
 
     env = None
+    still: float = 1e-3
     max_steps: int = MAX_EPISODE_STEPS
     steps: int = 0
     success: bool = False
@@ -94,4 +98,5 @@ class Episode:
             if tracking.observe(ob, terminated and not through_success):
                 break
         self.exec_time += time.perf_counter() - t0
-        return FollowResult(taken, self.success, not np.array_equal(before, self.states[-1]))
+        moved = float(np.abs(np.asarray(self.states[-1]) - before).max()) > self.still
+        return FollowResult(taken, self.success, moved)

@@ -109,3 +109,36 @@ def test_an_online_search_that_leaves_the_point_where_it_was_ends_the_run(medium
         assert np.array_equal(episode.path[0], episode.path[-1])          # it did not move
     finally:
         episode.close()
+
+
+def test_a_graph_composer_plan_that_pins_the_point_on_a_wall_ends_the_run(medium):
+    """A stitched plan that hops through a wall (ε beyond the waypoints' spacing joins neighbours across
+    walls) drives the point onto the wall, where it stays, jittering by 1e-7: the next search from there
+    asks the same question (a giant run at ε = 5 searched 14 more times from one corner), so the run ends
+    once a follow leaves the point within `Episode.still` of where it was."""
+    from cmctd.cluster.composers import make_composer
+    from cmctd.runtime.graph_search import SearchOutcome
+
+    settings = PlannerSettings(samples=10, max_concat=3)
+    composer = make_composer("distributed", medium_setup(settings), settings, small_inprocess_options())
+    jobs = []
+
+    def through_the_wall(job):             # a "fitting" plan from where the agent is, into a wall's corner
+        jobs.append(job)
+        here, heading = job.points[job.source], np.array([1.0, 1.0 + 0.05 * len(jobs)])   # each a little apart
+        plan = np.stack([here + 0.1 * k * heading for k in range(400)])
+        return SearchOutcome(success=True, reason="fits", plan=plan, path=[job.source, job.target],
+                             plan_steps=len(plan) - 1, executed_steps=len(plan) - 1, edges=[], rounds=1,
+                             trees=len(job.trees), dead_trees=0, expansions=0, samples=0, sampler_calls=0,
+                             seconds=0.0)
+
+    composer.backend.search = through_the_wall
+    episode = MazeEpisode(medium, task_query(medium, 1), seed=0)
+    try:
+        stats = composer.solve(episode, np.random.default_rng(0)).stats
+    finally:
+        composer.close()
+        episode.close()
+    pinned = np.abs(episode.path[-1] - episode.plans[-1][0]).max()
+    assert not episode.success and episode.steps < episode.max_steps
+    assert len(jobs) == stats["searches"] == 2 and 0 < pinned <= MazeEpisode.still   # the second found it pinned
