@@ -79,7 +79,7 @@ class GraphComposer(Planner):
                                ("sampler_calls", result.sampler_calls), ("search_seconds", result.seconds),
                                ("plan_steps", result.plan_steps)):
                 totals[key] += value
-            if not self.retry or episode.done or not followed.moved or len(plan) < 2:
+            if not self.retry or episode.done or followed.stuck or len(plan) < 2:
                 break                # (a search with nothing to execute, "no path" at the start, ends it)
         points = job.points[:, :2]
         trace = SearchTrace(tuple(explored), points, tuple((points[e.a], points[e.b]) for e in result.edges))

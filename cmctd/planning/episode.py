@@ -15,18 +15,25 @@ from typing import Protocol
 import numpy as np
 
 MAX_EPISODE_STEPS = 1000
+#: Follows in a row that may leave the agent where it was before a retry loop gives up: the next search
+#: from the same spot asks the same question, but searches are stochastic, so one more is made (giant
+#: Distributed at ε = 5, task 2 seed 1, got round a wall's corner on it), no more (task 4 seed 2 sent the
+#: point into the same corner three times running; the loop without a bound searched on to the step limit).
+TRIES_IN_PLACE = 2
 
 
 @dataclass(frozen=True)
 class FollowResult:
-    """What one `Episode.follow` call did: env steps taken, whether the goal was reached, and whether the
+    """What one `Episode.follow` call did: env steps taken, whether the goal was reached, whether the
     perceived state changed by more than the episode's `still` (a point at rest given a plan with no move
-    takes steps and stays put, a point pinned in a wall's corner jitters by 1e-7: the retry loops end
-    there rather than search the same state again)."""
+    takes steps and stays put, a point pinned in a wall's corner jitters by 1e-7), and whether that was
+    the `TRIES_IN_PLACE`-th follow in a row that left it so (`stuck`: the retry loops end there rather
+    than search the same state again)."""
 
     steps: int
     success: bool
     moved: bool
+    stuck: bool = False
 
 
 class Tracking(Protocol):
@@ -50,6 +57,7 @@ class Episode:
 
     env = None
     still: float = 1e-3
+    still_follows: int = 0             # follows in a row that left the agent where it was
     max_steps: int = MAX_EPISODE_STEPS
     steps: int = 0
     success: bool = False
@@ -99,4 +107,5 @@ class Episode:
                 break
         self.exec_time += time.perf_counter() - t0
         moved = float(np.abs(np.asarray(self.states[-1]) - before).max()) > self.still
-        return FollowResult(taken, self.success, moved)
+        self.still_follows = 0 if moved else self.still_follows + 1
+        return FollowResult(taken, self.success, moved, self.still_follows >= TRIES_IN_PLACE)

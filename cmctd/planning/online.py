@@ -70,7 +70,7 @@ class OnlineComposer(Planner):
                 totals[key] += value
             for key, value in tree.objective.stats().items():
                 objective[key] = objective.get(key, 0) + value
-            if not (self.retry or self.execute) or episode.done or not followed.moved:
+            if not (self.retry or self.execute) or episode.done or followed.stuck:
                 break                # (a search that found no move still lets the arm settle: steps pass)
         stats = {"search_success": result.success, "reason": result.reason, **totals,
                  "search_seconds": round(totals["search_seconds"], 3), "searches": searches,

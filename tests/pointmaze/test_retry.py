@@ -5,6 +5,7 @@ paper's agent executes its one plan, as the paper's does."""
 import numpy as np
 import pytest
 
+from cmctd.planning.episode import TRIES_IN_PLACE
 from cmctd.pointmaze.episode import MazeEpisode
 from cmctd.pointmaze.world import task_query
 from cmctd.planning.settings import PlannerSettings
@@ -93,8 +94,9 @@ def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
 
 def test_an_online_search_that_leaves_the_point_where_it_was_ends_the_run(medium, monkeypatch):
     """A search that finds no move hands the episode a plan of the current state alone: the point, at
-    rest, stays put, and searching again would ask the same question from the same state (a giant run
-    with one fixed guidance scale made 724 such searches in its 1 000 steps), so the run ends there."""
+    rest, stays put, and searching again asks the same question from the same state (a giant run with one
+    fixed guidance scale made 724 such searches in its 1 000 steps), so the run ends after
+    `TRIES_IN_PLACE` such searches in a row."""
     from cmctd.planning.registry import make_planner
     from cmctd.search.tree import SearchTree
 
@@ -104,7 +106,7 @@ def test_an_online_search_that_leaves_the_point_where_it_was_ends_the_run(medium
     episode = MazeEpisode(medium, task_query(medium, 3), seed=0)
     try:
         stats = make_planner("online", medium_setup(settings), settings).solve(episode, np.random.default_rng(0)).stats
-        assert len(grown) == stats["searches"] == 1 and not stats["search_success"]
+        assert len(grown) == stats["searches"] == TRIES_IN_PLACE == 2 and not stats["search_success"]
         assert 0 < episode.steps < episode.max_steps and not episode.success
         assert np.array_equal(episode.path[0], episode.path[-1])          # it did not move
     finally:
@@ -113,9 +115,9 @@ def test_an_online_search_that_leaves_the_point_where_it_was_ends_the_run(medium
 
 def test_a_graph_composer_plan_that_pins_the_point_on_a_wall_ends_the_run(medium):
     """A stitched plan that hops through a wall (ε beyond the waypoints' spacing joins neighbours across
-    walls) drives the point onto the wall, where it stays, jittering by 1e-7: the next search from there
-    asks the same question (a giant run at ε = 5 searched 14 more times from one corner), so the run ends
-    once a follow leaves the point within `Episode.still` of where it was."""
+    walls) drives the point into a wall's corner, where it stays, jittering by 1e-7: the next search from
+    there asks the same question (a giant run at ε = 5 searched 14 more times from one corner), so the run
+    ends once `TRIES_IN_PLACE` follows in a row leave the point within `Episode.still` of where it was."""
     from cmctd.cluster.composers import make_composer
     from cmctd.runtime.graph_search import SearchOutcome
 
@@ -141,4 +143,4 @@ def test_a_graph_composer_plan_that_pins_the_point_on_a_wall_ends_the_run(medium
         episode.close()
     pinned = np.abs(episode.path[-1] - episode.plans[-1][0]).max()
     assert not episode.success and episode.steps < episode.max_steps
-    assert len(jobs) == stats["searches"] == 2 and 0 < pinned <= MazeEpisode.still   # the second found it pinned
+    assert len(jobs) == stats["searches"] == 1 + TRIES_IN_PLACE and 0 < pinned <= MazeEpisode.still
