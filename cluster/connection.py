@@ -3,13 +3,17 @@
 Facts measured with Ray 2.60 that shape this: `ray.init` to an address where nothing listens hangs
 for minutes, so the address is probed with a plain socket first; token authentication is on by default
 and a client naming an explicit address needs `RAY_AUTH_MODE=token` (set here when the token file
-exists); `address="local"` always starts a private instance, even when a `ray start` cluster runs.
+exists); `address="local"` always starts a private instance, even when a `ray start` cluster runs;
+`ray.init` puts its own crash handler on SIGTERM (a stack dump, then death), so the command's handler
+(SIGTERM ends a command like Ctrl-C, `cmctd.cluster.cli`) is put back after it.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import threading
 import sys
 from pathlib import Path
 
@@ -56,15 +60,20 @@ def connect(address: str | None = None, *, num_cpus: int | None = None) -> str:
     _started_here = True
     quiet = dict(log_to_driver=False, logging_level="ERROR")
     route_driver_prints()
-    if address is None:
-        ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
-                 object_store_memory=256 * 2**20, **quiet)
-        return f"embedded local Ray ({int(ray.cluster_resources().get('CPU', 0))} CPUs)"
+    on_term = signal.getsignal(signal.SIGTERM)
     try:
-        ray.init(address=address, **quiet)
-    except Exception as e:  # ConnectionError, AuthenticationError, RuntimeError: all one line for the user
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise UserError(f"cannot connect to the Ray cluster at {address}: {msg}") from None
+        if address is None:
+            ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
+                     object_store_memory=256 * 2**20, **quiet)
+            return f"embedded local Ray ({int(ray.cluster_resources().get('CPU', 0))} CPUs)"
+        try:
+            ray.init(address=address, **quiet)
+        except Exception as e:  # ConnectionError, AuthenticationError, RuntimeError: all one line for the user
+            msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise UserError(f"cannot connect to the Ray cluster at {address}: {msg}") from None
+    finally:
+        if callable(on_term) and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, on_term)       # over Ray's crash handler
     res = ray.cluster_resources()
     return (f"Ray cluster at {address} ({len(ray.nodes())} nodes, {int(res.get('CPU', 0))} CPUs, "
             f"{int(res.get('GPU', 0))} GPUs)")

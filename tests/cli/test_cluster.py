@@ -167,3 +167,26 @@ def test_clusters_refuse_clients_without_the_token(tmp_path):
         assert client(address, right).splitlines()[-1] == "ran 42"
     finally:
         os.killpg(embedded.pid, signal.SIGTERM)
+
+
+def test_sigterm_ends_a_command_connected_to_ray_as_ctrl_c_does():
+    """`ray.init` puts its own crash handler on SIGTERM (a stack dump, then death, so a scheduler's stop
+    skipped the command's shutdown); after `connect` the command's handler is back: SIGTERM raises
+    KeyboardInterrupt, as Ctrl-C does, and the command ends cleanly."""
+    code = ("import os, signal, time\n"
+            "from cmctd.cluster.cli import _terminate\n"
+            "from cmctd.cluster.connection import connect, disconnect\n"
+            "signal.signal(signal.SIGTERM, _terminate)\n"
+            "connect(num_cpus=1)\n"
+            "try:\n"
+            "    os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    time.sleep(60)\n"
+            "except KeyboardInterrupt:\n"
+            "    print('interrupted', flush=True)\n"
+            "finally:\n"
+            "    disconnect()\n")
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env.pop("RAY_ADDRESS", None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "interrupted", out.stderr[-2000:]
+    assert "SIGTERM received" not in out.stderr
