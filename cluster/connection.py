@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 import signal
 import socket
-import threading
 import sys
+import threading
 from pathlib import Path
 
 from cmctd.errors import UserError

@@ -17,8 +17,8 @@ import numpy as np
 MAX_EPISODE_STEPS = 1000
 #: Follows in a row that may leave the agent where it was before a retry loop gives up: the next search
 #: from the same spot asks the same question, but searches are stochastic, so one more is made (giant
-#: Distributed at ε = 5, task 2 seed 1, got round a wall's corner on it), no more (task 4 seed 2 sent the
-#: point into the same corner three times running; the loop without a bound searched on to the step limit).
+#: Distributed at ε = 5, task 2 seed 1, got round a wall's corner on it), no more (task 4 seed 2's searches
+#: from one corner stitched the same path each time; without a bound the loop searched on to the step limit).
 TRIES_IN_PLACE = 2
 
 
