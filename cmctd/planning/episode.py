@@ -24,15 +24,14 @@ TRIES_IN_PLACE = 2
 
 @dataclass(frozen=True)
 class FollowResult:
-    """What one `Episode.follow` call did: env steps taken, whether the goal was reached, whether the
-    perceived state changed by more than the episode's `still` (a point at rest given a plan with no move
-    takes steps and stays put, a point pinned in a wall's corner jitters by 1e-7), and whether that was
-    the `TRIES_IN_PLACE`-th follow in a row that left it so (`stuck`: the retry loops end there rather
-    than search the same state again)."""
+    """What one `Episode.follow` call did: env steps taken, whether the goal was reached, and whether it
+    was the `TRIES_IN_PLACE`-th follow in a row that changed the perceived state by no more than the
+    episode's `still` (`stuck`: a point at rest given a plan with no move takes steps and stays put, a
+    point pinned in a wall's corner jitters by 1e-7; the retry loops end there rather than search the
+    same state again)."""
 
     steps: int
     success: bool
-    moved: bool
     stuck: bool = False
 
 
@@ -108,4 +107,4 @@ class Episode:
         self.exec_time += time.perf_counter() - t0
         moved = float(np.abs(np.asarray(self.states[-1]) - before).max()) > self.still
         self.still_follows = 0 if moved else self.still_follows + 1
-        return FollowResult(taken, self.success, moved, self.still_follows >= TRIES_IN_PLACE)
+        return FollowResult(taken, self.success, self.still_follows >= TRIES_IN_PLACE)

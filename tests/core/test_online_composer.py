@@ -52,7 +52,7 @@ class StoppingEpisode:
         self.states += list(plan[1:1 + k])
         self.steps += k
         self.success = bool(np.linalg.norm(self.states[-1][4:7] - self.target) <= 0.04)
-        return FollowResult(k, self.success, k > 0)
+        return FollowResult(k, self.success)
 
 
 def test_the_online_composer_searches_again_from_where_a_run_stopped(move):

@@ -66,13 +66,23 @@ def test_a_graph_composer_run_that_ends_short_searches_again(medium, name):
     assert np.allclose(episode.plans[1][0], episode.path[CUT], atol=1e-9)
 
 
+def scripted_outcome(job, reason: str, plan: np.ndarray, path: list[int]):
+    """A graph search's outcome that says `reason` and hands back `plan` (a back end's `search` replaced)."""
+    from cmctd.runtime.graph_search import SearchOutcome
+
+    found = reason == "fits"
+    return SearchOutcome(success=found, reason=reason, plan=plan, path=path, plan_steps=len(plan) - 1,
+                         executed_steps=len(plan) - 1, edges=[], rounds=1, trees=len(job.trees),
+                         dead_trees=0 if found else len(job.trees), expansions=0, samples=0, sampler_calls=0,
+                         seconds=0.0)
+
+
 @pytest.mark.parametrize("name", ["preplan", "distributed"])
 def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
     """A search that finds no path leaves the agent where it is: searching again from the same state
     would repeat it until the episode's steps run out (1 000 searches of a giant Preplan query with one
     neighbour did), so the run ends there."""
     from cmctd.cluster.composers import make_composer
-    from cmctd.runtime.graph_search import SearchOutcome
 
     settings = PlannerSettings(samples=10, max_concat=3)
     composer = make_composer(name, medium_setup(settings), settings, small_inprocess_options())
@@ -80,9 +90,7 @@ def test_a_graph_composer_search_with_no_path_ends_the_run(medium, name):
 
     def no_path(job):                      # the outcome of a search whose trees never joined the target
         jobs.append(job)
-        return SearchOutcome(success=False, reason="no path", plan=job.points[job.source][None], path=[],
-                             plan_steps=0, executed_steps=0, edges=[], rounds=1, trees=len(job.trees),
-                             dead_trees=len(job.trees), expansions=0, samples=0, sampler_calls=0, seconds=0.0)
+        return scripted_outcome(job, "no path", job.points[job.source][None], path=[])
 
     composer.backend.search = no_path
     try:
@@ -119,7 +127,6 @@ def test_a_graph_composer_plan_that_pins_the_point_on_a_wall_ends_the_run(medium
     there asks the same question (a giant run at ε = 5 searched 14 more times from one corner), so the run
     ends once `TRIES_IN_PLACE` follows in a row leave the point within `Episode.still` of where it was."""
     from cmctd.cluster.composers import make_composer
-    from cmctd.runtime.graph_search import SearchOutcome
 
     settings = PlannerSettings(samples=10, max_concat=3)
     composer = make_composer("distributed", medium_setup(settings), settings, small_inprocess_options())
@@ -129,10 +136,7 @@ def test_a_graph_composer_plan_that_pins_the_point_on_a_wall_ends_the_run(medium
         jobs.append(job)
         here, heading = job.points[job.source], np.array([1.0, 1.0 + 0.05 * len(jobs)])   # each a little apart
         plan = np.stack([here + 0.1 * k * heading for k in range(400)])
-        return SearchOutcome(success=True, reason="fits", plan=plan, path=[job.source, job.target],
-                             plan_steps=len(plan) - 1, executed_steps=len(plan) - 1, edges=[], rounds=1,
-                             trees=len(job.trees), dead_trees=0, expansions=0, samples=0, sampler_calls=0,
-                             seconds=0.0)
+        return scripted_outcome(job, "fits", plan, path=[job.source, job.target])
 
     composer.backend.search = through_the_wall
     episode = MazeEpisode(medium, task_query(medium, 1), seed=0)

@@ -173,7 +173,7 @@ def test_without_the_shortcut_the_length_limit_counts_the_plan_steps():
         states, target, done, steps_left = [start], goal, False, 1000
 
         def follow(self, plan):
-            return FollowResult(len(plan) - 1, False, len(plan) > 1)
+            return FollowResult(len(plan) - 1, False)
 
     stats = {}
     for shortcut in (True, False):
