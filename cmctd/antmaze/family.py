@@ -145,6 +145,9 @@ class AntMazeFamily:
         """The noise-free expert's steps from the same reset (`reference_steps`)."""
         return reference_steps(episode)
 
+    def plan_checks(self, setup: Setup, episode: AntEpisode) -> dict:
+        return {}                       # the evaluator checks the executed plans of PointMaze only
+
     def endpoints(self, episode: AntEpisode):
         return episode.start_xy, episode.goal_xy
 

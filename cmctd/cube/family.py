@@ -122,6 +122,9 @@ class CubeFamily:
     def physical_min(self, setup: Setup, episode: CubeEpisode) -> int:
         return 0                        # no reference: the oracle's steps are not a physical minimum
 
+    def plan_checks(self, setup: Setup, episode: CubeEpisode) -> dict:
+        return {}                       # the evaluator checks the executed plans of PointMaze only
+
     def endpoints(self, episode: CubeEpisode):
         return episode.start_state, episode.target
 

@@ -3,8 +3,10 @@ reports them, for every family through one runner (`run_item`).
 
 Per run: success (the env's own flag), executed steps, steps / the evaluator's reference (the physical
 minimum on PointMaze worlds; successful runs), planning time (wall time of `solve` minus the time spent
-stepping the env), and the knowledge mode the planner ran with ('oracle' for the scripted oracle, which
-reads the env map). The evaluator alone reads the env (the reference, the start and goal it records).
+stepping the env), the knowledge mode the planner ran with ('oracle' for the scripted oracle, which
+reads the env map) and the family's checks of the executed plans (PointMaze: how many went through a
+wall of the env map). The evaluator alone reads the env (the reference, the checks, the start and goal
+it records).
 """
 
 from __future__ import annotations
@@ -76,7 +78,8 @@ def run_item(setup: Setup, item, planner: Planner, seed: int, *, max_steps: int 
     start, goal = family.endpoints(episode)
     result = RunResult(setup.name, planner.name, family.label(item), seed, episode.success, episode.steps,
                        family.physical_min(setup, episode), total - episode.exec_time, episode.exec_time,
-                       list(map(float, start)), list(map(float, goal)), solution.stats, knowledge_mode(planner))
+                       list(map(float, start)), list(map(float, goal)), solution.stats, knowledge_mode(planner),
+                       family.plan_checks(setup, episode))
     return Run(result, episode, solution.trace)
 
 

@@ -213,6 +213,11 @@ class Family(Protocol):
         """The evaluator's reference for executed steps (0: none)."""
         ...
 
+    def plan_checks(self, setup: Setup, episode: Episode) -> dict:
+        """The evaluator's checks of the plans an episode executed, with what the planner may not read
+        (the env map): JSON numbers results record per run ({} where the family has none)."""
+        ...
+
     def endpoints(self, episode: Episode) -> tuple[Sequence[float], Sequence[float]]:
         """The start and the goal as results record them."""
         ...

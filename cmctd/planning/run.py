@@ -11,7 +11,8 @@ from cmctd.planning.planner import SearchTrace
 
 @dataclass
 class RunResult:
-    """One executed item. physical_min: the evaluator's reference for executed steps (0: none)."""
+    """One executed item. physical_min: the evaluator's reference for executed steps (0: none); checks:
+    the evaluator's checks of the executed plans (`Family.plan_checks`)."""
 
     world: str
     planner: str
@@ -26,6 +27,7 @@ class RunResult:
     goal_xy: list[float]
     stats: dict = field(default_factory=dict)
     knowledge: str = "data"
+    checks: dict = field(default_factory=dict)
 
     @property
     def steps_ratio(self) -> float | None:

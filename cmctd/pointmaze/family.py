@@ -98,6 +98,13 @@ class PointMazeFamily:
         w = setup.world
         return w.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, w.goal_tolerance)
 
+    def plan_checks(self, setup: Setup, episode: MazeEpisode) -> dict:
+        """How many of the executed plans have a step through a wall block of the env map (the evaluator's
+        view: a raw plan the paper's agent executes can cut through one; a shortcut one stays clear)."""
+        g = setup.world.geometry
+        walled = sum(bool(g.segment_hits_wall(p[:-1, :2], p[1:, :2]).any()) for p in episode.plans if len(p) > 1)
+        return {"executed_plans": len(episode.plans), "plans_through_walls": int(walled)}
+
     def endpoints(self, episode: MazeEpisode):
         return episode.start_xy, episode.goal_xy
 

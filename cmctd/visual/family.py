@@ -89,6 +89,9 @@ class VisualFamily:
         maze = setup.world.world
         return maze.geometry.physical_min_steps(episode.start_xy, episode.goal_xy, maze.goal_tolerance)
 
+    def plan_checks(self, setup: Setup, episode: VisualEpisode) -> dict:
+        return {}                       # the evaluator checks the executed plans of PointMaze only
+
     def endpoints(self, episode: VisualEpisode):
         return episode.start_xy, episode.goal_xy
 

@@ -132,3 +132,18 @@ def test_a_shortcut_with_clearance_keeps_farther_from_walls_where_it_can(medium)
     paced = resample(clear, 0.14)
     steps = np.linalg.norm(np.diff(paced, axis=0), axis=1)
     assert np.allclose(paced[[0, -1]], clear[[0, -1]]) and steps.max() <= 0.14 + 1e-9 and np.median(steps) == pytest.approx(0.14)
+
+
+def test_the_evaluator_counts_executed_plans_through_a_wall_of_the_env_map(medium):
+    from cmctd.planning.family import PlannerDefaults, Setup
+    from cmctd.pointmaze.family import FAMILY
+
+    g = medium.geometry
+    setup = Setup(FAMILY, "pointmaze-medium", medium, None, None, PlannerDefaults(guidance=(1.0,)))
+    q = cell_query(medium, (1, 2), (1, 5))
+    ep = Episode(medium, q)
+    assert FAMILY.plan_checks(setup, ep) == {"executed_plans": 0, "plans_through_walls": 0}
+    ep.follow(densify(np.array([q.start_xy, g.ij_to_xy((1, 1))]), 0.2))              # along the free row
+    ep.follow(densify(np.array([ep.xy, g.ij_to_xy((1, 5))]), 0.2), max_steps=30)     # straight through (1, 3)
+    assert FAMILY.plan_checks(setup, ep) == {"executed_plans": 2, "plans_through_walls": 1}
+    ep.close()
