@@ -100,7 +100,8 @@ class PointMazeFamily:
 
     def plan_checks(self, setup: Setup, episode: MazeEpisode) -> dict:
         """How many of the executed plans have a step through a wall block of the env map (the evaluator's
-        view: a raw plan the paper's agent executes can cut through one; a shortcut one stays clear)."""
+        view: a raw plan the paper's agent executes can go through one; a shortcut through the data's free
+        space can cut a block's corner, 17 of 302 giant `mctd-replan` plans, docs/results.md)."""
         g = setup.world.geometry
         walled = sum(bool(g.segment_hits_wall(p[:-1, :2], p[1:, :2]).any()) for p in episode.plans if len(p) > 1)
         return {"executed_plans": len(episode.plans), "plans_through_walls": int(walled)}
